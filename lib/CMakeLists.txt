@@ -1,0 +1,11 @@
+# The shared library every tool links: lib/<stage>/ sources, included as "stage/file.h".
+configure_file(core/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/core/version.h @ONLY)
+
+file(GLOB ICHEAT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*.cpp)
+list(FILTER ICHEAT_SOURCES EXCLUDE REGEX "_test\\.cpp$")
+add_library(icheat SHARED ${ICHEAT_SOURCES})
+target_include_directories(icheat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(icheat PUBLIC
+  embree TBB::tbb OpenImageIO::OpenImageIO OpenEXR::OpenEXR TinyGLTF::TinyGLTF glm::glm
+  CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::XXHASH Threads::Threads)
+target_compile_definitions(icheat PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIMENTAL)

@@ -1,0 +1,18 @@
+// Content hashes (xxHash XXH3-64) for file checksums and input provenance.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+
+namespace icheat {
+
+std::uint64_t hash_bytes(std::span<const std::byte> bytes, std::uint64_t seed = 0);
+std::uint64_t hash_bytes(const void* data, std::size_t size, std::uint64_t seed = 0);
+// Hash of a whole file's content; throws InputError naming the file if it cannot be read.
+std::uint64_t hash_file(const std::string& path);
+// 16 lower-case hex digits.
+std::string hex64(std::uint64_t value);
+
+}  // namespace icheat

@@ -1,0 +1,141 @@
+// The one binary container every tool reads and writes (DESIGN §6): magic, version,
+// kind, a JSON header and named, typed, aligned, checksummed sections. Little-endian.
+//
+// Layout (all offsets from the start of the file):
+//   [0, 96)        FileHeader (below)
+//   json_offset    UTF-8 JSON header, json_size bytes
+//   table_offset   section_count × SectionEntry (128 bytes each)
+//   sections       each at a 64-byte aligned offset
+// Checksums are XXH3-64 of the bytes they cover; the file header's own checksum covers
+// its first 88 bytes.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace icheat {
+
+// Magic and version in one place (OpenEXR ImfVersion.h style).
+inline constexpr unsigned char kContainerMagic[8] = {0x89, 'I', 'C', 'H', 'E', 'A', 'T', '\n'};
+inline constexpr std::uint16_t kContainerMajor = 1;
+inline constexpr std::uint16_t kContainerMinor = 0;
+inline constexpr std::size_t kFileHeaderSize = 96;
+inline constexpr std::size_t kSectionEntrySize = 128;
+inline constexpr std::size_t kSectionAlignment = 64;
+inline constexpr std::size_t kMaxKindLength = 15;
+inline constexpr std::size_t kMaxSectionNameLength = 63;
+inline constexpr std::size_t kMaxDims = 4;
+
+enum class DType : std::uint8_t { U8 = 1, I8, U16, I16, U32, I32, U64, I64, F16, F32, F64 };
+
+std::size_t dtype_size(DType dtype);
+const char* dtype_name(DType dtype);
+bool dtype_valid(std::uint8_t code);
+
+template <class T>
+constexpr DType dtype_of();
+template <> constexpr DType dtype_of<std::uint8_t>() { return DType::U8; }
+template <> constexpr DType dtype_of<std::int8_t>() { return DType::I8; }
+template <> constexpr DType dtype_of<std::uint16_t>() { return DType::U16; }
+template <> constexpr DType dtype_of<std::int16_t>() { return DType::I16; }
+template <> constexpr DType dtype_of<std::uint32_t>() { return DType::U32; }
+template <> constexpr DType dtype_of<std::int32_t>() { return DType::I32; }
+template <> constexpr DType dtype_of<std::uint64_t>() { return DType::U64; }
+template <> constexpr DType dtype_of<std::int64_t>() { return DType::I64; }
+template <> constexpr DType dtype_of<float>() { return DType::F32; }
+template <> constexpr DType dtype_of<double>() { return DType::F64; }
+
+struct SectionInfo {
+  std::string name;
+  DType dtype = DType::U8;
+  std::vector<std::uint64_t> shape;
+  std::uint64_t offset = 0;
+  std::uint64_t size = 0;
+  std::uint64_t checksum = 0;
+  std::uint64_t count() const;  // product of the shape
+};
+
+class ContainerWriter {
+ public:
+  ContainerWriter(std::string kind, nlohmann::json header);
+  nlohmann::json& header() { return header_; }
+
+  template <class T>
+  void add(const std::string& name, std::span<const T> values, std::vector<std::uint64_t> shape = {}) {
+    if (shape.empty()) shape = {values.size()};
+    add_bytes(name, dtype_of<T>(), std::move(shape), std::as_bytes(values));
+  }
+  template <class T>
+  void add(const std::string& name, const std::vector<T>& values, std::vector<std::uint64_t> shape = {}) {
+    add(name, std::span<const T>(values), std::move(shape));
+  }
+  void add_bytes(const std::string& name, DType dtype, std::vector<std::uint64_t> shape,
+                 std::span<const std::byte> bytes);
+
+  std::vector<std::byte> serialize() const;
+  // Atomic: temporary name, then rename (core/atomic_file.h).
+  void write(const std::string& path) const;
+
+ private:
+  struct Pending {
+    SectionInfo info;
+    std::vector<std::byte> bytes;
+  };
+  std::string kind_;
+  nlohmann::json header_;
+  std::vector<Pending> sections_;
+};
+
+// A verified, read-only view of a container file (memory-mapped).
+class Container {
+ public:
+  // Opens and fully verifies `path`; if `expected_kind` is not empty the kind must match.
+  // Every failure is an InputError naming the file, the section and the fact.
+  static Container open(const std::string& path, std::string_view expected_kind = {});
+  // Verifies an in-memory image (the fuzzer's entry point); `label` names it in errors.
+  static Container from_bytes(std::vector<std::byte> bytes, const std::string& label,
+                              std::string_view expected_kind = {});
+
+  const std::string& path() const { return path_; }
+  const std::string& kind() const { return kind_; }
+  std::uint16_t version_major() const { return major_; }
+  std::uint16_t version_minor() const { return minor_; }
+  const nlohmann::json& header() const { return header_; }
+  const std::vector<SectionInfo>& sections() const { return sections_; }
+  std::uint64_t file_size() const { return size_; }
+
+  const SectionInfo* find(std::string_view name) const;
+  // Throws "missing section 'name'" when absent.
+  const SectionInfo& section(std::string_view name) const;
+  std::span<const std::byte> bytes(const SectionInfo& section) const;
+
+  // Typed view; the dtype must match and, if given, the number of dimensions.
+  template <class T>
+  std::span<const T> view(std::string_view name, int ndim = -1) const {
+    const SectionInfo& s = section(name);
+    check_view(s, dtype_of<T>(), ndim);
+    return {reinterpret_cast<const T*>(data_ + s.offset), static_cast<std::size_t>(s.count())};
+  }
+  // A required header field; throws "header has no 'key'" when absent.
+  const nlohmann::json& header_field(const std::string& key) const;
+
+ private:
+  void verify(std::string_view expected_kind);
+  void check_view(const SectionInfo& s, DType dtype, int ndim) const;
+  std::string path_;
+  std::shared_ptr<void> storage_;  // keeps the mapping (or buffer) alive
+  const std::byte* data_ = nullptr;
+  std::uint64_t size_ = 0;
+  std::string kind_;
+  std::uint16_t major_ = 0, minor_ = 0;
+  nlohmann::json header_;
+  std::vector<SectionInfo> sections_;
+};
+
+}  // namespace icheat
