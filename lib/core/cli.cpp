@@ -4,6 +4,7 @@
 #include <tbb/global_control.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -73,11 +74,25 @@ void Tool::info(const std::string& line) const {
   if (!quiet_) std::fprintf(stderr, "%s: %s\n", name_.c_str(), line.c_str());
 }
 
+void Tool::report(const Error& e) {
+  std::fprintf(stderr, "%s: error: %s\n", name_.c_str(), e.describe().c_str());
+  reported_code_ = std::max(reported_code_, static_cast<int>(e.code()));
+}
+
 int Tool::run(int argc, char** argv, const std::function<void()>& body) {
   command_line_.clear();
+  reported_code_ = 0;
+  // Recorded in every output's header. --threads is left out: it never changes the
+  // output, and the bytes must be the same for any thread count (DESIGN §7).
   for (int i = 0; i < argc; ++i) {
-    if (i) command_line_ += ' ';
-    command_line_ += argv[i];
+    std::string arg = argv[i];
+    if (arg == "--threads" && i + 1 < argc) {
+      ++i;
+      continue;
+    }
+    if (arg.rfind("--threads=", 0) == 0) continue;
+    if (!command_line_.empty()) command_line_ += ' ';
+    command_line_ += arg;
   }
   try {
     app_.parse(argc, argv);
@@ -109,7 +124,7 @@ int Tool::run(int argc, char** argv, const std::function<void()>& body) {
     for (auto* paths : multi_inputs_)
       for (auto& path : *paths) check_readable(path);
     body();
-    return 0;
+    return reported_code_;
   } catch (const Error& e) {
     std::fprintf(stderr, "%s: error: %s\n", name_.c_str(), e.describe().c_str());
     return static_cast<int>(e.code());

@@ -10,6 +10,8 @@
 
 namespace icheat {
 
+class Error;
+
 class Tool {
  public:
   // `name` is the executable's name; `purpose` is the one-line description for --help.
@@ -39,6 +41,9 @@ class Tool {
   void emit_json(const nlohmann::json& summary) const;
   // Human-readable progress or result line on stderr, unless --quiet.
   void info(const std::string& line) const;
+  // Multi-file tools (idiff style): print `e` in the one error format and go on; run() then
+  // returns the highest exit code reported, unless the body throws.
+  void report(const Error& e);
 
  private:
   std::string name_;
@@ -48,6 +53,7 @@ class Tool {
   bool quiet_ = false;
   bool json_ = false;
   std::string command_line_;
+  int reported_code_ = 0;
   std::vector<std::string*> single_inputs_;
   std::vector<std::vector<std::string>*> multi_inputs_;
 };

@@ -27,23 +27,19 @@ std::uint64_t get_u64(const std::byte* p) { std::uint64_t v; std::memcpy(&v, p, 
 
 std::uint64_t align_up(std::uint64_t x) { return (x + kSectionAlignment - 1) / kSectionAlignment * kSectionAlignment; }
 
-// Field offsets of the file header.
-enum : std::size_t {
-  kOffMagic = 0, kOffMajor = 8, kOffMinor = 10, kOffHeaderSize = 12, kOffKind = 16, kOffFileSize = 32,
-  kOffJsonOffset = 40, kOffJsonSize = 48, kOffTableOffset = 56, kOffSectionCount = 64,
-  kOffJsonChecksum = 72, kOffTableChecksum = 80, kOffHeaderChecksum = 88,
-};
-// Field offsets of a section entry.
-enum : std::size_t { kOffName = 0, kOffDType = 64, kOffNDim = 65, kOffShape = 72, kOffOffset = 104, kOffSize = 112,
-                     kOffChecksum = 120 };
-
-std::string shape_text(const std::vector<std::uint64_t>& shape) {
-  std::string s = "[";
-  for (std::size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
-  return s + "]";
-}
+using namespace container_layout;
 
 }  // namespace
+
+std::string shape_text(std::span<const std::uint64_t> shape) {
+  // append(), not "," + to_string(): GCC 12 warns falsely (-Wrestrict) on the latter.
+  std::string s = "[";
+  for (std::size_t i = 0; i < shape.size(); ++i) {
+    if (i) s += ',';
+    s += std::to_string(shape[i]);
+  }
+  return s += ']';
+}
 
 std::size_t dtype_size(DType d) {
   switch (d) {

@@ -32,11 +32,27 @@ inline constexpr std::size_t kMaxKindLength = 15;
 inline constexpr std::size_t kMaxSectionNameLength = 63;
 inline constexpr std::size_t kMaxDims = 4;
 
+// Byte offsets of the fixed fields of the layout above. Public so that tools which build
+// deliberately broken files (tests/fixtures, fuzz/) patch fields without restating the format.
+namespace container_layout {
+// The file header.
+enum : std::size_t {
+  kOffMagic = 0, kOffMajor = 8, kOffMinor = 10, kOffHeaderSize = 12, kOffKind = 16, kOffFileSize = 32,
+  kOffJsonOffset = 40, kOffJsonSize = 48, kOffTableOffset = 56, kOffSectionCount = 64,
+  kOffJsonChecksum = 72, kOffTableChecksum = 80, kOffHeaderChecksum = 88,
+};
+// A section entry.
+enum : std::size_t { kOffName = 0, kOffDType = 64, kOffNDim = 65, kOffShape = 72, kOffOffset = 104, kOffSize = 112,
+                     kOffChecksum = 120 };
+}  // namespace container_layout
+
 enum class DType : std::uint8_t { U8 = 1, I8, U16, I16, U32, I32, U64, I64, F16, F32, F64 };
 
 std::size_t dtype_size(DType dtype);
 const char* dtype_name(DType dtype);
 bool dtype_valid(std::uint8_t code);
+// "[2,3,4]", for messages.
+std::string shape_text(std::span<const std::uint64_t> shape);
 
 template <class T>
 constexpr DType dtype_of();

@@ -1,0 +1,217 @@
+// The direct preview and the reference path tracer.
+#include "render/render.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+
+#include "core/parallel.h"
+#include "core/progress.h"
+#include "core/rng.h"
+#include "io/image.h"
+#include "render/bsdf_sampling.h"
+#include "render/lighting.h"
+
+namespace icheat {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+bool finite3(glm::vec3 v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+float power_heuristic(float a, float b) {
+  float a2 = a * a, b2 = b * b;
+  return a2 + b2 > 0 ? a2 / (a2 + b2) : 0.0f;
+}
+
+struct PathRadiance {
+  glm::vec3 emitted{0.0f}, direct{0.0f}, indirect{0.0f};
+};
+
+// Adds `value` (carried after `reflections` reflections) to the right layer.
+void accumulate(PathRadiance& out, int reflections, glm::vec3 value) {
+  if (reflections == 0) out.emitted += value;
+  else if (reflections == 1) out.direct += value;
+  else out.indirect += value;
+}
+
+// One path from the camera. `max_reflections` = max_bounces + 1, or INT_MAX.
+PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_reflections, int roulette_start) {
+  PathRadiance out;
+  glm::vec3 throughput(1.0f);
+  float previous_bsdf_pdf = 0.0f;  // 0 after the camera: emission is seen without MIS
+  glm::vec3 previous_ng(0.0f);
+  for (int depth = 0;; ++depth) {
+    auto hit = frame.intersect(ray, 0.0f, kInf);
+    if (!hit) break;
+    ShadingPoint p = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -ray.direction);
+    // Emission reached by BSDF sampling, weighted against light sampling (MIS).
+    glm::vec3 le = emitted_radiance(frame, p);
+    if (le != glm::vec3(0.0f)) {
+      float weight = 1.0f;
+      if (depth > 0) {
+        float cos_e = std::abs(glm::dot(p.surface.geometric_normal, ray.direction));
+        float pdf_light = emitter_pdf_area(frame, p.surface.triangle) * hit->t * hit->t / std::max(cos_e, 1e-12f);
+        weight = power_heuristic(previous_bsdf_pdf, pdf_light);
+      }
+      accumulate(out, depth, throughput * le * weight);
+    }
+    if (depth >= max_reflections) break;
+    glm::vec3 x = p.surface.position;
+    // Next-event estimation: every punctual light, plus one emitter sample with MIS.
+    for (const auto& light : frame.lights) {
+      PunctualIncidence inc = punctual_incidence(frame, light, x, p.ng);
+      if (inc.radiance == glm::vec3(0.0f)) continue;
+      glm::vec3 c = p.bsdf.eval(p.n, p.wo, inc.wi) * inc.radiance * std::max(0.0f, glm::dot(p.n, inc.wi));
+      accumulate(out, depth + 1, throughput * c);
+    }
+    float u_pick = rng.next_float(), u1 = rng.next_float(), u2 = rng.next_float();
+    if (!frame.emitters.empty()) {
+      EmitterSample s = sample_emitter(frame, u_pick, u1, u2);
+      glm::vec3 d = s.position - x;
+      float r2 = glm::dot(d, d);
+      if (r2 > 0) {
+        float r = std::sqrt(r2);
+        glm::vec3 wi = d / r;
+        float cos_x = glm::dot(p.ng, wi), cos_e = -glm::dot(s.normal, wi);
+        bool faces = cos_e > 0 || frame.emitters[s.emitter].double_sided;
+        cos_e = std::abs(cos_e);
+        if (cos_x > 0 && faces && cos_e > 0 && frame.visible(x, p.ng, s.position, s.normal)) {
+          float pdf_light = s.pdf_area * r2 / cos_e;
+          float pdf_bsdf = bsdf_pdf(p.bsdf, p.n, p.wo, wi);
+          glm::vec3 f = p.bsdf.eval(p.n, p.wo, wi);
+          float w = power_heuristic(pdf_light, pdf_bsdf);
+          accumulate(out, depth + 1, throughput * f * s.radiance * (std::max(0.0f, glm::dot(p.n, wi)) * w / pdf_light));
+        }
+      }
+    }
+    // Continue the path by sampling the BRDF.
+    BsdfSample bs = sample_bsdf(p.bsdf, p.n, p.wo, rng.next_float(), rng.next_float(), rng.next_float());
+    if (bs.pdf <= 0.0f || glm::dot(bs.wi, p.ng) <= 0.0f) break;
+    throughput *= bs.f * (std::max(0.0f, glm::dot(p.n, bs.wi)) / bs.pdf);
+    if (depth + 1 >= roulette_start) {
+      // Unbiased Russian roulette: survivors are divided by the survival probability.
+      float q = std::min(0.95f, std::max({throughput.x, throughput.y, throughput.z}));
+      if (rng.next_float() >= q) break;
+      throughput /= q;
+    }
+    if (!finite3(throughput) || throughput == glm::vec3(0.0f)) break;
+    previous_bsdf_pdf = bs.pdf;
+    previous_ng = p.ng;
+    ray.origin = x + p.ng * (1e-5f * frame.scene_scale);
+    ray.direction = bs.wi;
+  }
+  return out;
+}
+
+// Stratified sample s of n within the pixel: a jittered grid of ⌈√n⌉² cells, the
+// first n cells in a fixed order.
+glm::vec2 pixel_offset(int s, int n, Rng& rng) {
+  int side = int(std::ceil(std::sqrt(double(n))));
+  int cx = s % side, cy = s / side;
+  return {(float(cx) + rng.next_float()) / float(side), (float(cy) + rng.next_float()) / float(side)};
+}
+
+}  // namespace
+
+RenderResult render(const SceneFrame& frame, const Camera& camera, int width, int height, const RenderOptions& o) {
+  RenderResult r;
+  r.width = width;
+  r.height = height;
+  std::size_t n = std::size_t(width) * std::size_t(height);
+  r.beauty.assign(n, glm::vec3(0.0f));
+  r.direct.assign(n, glm::vec3(0.0f));
+  r.indirect.assign(n, glm::vec3(0.0f));
+  r.albedo.assign(n, glm::vec3(0.0f));
+  r.normal.assign(n, glm::vec3(0.0f));
+  r.depth.assign(n, 0.0f);
+  int max_reflections = o.max_bounces < 0 ? std::numeric_limits<int>::max() : o.max_bounces + 1;
+  int spp = std::max(1, o.spp);
+  std::atomic<std::uint64_t> nonfinite{0};
+  Progress progress(o.integrator == Integrator::Path ? "path tracing" : "direct lighting", std::uint64_t(height));
+  parallel_chunks(n, std::size_t(width), [&](std::size_t begin, std::size_t end) {
+    for (std::size_t pix = begin; pix < end; ++pix) {
+      int x = int(pix % std::size_t(width)), y = int(pix / std::size_t(width));
+      Rng rng(o.seed, pix);
+      // AOVs from the pixel-centre ray (the view sample).
+      Ray centre = camera.generate_ray(float(x) + 0.5f, float(y) + 0.5f, width, height);
+      auto hit = frame.intersect(centre, 0.0f, kInf);
+      if (hit) {
+        ShadingPoint p = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -centre.direction);
+        r.albedo[pix] = p.bsdf.diffuse_color + (1.0f - p.bsdf.metallic) * p.bsdf.specular_weight * p.bsdf.f0_dielectric +
+                        p.bsdf.metallic * p.bsdf.f0_metal;
+        r.normal[pix] = p.surface.shading_normal;
+        r.depth[pix] = hit->t;
+      }
+      PathRadiance sum;
+      std::uint64_t dropped = 0;
+      if (o.integrator == Integrator::Direct) {
+        if (hit) {
+          ShadingPoint p = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -centre.direction);
+          sum.emitted = emitted_radiance(frame, p);
+          DirectOptions d;
+          d.emitter_samples = spp;
+          sum.direct = direct_lighting(frame, p, rng, d);
+          if (!finite3(sum.direct)) {
+            sum.direct = glm::vec3(0.0f);
+            ++dropped;
+          }
+        }
+      } else {
+        for (int s = 0; s < spp; ++s) {
+          glm::vec2 off = pixel_offset(s, spp, rng);
+          Ray ray = camera.generate_ray(float(x) + off.x, float(y) + off.y, width, height);
+          PathRadiance pr = trace_path(frame, ray, rng, max_reflections, o.roulette_start);
+          if (!finite3(pr.emitted) || !finite3(pr.direct) || !finite3(pr.indirect)) {
+            ++dropped;  // counted and reported by the tool; never written to a pixel
+            continue;
+          }
+          sum.emitted += pr.emitted;
+          sum.direct += pr.direct;
+          sum.indirect += pr.indirect;
+        }
+        float inv = 1.0f / float(spp);
+        sum.emitted *= inv;
+        sum.direct *= inv;
+        sum.indirect *= inv;
+      }
+      r.direct[pix] = sum.direct;
+      r.indirect[pix] = sum.indirect;
+      r.beauty[pix] = sum.emitted + sum.direct + sum.indirect;
+      nonfinite += dropped;
+    }
+    progress.advance(1);
+  });
+  progress.finish();
+  r.nonfinite_samples = nonfinite;
+  r.primary_rays = std::uint64_t(n) * std::uint64_t(o.integrator == Integrator::Path ? spp : 1);
+  return r;
+}
+
+void write_render_exr(const std::string& path, const RenderResult& r, const nlohmann::json& metadata) {
+  std::vector<std::string> names = {"R", "G", "B"};
+  for (const char* layer : {"direct", "indirect", "albedo"})
+    for (const char* c : {"R", "G", "B"}) names.push_back(std::string(layer) + "." + c);
+  for (const char* c : {"X", "Y", "Z"}) names.push_back(std::string("normal.") + c);
+  names.push_back("depth.Z");
+  std::size_t n = std::size_t(r.width) * r.height, k = names.size();
+  std::vector<float> pixels(n * k);
+  for (std::size_t i = 0; i < n; ++i) {
+    float* p = &pixels[i * k];
+    const glm::vec3* layers[] = {&r.beauty[i], &r.direct[i], &r.indirect[i], &r.albedo[i], &r.normal[i]};
+    for (int l = 0; l < 5; ++l)
+      for (int c = 0; c < 3; ++c) p[3 * l + c] = (*layers[l])[c];
+    p[15] = r.depth[i];
+  }
+  write_exr(path, r.width, r.height, names, pixels, metadata);
+}
+
+void write_render_png(const std::string& path, const RenderResult& r, float exposure_stops) {
+  std::vector<float> rgb(std::size_t(r.width) * r.height * 3);
+  for (std::size_t i = 0; i < r.beauty.size(); ++i)
+    for (int c = 0; c < 3; ++c) rgb[3 * i + c] = r.beauty[i][c];
+  write_png(path, r.width, r.height, 3, rgb, exposure_stops);
+}
+
+}  // namespace icheat

@@ -1,0 +1,46 @@
+// render-final's integrators over one frame: `direct` (direct light at the pixel-centre
+// view samples, the preview of the foundation) and `path` (the unbiased reference:
+// path tracing with next-event estimation and MIS, DESIGN §10).
+#pragma once
+
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "scene/scene.h"
+
+namespace icheat {
+
+enum class Integrator { Direct, Path };
+
+struct RenderOptions {
+  Integrator integrator = Integrator::Path;
+  int spp = 16;            // samples per pixel (path) / emitter samples per pixel (direct)
+  int max_bounces = -1;    // indirect bounces; -1 = unlimited (Russian roulette ends paths)
+  std::uint64_t seed = 1;
+  int roulette_start = 3;  // reflections before Russian roulette may stop a path
+};
+
+// Linear radiance layers, row-major, y = 0 at the top.
+struct RenderResult {
+  int width = 0, height = 0;
+  std::vector<glm::vec3> beauty;    // emitted + direct + indirect
+  std::vector<glm::vec3> direct;    // light after exactly one reflection
+  std::vector<glm::vec3> indirect;  // light after two or more reflections
+  std::vector<glm::vec3> albedo;    // first-hit diffuse colour plus specular F0 share
+  std::vector<glm::vec3> normal;    // first-hit shading normal (world), 0 where nothing is seen
+  std::vector<float> depth;         // first-hit distance along the ray, 0 where nothing is seen
+  std::uint64_t nonfinite_samples = 0;  // guarded and dropped; reported, never written
+  std::uint64_t primary_rays = 0;
+};
+
+RenderResult render(const SceneFrame& frame, const Camera& camera, int width, int height, const RenderOptions& options);
+
+// Writes the layers as one EXR: beauty as R,G,B plus direct.*, indirect.*, albedo.*,
+// normal.* (X,Y,Z) and depth.Z; `metadata` goes into the header.
+void write_render_exr(const std::string& path, const RenderResult& result, const nlohmann::json& metadata);
+void write_render_png(const std::string& path, const RenderResult& result, float exposure_stops);
+
+}  // namespace icheat

@@ -1,0 +1,540 @@
+// glTF 2.0 loading through tinygltf (the Debian shared library; images decoded by
+// OpenImageIO through tinygltf's image callback): nodes, meshes, materials, textures,
+// KHR_lights_punctual, cameras and animations into a SceneAsset.
+#include <tiny_gltf.h>
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+
+#include "core/error.h"
+#include "core/hash.h"
+#include "scene/scene.h"
+
+namespace icheat {
+namespace {
+
+// Decodes an image (file or embedded bytes, tinygltf hands us the bytes either way)
+// with OpenImageIO into 8-bit RGBA in tinygltf's Image, keeping linear decoding for later.
+bool decode_image_with_oiio(tinygltf::Image* image, const int index, std::string* err, std::string* warn, int,
+                            int, const unsigned char* bytes, int size, void*) {
+  OIIO::Filesystem::IOMemReader reader(bytes, std::size_t(size));
+  auto input = OIIO::ImageInput::open("memory." + (image->mimeType == "image/jpeg" ? std::string("jpg") : "png"),
+                                      nullptr, &reader);
+  if (!input) {
+    // The mime type may be absent or wrong: let OIIO sniff the format by trying both.
+    input = OIIO::ImageInput::open("memory.jpg", nullptr, &reader);
+  }
+  if (!input) {
+    if (err) *err += "image " + std::to_string(index) + " ('" + image->name + "'): cannot decode: " +
+                     OIIO::geterror() + "\n";
+    return false;
+  }
+  const OIIO::ImageSpec& spec = input->spec();
+  image->width = spec.width;
+  image->height = spec.height;
+  image->component = 4;
+  image->bits = 8;
+  image->pixel_type = TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
+  std::vector<unsigned char> pixels(std::size_t(spec.width) * spec.height * spec.nchannels);
+  if (!input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT8, pixels.data())) {
+    if (err) *err += "image " + std::to_string(index) + ": read failed: " + input->geterror() + "\n";
+    return false;
+  }
+  image->image.assign(std::size_t(spec.width) * spec.height * 4, 255);
+  for (std::size_t p = 0; p < std::size_t(spec.width) * spec.height; ++p) {
+    for (int c = 0; c < 4; ++c) {
+      int src = spec.nchannels >= 3 ? std::min(c, spec.nchannels - 1) : 0;  // grey → RGB
+      if (c == 3) src = spec.nchannels == 4 ? 3 : (spec.nchannels == 2 ? 1 : -1);
+      if (src >= 0) image->image[p * 4 + c] = pixels[p * spec.nchannels + src];
+    }
+  }
+  return true;
+}
+
+class Loader {
+ public:
+  Loader(const tinygltf::Model& model, std::string path, SceneAsset& out) : m_(model), path_(std::move(path)), out_(out) {}
+
+  void run() {
+    load_textures();
+    load_materials();
+    load_meshes();
+    load_cameras();
+    load_lights();
+    load_nodes();
+    load_animations();
+    build_shapes();
+  }
+
+ private:
+  [[noreturn]] void fail(const std::string& fact) const { throw InputError(path_, fact); }
+
+  static bool finite(glm::vec3 v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+  double number(const tinygltf::Value& object, const char* key, double fallback) const {
+    if (!object.IsObject() || !object.Has(key)) return fallback;
+    const auto& v = object.Get(key);
+    if (!v.IsNumber()) fail(std::string("'") + key + "' is not a number");
+    return v.GetNumberAsDouble();
+  }
+
+  // Reads `accessor` as `components` floats per element (normalized integers mapped to
+  // [0,1] / [-1,1] as the spec says), honouring byteStride.
+  std::vector<float> read_floats(int accessor_index, int components, const std::string& what) const {
+    if (accessor_index < 0 || accessor_index >= int(m_.accessors.size()))
+      fail(what + ": accessor " + std::to_string(accessor_index) + " does not exist");
+    const auto& a = m_.accessors[accessor_index];
+    std::string where = what + " (accessor " + std::to_string(accessor_index) + ")";
+    if (a.sparse.isSparse) fail(where + ": sparse accessors are not supported");
+    int n_comp = tinygltf::GetNumComponentsInType(a.type);
+    if (n_comp != components)
+      fail(where + ": has " + std::to_string(n_comp) + " components, expected " + std::to_string(components));
+    std::vector<float> out(a.count * components, 0.0f);
+    if (a.bufferView < 0) return out;  // all zeros per spec
+    if (a.bufferView >= int(m_.bufferViews.size())) fail(where + ": bufferView out of range");
+    const auto& view = m_.bufferViews[a.bufferView];
+    if (view.buffer < 0 || view.buffer >= int(m_.buffers.size())) fail(where + ": buffer out of range");
+    const auto& buffer = m_.buffers[view.buffer];
+    int comp_size = tinygltf::GetComponentSizeInBytes(a.componentType);
+    if (comp_size <= 0) fail(where + ": unknown componentType " + std::to_string(a.componentType));
+    std::size_t elem = std::size_t(comp_size) * components;
+    std::size_t stride = view.byteStride ? view.byteStride : elem;
+    std::size_t start = view.byteOffset + a.byteOffset;
+    if (a.count > 0 && (start + stride * (a.count - 1) + elem > view.byteOffset + view.byteLength ||
+                        view.byteOffset + view.byteLength > buffer.data.size()))
+      fail(where + ": reads past the end of its bufferView/buffer");
+    for (std::size_t i = 0; i < a.count; ++i) {
+      const unsigned char* p = buffer.data.data() + start + i * stride;
+      for (int c = 0; c < components; ++c) {
+        const unsigned char* q = p + c * comp_size;
+        float v = 0;
+        switch (a.componentType) {
+          case TINYGLTF_COMPONENT_TYPE_FLOAT: std::memcpy(&v, q, 4); break;
+          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: v = a.normalized ? *q / 255.0f : float(*q); break;
+          case TINYGLTF_COMPONENT_TYPE_BYTE: {
+            auto s = static_cast<std::int8_t>(*q);
+            v = a.normalized ? std::max(s / 127.0f, -1.0f) : float(s);
+          } break;
+          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+            std::uint16_t s; std::memcpy(&s, q, 2);
+            v = a.normalized ? s / 65535.0f : float(s);
+          } break;
+          case TINYGLTF_COMPONENT_TYPE_SHORT: {
+            std::int16_t s; std::memcpy(&s, q, 2);
+            v = a.normalized ? std::max(s / 32767.0f, -1.0f) : float(s);
+          } break;
+          default: fail(where + ": componentType " + std::to_string(a.componentType) + " not allowed here");
+        }
+        out[i * components + c] = v;
+      }
+    }
+    return out;
+  }
+
+  std::vector<std::uint32_t> read_indices(int accessor_index, const std::string& what) const {
+    if (accessor_index < 0 || accessor_index >= int(m_.accessors.size()))
+      fail(what + ": accessor " + std::to_string(accessor_index) + " does not exist");
+    const auto& a = m_.accessors[accessor_index];
+    std::string where = what + " (accessor " + std::to_string(accessor_index) + ")";
+    if (a.type != TINYGLTF_TYPE_SCALAR) fail(where + ": indices must be SCALAR");
+    if (a.bufferView < 0 || a.bufferView >= int(m_.bufferViews.size())) fail(where + ": has no valid bufferView");
+    const auto& view = m_.bufferViews[a.bufferView];
+    if (view.buffer < 0 || view.buffer >= int(m_.buffers.size())) fail(where + ": buffer out of range");
+    const auto& buffer = m_.buffers[view.buffer];
+    int size = tinygltf::GetComponentSizeInBytes(a.componentType);
+    if (a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
+        a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+        a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
+      fail(where + ": indices must be unsigned byte, short or int");
+    std::size_t stride = view.byteStride ? view.byteStride : std::size_t(size);
+    std::size_t start = view.byteOffset + a.byteOffset;
+    if (a.count > 0 && (start + stride * (a.count - 1) + size > view.byteOffset + view.byteLength ||
+                        view.byteOffset + view.byteLength > buffer.data.size()))
+      fail(where + ": reads past the end of its bufferView/buffer");
+    std::vector<std::uint32_t> out(a.count);
+    for (std::size_t i = 0; i < a.count; ++i) {
+      const unsigned char* q = buffer.data.data() + start + i * stride;
+      std::uint32_t v = 0;
+      std::memcpy(&v, q, std::size_t(size));
+      out[i] = v;
+    }
+    return out;
+  }
+
+  void load_textures() {
+    // One Texture per glTF texture (its image decoded, converted from sRGB to linear).
+    for (std::size_t t = 0; t < m_.textures.size(); ++t) {
+      const auto& tex = m_.textures[t];
+      Texture out;
+      out.name = tex.name;
+      if (tex.source < 0 || tex.source >= int(m_.images.size()))
+        fail("texture " + std::to_string(t) + ": image " + std::to_string(tex.source) + " does not exist");
+      const auto& img = m_.images[tex.source];
+      if (img.image.empty() || img.width <= 0 || img.height <= 0)
+        fail("image " + std::to_string(tex.source) + " ('" + img.uri + "'): no pixels were decoded");
+      out.width = img.width;
+      out.height = img.height;
+      out.texels.resize(std::size_t(img.width) * img.height);
+      float lut[256];
+      for (int i = 0; i < 256; ++i) lut[i] = srgb_to_linear(i / 255.0f);
+      for (std::size_t p = 0; p < out.texels.size(); ++p)
+        out.texels[p] = {lut[img.image[p * 4]], lut[img.image[p * 4 + 1]], lut[img.image[p * 4 + 2]]};
+      out_.textures.push_back(std::move(out));
+    }
+  }
+
+  void load_materials() {
+    for (std::size_t i = 0; i < m_.materials.size(); ++i) {
+      const auto& g = m_.materials[i];
+      std::string where = "material " + std::to_string(i) + " ('" + g.name + "')";
+      Material mat;
+      mat.name = g.name;
+      const auto& pbr = g.pbrMetallicRoughness;
+      if (pbr.baseColorFactor.size() >= 3) mat.base_color = {pbr.baseColorFactor[0], pbr.baseColorFactor[1], pbr.baseColorFactor[2]};
+      if (pbr.baseColorTexture.index >= 0) {
+        if (pbr.baseColorTexture.index >= int(out_.textures.size()))
+          fail(where + ": baseColorTexture " + std::to_string(pbr.baseColorTexture.index) + " does not exist");
+        mat.base_color_texture = pbr.baseColorTexture.index;
+        mat.base_color_texcoord = pbr.baseColorTexture.texCoord;
+        if (mat.base_color_texcoord < 0 || mat.base_color_texcoord > 1)
+          fail(where + ": only TEXCOORD_0 and TEXCOORD_1 are supported");
+      }
+      mat.metallic = float(pbr.metallicFactor);
+      mat.roughness = float(pbr.roughnessFactor);
+      if (g.emissiveFactor.size() >= 3) mat.emission = {g.emissiveFactor[0], g.emissiveFactor[1], g.emissiveFactor[2]};
+      if (auto it = g.extensions.find("KHR_materials_emissive_strength"); it != g.extensions.end())
+        mat.emission *= float(number(it->second, "emissiveStrength", 1.0));
+      if (auto it = g.extensions.find("KHR_materials_specular"); it != g.extensions.end()) {
+        mat.specular_factor = float(number(it->second, "specularFactor", 1.0));
+        if (it->second.Has("specularColorFactor")) {
+          const auto& c = it->second.Get("specularColorFactor");
+          if (!c.IsArray() || c.ArrayLen() != 3) fail(where + ": specularColorFactor must be 3 numbers");
+          for (int k = 0; k < 3; ++k) mat.specular_color[k] = float(c.Get(k).GetNumberAsDouble());
+        }
+      }
+      mat.double_sided = g.doubleSided;
+      glm::vec3 params(mat.metallic, mat.roughness, mat.specular_factor);
+      if (!finite(mat.base_color) || !finite(mat.emission) || !finite(params) || !finite(mat.specular_color))
+        fail(where + ": non-finite factor");
+      if (glm::any(glm::lessThan(mat.emission, glm::vec3(0.0f))) ||
+          glm::any(glm::lessThan(mat.base_color, glm::vec3(0.0f))))
+        fail(where + ": negative baseColorFactor or emission");
+      out_.materials.push_back(mat);
+    }
+  }
+
+  void load_meshes() {
+    for (std::size_t mi = 0; mi < m_.meshes.size(); ++mi) {
+      const auto& gm = m_.meshes[mi];
+      Mesh mesh;
+      mesh.name = gm.name;
+      for (std::size_t pi = 0; pi < gm.primitives.size(); ++pi) {
+        const auto& gp = gm.primitives[pi];
+        std::string where = "mesh " + std::to_string(mi) + " ('" + gm.name + "') primitive " + std::to_string(pi);
+        MeshPrimitive prim;
+        prim.material = gp.material;
+        if (prim.material >= int(out_.materials.size())) fail(where + ": material " + std::to_string(prim.material) + " does not exist");
+        if (gp.mode != TINYGLTF_MODE_TRIANGLES && gp.mode != -1) {
+          // Points and lines have no area: they cannot be lit or seen, so say so once.
+          ++skipped_non_triangle_;
+          mesh.primitives.push_back(std::move(prim));
+          continue;
+        }
+        auto pos_it = gp.attributes.find("POSITION");
+        if (pos_it == gp.attributes.end()) fail(where + ": has no POSITION attribute");
+        auto pos = read_floats(pos_it->second, 3, where + " POSITION");
+        std::size_t nv = pos.size() / 3;
+        prim.positions.resize(nv);
+        for (std::size_t v = 0; v < nv; ++v) prim.positions[v] = {pos[3 * v], pos[3 * v + 1], pos[3 * v + 2]};
+        if (auto it = gp.attributes.find("NORMAL"); it != gp.attributes.end()) {
+          auto nrm = read_floats(it->second, 3, where + " NORMAL");
+          if (nrm.size() != pos.size()) fail(where + ": NORMAL count differs from POSITION count");
+          prim.normals.resize(nv);
+          for (std::size_t v = 0; v < nv; ++v) prim.normals[v] = {nrm[3 * v], nrm[3 * v + 1], nrm[3 * v + 2]};
+        }
+        for (int set = 0; set < 2; ++set) {
+          auto it = gp.attributes.find("TEXCOORD_" + std::to_string(set));
+          if (it == gp.attributes.end()) continue;
+          auto uv = read_floats(it->second, 2, where + " TEXCOORD_" + std::to_string(set));
+          if (uv.size() / 2 != nv) fail(where + ": TEXCOORD_" + std::to_string(set) + " count differs from POSITION count");
+          auto& dst = set == 0 ? prim.texcoords0 : prim.texcoords1;
+          dst.resize(nv);
+          for (std::size_t v = 0; v < nv; ++v) dst[v] = {uv[2 * v], uv[2 * v + 1]};
+        }
+        std::vector<std::uint32_t> indices;
+        if (gp.indices >= 0) {
+          indices = read_indices(gp.indices, where + " indices");
+        } else {
+          indices.resize(nv);
+          for (std::size_t v = 0; v < nv; ++v) indices[v] = std::uint32_t(v);
+        }
+        if (indices.size() % 3 != 0) fail(where + ": index count " + std::to_string(indices.size()) + " is not a multiple of 3");
+        for (std::size_t k = 0; k < indices.size(); ++k)
+          if (indices[k] >= nv)
+            fail(where + ": index " + std::to_string(indices[k]) + " at position " + std::to_string(k) +
+                 " is out of range (" + std::to_string(nv) + " vertices)");
+        // Degenerate (zero-area) or non-finite triangles can be neither hit nor sampled:
+        // skip them here, once, and count them for one warning.
+        for (std::size_t k = 0; k < indices.size(); k += 3) {
+          glm::vec3 a = prim.positions[indices[k]], b = prim.positions[indices[k + 1]], c = prim.positions[indices[k + 2]];
+          glm::vec3 cr = glm::cross(b - a, c - a);
+          float scale = std::max({glm::length(b - a), glm::length(c - a), glm::length(c - b)});
+          if (!finite(a) || !finite(b) || !finite(c) || !(glm::length(cr) > 1e-12f * scale * scale)) {
+            ++out_.stats.degenerate_triangles;
+            continue;
+          }
+          prim.indices.insert(prim.indices.end(), {indices[k], indices[k + 1], indices[k + 2]});
+        }
+        if (prim.normals.empty()) compute_normals(prim);
+        for (auto& n : prim.normals) {
+          float len = glm::length(n);
+          n = (std::isfinite(len) && len > 0) ? n / len : glm::vec3(0.0f);  // 0: fall back to geometric
+        }
+        mesh.primitives.push_back(std::move(prim));
+      }
+      out_.meshes.push_back(std::move(mesh));
+    }
+    if (skipped_non_triangle_)
+      warn(path_ + ": " + std::to_string(skipped_non_triangle_) + " point/line primitives ignored (they have no area)");
+  }
+
+  void compute_normals(MeshPrimitive& prim) {
+    // Area-weighted vertex normals, consistent with the winding (the front face).
+    prim.normals.assign(prim.positions.size(), glm::vec3(0.0f));
+    for (std::size_t k = 0; k < prim.indices.size(); k += 3) {
+      auto i0 = prim.indices[k], i1 = prim.indices[k + 1], i2 = prim.indices[k + 2];
+      glm::vec3 n = glm::cross(prim.positions[i1] - prim.positions[i0], prim.positions[i2] - prim.positions[i0]);
+      prim.normals[i0] += n;
+      prim.normals[i1] += n;
+      prim.normals[i2] += n;
+    }
+    ++out_.stats.computed_normals;
+  }
+
+  void load_cameras() {
+    for (std::size_t i = 0; i < m_.cameras.size(); ++i) {
+      const auto& c = m_.cameras[i];
+      CameraDef def;
+      def.name = c.name;
+      if (c.type == "perspective") {
+        def.yfov = float(c.perspective.yfov);
+        def.aspect_ratio = float(c.perspective.aspectRatio);
+        if (!(def.yfov > 0.0f && def.yfov < 3.14159f))
+          fail("camera " + std::to_string(i) + " ('" + c.name + "'): yfov " + std::to_string(def.yfov) + " out of (0, π)");
+      } else {
+        // Orthographic cameras cannot define view samples through a pinhole; keep the
+        // slot so node camera indices stay valid, and refuse it only if selected.
+        def.yfov = -1.0f;
+      }
+      out_.cameras.push_back(def);
+    }
+  }
+
+  void load_lights() {
+    for (std::size_t i = 0; i < m_.lights.size(); ++i) {
+      const auto& g = m_.lights[i];
+      std::string where = "KHR_lights_punctual light " + std::to_string(i) + " ('" + g.name + "')";
+      PunctualLight l;
+      l.name = g.name;
+      if (g.type == "point") l.type = LightType::Point;
+      else if (g.type == "spot") l.type = LightType::Spot;
+      else if (g.type == "directional") l.type = LightType::Directional;
+      else fail(where + ": unknown type '" + g.type + "'");
+      if (g.color.size() == 3) l.color = {g.color[0], g.color[1], g.color[2]};
+      l.intensity = float(g.intensity);
+      l.range = float(g.range);
+      l.inner_cone = float(g.spot.innerConeAngle);
+      l.outer_cone = float(g.spot.outerConeAngle);
+      if (!finite(l.color) || !std::isfinite(l.intensity) || l.intensity < 0)
+        fail(where + ": intensity and colour must be finite and non-negative");
+      if (l.type == LightType::Spot && !(l.inner_cone >= 0 && l.inner_cone < l.outer_cone && l.outer_cone <= 1.5708f))
+        fail(where + ": needs 0 <= innerConeAngle < outerConeAngle <= π/2");
+      out_.lights.push_back(l);
+    }
+  }
+
+  void load_nodes() {
+    out_.nodes.resize(m_.nodes.size());
+    for (std::size_t i = 0; i < m_.nodes.size(); ++i) {
+      const auto& g = m_.nodes[i];
+      Node& n = out_.nodes[i];
+      std::string where = "node " + std::to_string(i) + " ('" + g.name + "')";
+      n.name = g.name.empty() ? "node" + std::to_string(i) : g.name;
+      n.mesh = g.mesh;
+      n.camera = g.camera;
+      if (n.mesh >= int(out_.meshes.size())) fail(where + ": mesh " + std::to_string(n.mesh) + " does not exist");
+      if (n.camera >= int(out_.cameras.size())) fail(where + ": camera " + std::to_string(n.camera) + " does not exist");
+      if (auto it = g.extensions.find("KHR_lights_punctual"); it != g.extensions.end()) {
+        n.light = int(number(it->second, "light", -1));
+        if (n.light < 0 || n.light >= int(out_.lights.size()))
+          fail(where + ": KHR_lights_punctual light " + std::to_string(n.light) + " does not exist");
+      }
+      if (g.matrix.size() == 16) {
+        n.has_matrix = true;
+        for (int k = 0; k < 16; ++k) n.matrix[k / 4][k % 4] = float(g.matrix[k]);  // column-major, like glm
+      } else if (!g.matrix.empty()) {
+        fail(where + ": matrix must have 16 numbers");
+      }
+      if (g.translation.size() == 3) n.translation = {g.translation[0], g.translation[1], g.translation[2]};
+      if (g.rotation.size() == 4) n.rotation = glm::quat(float(g.rotation[3]), float(g.rotation[0]), float(g.rotation[1]), float(g.rotation[2]));
+      if (g.scale.size() == 3) n.scale = {g.scale[0], g.scale[1], g.scale[2]};
+      if (!finite(n.translation) || !finite(n.scale) || !std::isfinite(glm::length(n.rotation)))
+        fail(where + ": non-finite transform");
+      for (int child : g.children) {
+        if (child < 0 || child >= int(m_.nodes.size())) fail(where + ": child " + std::to_string(child) + " does not exist");
+        if (out_.nodes[child].parent >= 0) fail("node " + std::to_string(child) + " has more than one parent");
+        out_.nodes[child].parent = int(i);
+        n.children.push_back(child);
+      }
+    }
+    int scene = m_.defaultScene >= 0 ? m_.defaultScene : 0;
+    if (m_.scenes.empty()) {
+      for (std::size_t i = 0; i < out_.nodes.size(); ++i)
+        if (out_.nodes[i].parent < 0) out_.roots.push_back(int(i));
+    } else {
+      if (scene >= int(m_.scenes.size())) fail("default scene " + std::to_string(scene) + " does not exist");
+      for (int r : m_.scenes[scene].nodes) {
+        if (r < 0 || r >= int(out_.nodes.size())) fail("scene " + std::to_string(scene) + ": node " + std::to_string(r) + " does not exist");
+        out_.roots.push_back(r);
+      }
+    }
+    // Mark reachable nodes; a cycle would recurse forever, so bound the depth.
+    std::function<void(int, int)> mark = [&](int node, int depth) {
+      if (depth > int(out_.nodes.size())) fail("node hierarchy has a cycle through node " + std::to_string(node));
+      out_.nodes[node].in_scene = true;
+      for (int c : out_.nodes[node].children) mark(c, depth + 1);
+    };
+    for (int r : out_.roots) mark(r, 0);
+  }
+
+  void load_animations() {
+    for (std::size_t ai = 0; ai < m_.animations.size(); ++ai) {
+      const auto& ga = m_.animations[ai];
+      Animation anim;
+      anim.name = ga.name;
+      for (std::size_t ci = 0; ci < ga.channels.size(); ++ci) {
+        const auto& gc = ga.channels[ci];
+        std::string where = "animation " + std::to_string(ai) + " ('" + ga.name + "') channel " + std::to_string(ci);
+        if (gc.target_path == "weights") continue;  // morph targets are not supported: no effect on rigid TRS
+        if (gc.sampler < 0 || gc.sampler >= int(ga.samplers.size())) fail(where + ": sampler does not exist");
+        if (gc.target_node < 0 || gc.target_node >= int(out_.nodes.size())) fail(where + ": target node does not exist");
+        const auto& gs = ga.samplers[gc.sampler];
+        AnimationChannel ch;
+        ch.node = gc.target_node;
+        int comps = 3;
+        if (gc.target_path == "translation") ch.path = AnimatedPath::Translation;
+        else if (gc.target_path == "rotation") { ch.path = AnimatedPath::Rotation; comps = 4; }
+        else if (gc.target_path == "scale") ch.path = AnimatedPath::Scale;
+        else fail(where + ": unknown target path '" + gc.target_path + "'");
+        if (gs.interpolation == "STEP") ch.interpolation = Interpolation::Step;
+        else if (gs.interpolation == "LINEAR" || gs.interpolation.empty()) ch.interpolation = Interpolation::Linear;
+        else if (gs.interpolation == "CUBICSPLINE") ch.interpolation = Interpolation::CubicSpline;
+        else fail(where + ": unknown interpolation '" + gs.interpolation + "'");
+        ch.times = read_floats(gs.input, 1, where + " input");
+        if (ch.times.empty()) fail(where + ": no keyframes");
+        for (std::size_t k = 0; k < ch.times.size(); ++k) {
+          if (!std::isfinite(ch.times[k]) || (k && ch.times[k] <= ch.times[k - 1]))
+            fail(where + ": keyframe times must be finite and strictly increasing (key " + std::to_string(k) + ")");
+        }
+        auto values = read_floats(gs.output, comps, where + " output");
+        std::size_t per_key = ch.interpolation == Interpolation::CubicSpline ? 3 : 1;
+        if (values.size() != ch.times.size() * per_key * comps)
+          fail(where + ": output has " + std::to_string(values.size() / comps) + " values for " +
+               std::to_string(ch.times.size()) + " keys");
+        for (std::size_t k = 0; k < values.size() / comps; ++k) {
+          glm::vec4 v(0.0f);
+          for (int c = 0; c < comps; ++c) v[c] = values[k * comps + c];
+          if (!std::isfinite(v.x + v.y + v.z + v.w)) fail(where + ": non-finite keyframe value");
+          ch.values.push_back(v);
+        }
+        anim.duration = std::max(anim.duration, ch.times.back());
+        anim.channels.push_back(std::move(ch));
+      }
+      out_.animations.push_back(std::move(anim));
+    }
+  }
+
+  void build_shapes() {
+    // Depth-first from the roots, so shape ids follow the scene order and are stable.
+    std::function<void(int)> visit = [&](int node) {
+      const Node& n = out_.nodes[node];
+      if (n.mesh >= 0) {
+        const Mesh& mesh = out_.meshes[n.mesh];
+        for (std::size_t p = 0; p < mesh.primitives.size(); ++p) {
+          if (mesh.primitives[p].indices.empty()) continue;
+          Shape s;
+          s.node = node;
+          s.mesh = n.mesh;
+          s.primitive = int(p);
+          s.material = mesh.primitives[p].material;
+          s.triangle_count = std::uint32_t(mesh.primitives[p].indices.size() / 3);
+          out_.shapes.push_back(s);
+        }
+      }
+      for (int c : n.children) visit(c);
+    };
+    for (int r : out_.roots) visit(r);
+    std::uint32_t first = 0;
+    for (auto& s : out_.shapes) {
+      s.first_triangle = first;
+      first += s.triangle_count;
+    }
+  }
+
+  const tinygltf::Model& m_;
+  std::string path_;
+  SceneAsset& out_;
+  std::size_t skipped_non_triangle_ = 0;
+};
+
+}  // namespace
+
+SceneAsset SceneAsset::load(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (auto& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  {
+    // Sniff the first bytes: a container file or an image handed in by mistake must get
+    // a clear message, not a JSON parser's complaint.
+    std::ifstream probe(path, std::ios::binary);
+    if (!probe) throw InputError(path, "cannot be opened for reading");
+    char head[4] = {};
+    probe.read(head, 4);
+    bool glb = std::memcmp(head, "glTF", 4) == 0;
+    std::size_t got = std::size_t(probe.gcount());
+    std::size_t first = 0;
+    while (first < got && std::isspace(static_cast<unsigned char>(head[first]))) ++first;
+    bool json = first < got && head[first] == '{';
+    if (!glb && !json) throw InputError(path, "not a glTF file (neither glTF JSON nor a GLB container)");
+    if (glb != (ext == ".glb") && ext != ".gltf" && ext != ".glb")
+      throw InputError(path, "not a glTF file (expected a .gltf or .glb name)");
+    ext = glb ? ".glb" : ".gltf";
+  }
+  tinygltf::TinyGLTF gltf;
+  gltf.SetImageLoader(&decode_image_with_oiio, nullptr);
+  tinygltf::Model model;
+  std::string err, warning;
+  bool ok = ext == ".glb" ? gltf.LoadBinaryFromFile(&model, &err, &warning, path)
+                          : gltf.LoadASCIIFromFile(&model, &err, &warning, path);
+  if (!ok) {
+    while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
+    for (auto& c : err)
+      if (c == '\n') c = ';';
+    throw InputError(path, "glTF does not load: " + (err.empty() ? std::string("unknown tinygltf error") : err));
+  }
+  SceneAsset asset;
+  asset.path = path;
+  asset.content_hash = hash_file(path);
+  Loader(model, path, asset).run();
+  if (asset.stats.degenerate_triangles)
+    warn(path + ": " + std::to_string(asset.stats.degenerate_triangles) +
+         " degenerate or non-finite triangles skipped");
+  return asset;
+}
+
+}  // namespace icheat

@@ -1,0 +1,94 @@
+// BRDF evaluation and texture lookup.
+#include "scene/material.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace icheat {
+
+namespace {
+constexpr float kPi = 3.14159265358979323846f;
+int wrap(int i, int n) {
+  int r = i % n;
+  return r < 0 ? r + n : r;
+}
+}  // namespace
+
+glm::vec3 Texture::sample(glm::vec2 uv) const {
+  if (width <= 0 || height <= 0) return glm::vec3(1.0f);
+  float x = uv.x * float(width) - 0.5f, y = uv.y * float(height) - 0.5f;
+  float fx = std::floor(x), fy = std::floor(y);
+  float tx = x - fx, ty = y - fy;
+  int x0 = wrap(int(fx), width), y0 = wrap(int(fy), height);
+  int x1 = wrap(int(fx) + 1, width), y1 = wrap(int(fy) + 1, height);
+  auto at = [&](int xi, int yi) { return texels[std::size_t(yi) * width + xi]; };
+  return glm::mix(glm::mix(at(x0, y0), at(x1, y0), tx), glm::mix(at(x0, y1), at(x1, y1), tx), ty);
+}
+
+float srgb_to_linear(float v) {
+  return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+float linear_to_srgb(float v) {
+  v = std::clamp(v, 0.0f, 1.0f);
+  return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+}
+
+Bsdf resolve_bsdf(const Material& m, glm::vec3 texel) {
+  Bsdf b;
+  glm::vec3 base = m.base_color * texel;
+  b.metallic = std::clamp(m.metallic, 0.0f, 1.0f);
+  b.diffuse_color = base * (1.0f - b.metallic);
+  b.f0_dielectric = glm::min(glm::vec3(0.04f) * m.specular_color, glm::vec3(1.0f));
+  b.f0_metal = base;
+  b.specular_weight = std::clamp(m.specular_factor, 0.0f, 1.0f);
+  float r = std::clamp(m.roughness, 0.0f, 1.0f);
+  // α below ~1e-3 makes D a near-delta the estimators cannot sample stably; 0.02 ≈ mirror.
+  b.alpha = std::max(r * r, 0.02f * 0.02f);
+  return b;
+}
+
+float ggx_d(float n_dot_h, float alpha) {
+  if (n_dot_h <= 0.0f) return 0.0f;
+  float a2 = alpha * alpha;
+  float d = n_dot_h * n_dot_h * (a2 - 1.0f) + 1.0f;
+  return a2 / (kPi * d * d);
+}
+
+float smith_g1(float n_dot_v, float alpha) {
+  if (n_dot_v <= 0.0f) return 0.0f;
+  float a2 = alpha * alpha;
+  float c2 = n_dot_v * n_dot_v;
+  return 2.0f * n_dot_v / (n_dot_v + std::sqrt(a2 + (1.0f - a2) * c2));
+}
+
+glm::vec3 schlick_fresnel(glm::vec3 f0, float v_dot_h) {
+  float m = std::clamp(1.0f - v_dot_h, 0.0f, 1.0f);
+  float m2 = m * m;
+  return f0 + (glm::vec3(1.0f) - f0) * (m2 * m2 * m);
+}
+
+glm::vec3 Bsdf::eval(glm::vec3 n, glm::vec3 wo, glm::vec3 wi) const {
+  float n_dot_o = glm::dot(n, wo), n_dot_i = glm::dot(n, wi);
+  if (n_dot_o <= 0.0f || n_dot_i <= 0.0f) return glm::vec3(0.0f);
+  glm::vec3 diffuse = diffuse_color * (1.0f / kPi);
+  if (!has_specular()) return diffuse;
+  glm::vec3 h = glm::normalize(wo + wi);
+  float v_dot_h = std::max(glm::dot(wo, h), 0.0f);
+  float spec = ggx_d(glm::dot(n, h), alpha) * smith_g1(n_dot_o, alpha) * smith_g1(n_dot_i, alpha) /
+               (4.0f * n_dot_o * n_dot_i);
+  // glTF: material = mix(dielectric, metal, metallic) with dielectric = mix(diffuse,
+  // specular, specularFactor·F) and metal = F_metal·specular. diffuse_color already
+  // carries the (1 − metallic) factor.
+  glm::vec3 f_dielectric = specular_weight * schlick_fresnel(f0_dielectric, v_dot_h);
+  glm::vec3 f_metal = schlick_fresnel(f0_metal, v_dot_h);
+  return diffuse * (glm::vec3(1.0f) - f_dielectric) + ((1.0f - metallic) * f_dielectric + metallic * f_metal) * spec;
+}
+
+glm::vec3 Bsdf::diffuse_albedo() const {
+  // Cosine-weighted hemispherical mean of (1 − μ)^5 is 1/21.
+  glm::vec3 mean_f = f0_dielectric + (glm::vec3(1.0f) - f0_dielectric) * (1.0f / 21.0f);
+  return diffuse_color * (glm::vec3(1.0f) - specular_weight * mean_f);
+}
+
+}  // namespace icheat

@@ -1,0 +1,65 @@
+// glTF metallic-roughness materials (DESIGN §3) and the BRDF every integrator shares:
+// Lambert diffuse weighted by (1 − F) of the dielectric specular layer, GGX lobe with
+// α = roughness², F0 = mix(0.04·specularColor·specularFactor, baseColor, metallic).
+#pragma once
+
+#include <glm/glm.hpp>
+#include <string>
+#include <vector>
+
+namespace icheat {
+
+// Linear-light RGB texture, bilinear with repeat wrapping (the glTF default sampler).
+struct Texture {
+  std::string name;
+  int width = 0, height = 0;
+  std::vector<glm::vec3> texels;  // row 0 = top of the image (glTF uv (0,0) = top-left)
+  glm::vec3 sample(glm::vec2 uv) const;
+};
+
+struct Material {
+  std::string name;
+  glm::vec3 base_color{1.0f};
+  int base_color_texture = -1;  // index into SceneAsset::textures
+  int base_color_texcoord = 0;
+  float metallic = 1.0f;   // glTF defaults
+  float roughness = 1.0f;
+  float specular_factor = 1.0f;  // KHR_materials_specular
+  glm::vec3 specular_color{1.0f};
+  glm::vec3 emission{0.0f};  // emissiveFactor × emissiveStrength: radiance
+  bool double_sided = false;
+  bool emissive() const { return emission.x > 0 || emission.y > 0 || emission.z > 0; }
+};
+
+// A material resolved at one surface point (texture looked up).
+struct Bsdf {
+  glm::vec3 diffuse_color{0.0f};  // baseColor·(1 − metallic)
+  glm::vec3 f0_dielectric{0.04f};
+  glm::vec3 f0_metal{0.0f};        // baseColor
+  float metallic = 0.0f;
+  float specular_weight = 1.0f;  // specularFactor
+  float alpha = 1.0f;            // GGX α = roughness², clamped away from 0
+  bool has_specular() const { return specular_weight > 0.0f || metallic > 0.0f; }
+  // Whether the glossy lobe matters (DESIGN §3 "glossy"): roughness below ~0.6 with weight.
+  bool glossy() const { return has_specular() && alpha < 0.36f; }
+
+  // f_r(wo, wi) for unit vectors in the local frame where n = (0,0,1) is NOT assumed:
+  // the normal is passed explicitly. Zero when either direction is below the surface.
+  glm::vec3 eval(glm::vec3 n, glm::vec3 wo, glm::vec3 wi) const;
+  // Diffuse albedo of a gather sample (B(g) is treated as diffuse, DESIGN §3):
+  // diffuse colour weighted by the hemispherical mean of (1 − specularFactor·F).
+  glm::vec3 diffuse_albedo() const;
+};
+
+Bsdf resolve_bsdf(const Material& material, glm::vec3 base_color_texel);
+
+// GGX pieces shared by evaluation and sampling.
+float ggx_d(float n_dot_h, float alpha);
+float smith_g1(float n_dot_v, float alpha);
+glm::vec3 schlick_fresnel(glm::vec3 f0, float v_dot_h);
+
+inline float luminance(glm::vec3 c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+float srgb_to_linear(float v);
+float linear_to_srgb(float v);
+
+}  // namespace icheat

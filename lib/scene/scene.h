@@ -1,0 +1,206 @@
+// Scenes: a glTF asset loaded once (SceneAsset), evaluated at a frame into world-space
+// triangles, lights and an Embree BVH (SceneFrame). Units and light semantics: DESIGN §3.
+#pragma once
+
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "scene/material.h"
+
+namespace icheat {
+
+struct Ray {
+  glm::vec3 origin;
+  glm::vec3 direction;  // unit length
+};
+
+// Perspective pinhole camera. Looks down its local -z (glTF convention).
+struct Camera {
+  std::string name;
+  glm::mat4 camera_to_world{1.0f};
+  float yfov = 0.7f;          // radians, vertical
+  float aspect_ratio = 0.0f;  // 0: take it from the image resolution
+  // A ray through image position (px, py) in pixels, (0,0) the top-left corner.
+  Ray generate_ray(float px, float py, int width, int height) const;
+  glm::vec3 position() const { return glm::vec3(camera_to_world[3]); }
+  glm::vec3 forward() const { return -glm::normalize(glm::vec3(camera_to_world[2])); }
+};
+
+// A camera from the command line (--eye/--target/--up/--fov), DESIGN §7.
+Camera look_at_camera(glm::vec3 eye, glm::vec3 target, glm::vec3 up, float yfov_radians);
+
+enum class LightType { Point, Spot, Directional };
+
+struct PunctualLight {
+  std::string name;
+  LightType type = LightType::Point;
+  glm::vec3 color{1.0f};
+  float intensity = 1.0f;     // W/sr for point and spot, W/m² for directional
+  float range = 0.0f;         // 0 = infinite; glTF's recommended smooth window otherwise
+  float inner_cone = 0.0f;    // radians
+  float outer_cone = 0.7853982f;
+  // World space at the evaluated frame.
+  glm::vec3 position{0.0f};
+  glm::vec3 direction{0.0f, 0.0f, -1.0f};  // the direction light travels (node -z)
+};
+
+struct Node {
+  std::string name;
+  int parent = -1;
+  std::vector<int> children;
+  int mesh = -1, camera = -1, light = -1;
+  bool has_matrix = false;
+  glm::mat4 matrix{1.0f};
+  glm::vec3 translation{0.0f};
+  glm::quat rotation{1.0f, 0.0f, 0.0f, 0.0f};
+  glm::vec3 scale{1.0f};
+  bool in_scene = false;  // reachable from the default scene's roots
+};
+
+struct MeshPrimitive {
+  std::vector<glm::vec3> positions, normals;  // object space
+  std::vector<glm::vec2> texcoords0, texcoords1;
+  std::vector<std::uint32_t> indices;  // 3 per triangle; degenerate triangles removed at load
+  int material = -1;                   // -1: the glTF default material
+};
+
+struct Mesh {
+  std::string name;
+  std::vector<MeshPrimitive> primitives;
+};
+
+enum class Interpolation { Step, Linear, CubicSpline };
+enum class AnimatedPath { Translation, Rotation, Scale };
+
+struct AnimationChannel {
+  int node = -1;
+  AnimatedPath path = AnimatedPath::Translation;
+  Interpolation interpolation = Interpolation::Linear;
+  std::vector<float> times;
+  std::vector<glm::vec4> values;  // CUBICSPLINE: in-tangent, value, out-tangent per key
+};
+
+struct Animation {
+  std::string name;
+  std::vector<AnimationChannel> channels;
+  float duration = 0.0f;
+};
+
+struct CameraDef {
+  std::string name;
+  float yfov = 0.7f, aspect_ratio = 0.0f;
+};
+
+// One (mesh node, primitive) pair: the unit of geometry, materials and object ids.
+struct Shape {
+  int node = -1, mesh = -1, primitive = -1, material = -1;
+  std::uint32_t first_triangle = 0, triangle_count = 0;  // in SceneFrame's global arrays
+};
+
+struct LoadStats {
+  std::size_t degenerate_triangles = 0;
+  std::size_t computed_normals = 0;  // primitives whose normals were computed
+};
+
+class SceneAsset {
+ public:
+  // Loads .gltf (with .bin or data URIs) or .glb; InputError naming the file and the
+  // accessor, node or material on any malformed content.
+  static SceneAsset load(const std::string& path);
+
+  std::string path;
+  std::uint64_t content_hash = 0;  // of the glTF/glb file itself
+  std::vector<Node> nodes;
+  std::vector<int> roots;
+  std::vector<Mesh> meshes;
+  std::vector<Material> materials;  // index -1 maps to default_material
+  Material default_material;
+  std::vector<Texture> textures;
+  std::vector<CameraDef> cameras;
+  std::vector<PunctualLight> lights;  // definitions; positions filled in per frame
+  std::vector<Animation> animations;
+  std::vector<Shape> shapes;  // scene order (depth first), stable across frames
+  LoadStats stats;
+
+  const Material& material(int index) const { return index < 0 ? default_material : materials[index]; }
+  int find_node(const std::string& name) const;  // -1 if absent
+  // World transforms of every node at `time` seconds (all animations applied).
+  std::vector<glm::mat4> world_transforms(double time) const;
+  // Cameras in the scene: nodes that carry a camera, in node order.
+  std::vector<int> camera_nodes() const;
+  // The scene's camera `selector` (name or index; empty = first) at `time`.
+  std::optional<Camera> camera(const std::string& selector, double time) const;
+  std::size_t triangle_count() const;
+};
+
+struct EmissiveTriangle {
+  std::uint32_t triangle;  // global triangle index in SceneFrame
+  glm::vec3 radiance;      // emitted radiance of the front face (W/(m²·sr))
+  float area;
+  bool double_sided;
+};
+
+struct Hit {
+  float t = 0.0f;
+  std::uint32_t triangle = 0;
+  float b1 = 0.0f, b2 = 0.0f;  // barycentrics of vertices 1 and 2
+};
+
+// What a ray hit, ready for shading.
+struct SurfacePoint {
+  glm::vec3 position{0.0f};
+  glm::vec3 geometric_normal{0.0f};  // unit, by winding (front face)
+  glm::vec3 shading_normal{0.0f};    // unit, interpolated, same hemisphere as geometric
+  glm::vec2 uv{0.0f};
+  std::uint32_t triangle = 0;
+  int shape = -1;
+  int material = -1;
+  int node = -1;
+};
+
+class SceneFrame {
+ public:
+  SceneFrame(const SceneAsset& asset, double time);
+  ~SceneFrame();
+  SceneFrame(const SceneFrame&) = delete;
+  SceneFrame& operator=(const SceneFrame&) = delete;
+
+  const SceneAsset& asset() const { return *asset_; }
+  double time() const { return time_; }
+
+  std::optional<Hit> intersect(const Ray& ray, float tmin, float tmax) const;
+  bool occluded(glm::vec3 origin, glm::vec3 direction, float tmin, float tmax) const;
+  // Visibility between two surface points, offsetting both ends along their normals by a
+  // scale-relative epsilon so self-intersection never counts.
+  bool visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const;
+  SurfacePoint surface(std::uint32_t triangle, float b1, float b2) const;
+
+  // Global triangle arrays (world space at this frame).
+  std::vector<glm::vec3> positions;
+  std::vector<glm::vec3> normals;
+  std::vector<glm::vec2> texcoords;
+  std::vector<glm::uvec3> triangles;
+  std::vector<std::uint32_t> triangle_shape;
+  std::vector<PunctualLight> lights;
+  std::vector<EmissiveTriangle> emitters;
+  std::vector<float> emitter_cdf;  // by emitted power, last = 1
+  float emitter_power = 0.0f;       // Σ luminance(L)·area·π (one face)
+  glm::vec3 bounds_min{0.0f}, bounds_max{0.0f};
+  float scene_scale = 1.0f;  // bounding-box diagonal; epsilons are relative to it
+
+  // Picks an emitter by power from u ∈ [0,1); returns its index and probability.
+  std::pair<std::size_t, float> pick_emitter(float u) const;
+
+ private:
+  const SceneAsset* asset_;
+  double time_;
+  struct EmbreeState;
+  std::unique_ptr<EmbreeState> embree_;
+};
+
+}  // namespace icheat

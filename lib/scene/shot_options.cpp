@@ -1,0 +1,68 @@
+// Shot options: parsing and camera resolution.
+#include "scene/shot_options.h"
+
+#include <cmath>
+#include <regex>
+
+#include "core/error.h"
+
+namespace icheat {
+
+namespace {
+std::pair<int, int> parse_resolution(const std::string& text) {
+  static const std::regex pattern(R"(^([1-9][0-9]{0,4})x([1-9][0-9]{0,4})$)");
+  std::smatch m;
+  if (!std::regex_match(text, m, pattern)) throw UsageError("--res '" + text + "' is not WIDTHxHEIGHT (e.g. 320x240)");
+  int w = std::stoi(m[1]), h = std::stoi(m[2]);
+  if (w > 16384 || h > 16384) throw UsageError("--res '" + text + "' exceeds 16384 in a dimension");
+  return {w, h};
+}
+}  // namespace
+
+int ShotOptions::width() const { return parse_resolution(resolution).first; }
+int ShotOptions::height() const { return parse_resolution(resolution).second; }
+
+void add_shot_options(CLI::App& app, ShotOptions& o, const std::string& default_resolution) {
+  o.resolution = default_resolution;
+  app.add_option("--res", o.resolution, "image resolution WIDTHxHEIGHT")->capture_default_str();
+  app.add_option("--camera", o.camera, "scene camera by node/camera name or index (default: the first)");
+  app.add_option("--eye", o.eye, "command-line camera position X Y Z (with --target)")->expected(3);
+  app.add_option("--target", o.target, "command-line camera look-at point X Y Z (with --eye)")->expected(3);
+  app.add_option("--up", o.up, "command-line camera up vector X Y Z")->expected(3)->capture_default_str();
+  app.add_option("--fov", o.fov_degrees, "command-line camera vertical field of view, degrees")
+      ->check(CLI::Range(1.0f, 179.0f))
+      ->capture_default_str();
+  app.add_option("--frame", o.frame, "frame number; scene time is frame / fps")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--fps", o.fps, "frames per second of the shot")->check(CLI::PositiveNumber)->capture_default_str();
+}
+
+void validate_shot_options(const ShotOptions& o) {
+  parse_resolution(o.resolution);
+  if (o.eye.empty() != o.target.empty()) throw UsageError("--eye and --target go together");
+  if (!o.eye.empty() && !o.camera.empty()) throw UsageError("--camera cannot be combined with --eye/--target");
+}
+
+Camera resolve_camera(const SceneAsset& asset, const SceneFrame& frame, const ShotOptions& o) {
+  validate_shot_options(o);
+  constexpr float kDegrees = 3.14159265358979f / 180.0f;
+  if (!o.eye.empty()) {
+    return look_at_camera({o.eye[0], o.eye[1], o.eye[2]}, {o.target[0], o.target[1], o.target[2]},
+                          {o.up[0], o.up[1], o.up[2]}, o.fov_degrees * kDegrees);
+  }
+  if (auto camera = asset.camera(o.camera, o.time())) return *camera;
+  // No camera in the file (e.g. Blender exports of a camera-less node): frame the
+  // bounding box from +z, so the tool still renders something sensible.
+  glm::vec3 centre = 0.5f * (frame.bounds_min + frame.bounds_max);
+  glm::vec3 extent = frame.bounds_max - frame.bounds_min;
+  float yfov = o.fov_degrees * kDegrees;
+  float aspect = float(o.width()) / float(o.height());
+  float half = 0.5f * std::max(extent.y, extent.x / aspect);
+  float distance = half / std::tan(0.5f * yfov) + 0.5f * extent.z;
+  glm::vec3 eye = centre + glm::vec3(0.0f, 0.0f, distance * 1.05f);
+  warn(asset.path + ": has no camera; using one fitted to the scene bounds, looking down -z from (" +
+       std::to_string(eye.x) + ", " + std::to_string(eye.y) + ", " + std::to_string(eye.z) +
+       "); choose one with --eye/--target");
+  return look_at_camera(eye, centre, {0.0f, 1.0f, 0.0f}, yfov);
+}
+
+}  // namespace icheat

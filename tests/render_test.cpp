@@ -1,0 +1,137 @@
+// Renderer accuracy against analytic references (DESIGN §10) and determinism.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "render/render.h"
+#include "scene/scene.h"
+
+using namespace icheat;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string scene_dir(const std::string& name) { return std::string(ICHEAT_SOURCE_DIR) + "/tests/scenes/" + name; }
+
+nlohmann::json analytic(const std::string& name) {
+  std::ifstream in(scene_dir(name) + "/expected.json");
+  return nlohmann::json::parse(in)["analytic"];
+}
+
+RenderResult render_scene(const std::string& file, int w, int h, RenderOptions o) {
+  SceneAsset a = SceneAsset::load(file);
+  SceneFrame f(a, 0.0);
+  Camera c = *a.camera("", 0.0);
+  return render(f, c, w, h, o);
+}
+
+double mean_luminance(const std::vector<glm::vec3>& v) {
+  double s = 0;
+  for (auto& p : v) s += (p.x + p.y + p.z) / 3.0;
+  return s / double(v.size());
+}
+
+glm::vec3 centre(const RenderResult& r) { return r.beauty[std::size_t(r.height / 2) * r.width + r.width / 2]; }
+
+}  // namespace
+
+TEST(DirectLighting, PointLightAbovePlaneGivesRhoOverPiTimesIOverH2) {
+  auto ref = analytic("point_plane");
+  double rho = ref["albedo"], intensity = ref["I"], h = ref["h"];
+  RenderOptions o;
+  o.integrator = Integrator::Direct;
+  auto r = render_scene(scene_dir("point_plane") + "/point_plane.gltf", 33, 33, o);
+  double expected = rho / kPi * intensity / (h * h);
+  EXPECT_NEAR(centre(r).x, expected, 1e-3 * expected);
+  EXPECT_NEAR(centre(r).z, expected, 1e-3 * expected);
+}
+
+TEST(DirectLighting, DirectionalLightGivesRhoOverPiTimesECosTheta) {
+  auto ref = analytic("directional_plane");
+  double rho = ref["albedo"], e = ref["E"], theta = ref["theta_degrees"].get<double>() * kPi / 180.0;
+  RenderOptions o;
+  o.integrator = Integrator::Direct;
+  auto r = render_scene(scene_dir("directional_plane") + "/directional_plane.glb", 33, 33, o);
+  double expected = rho / kPi * e * std::cos(theta);
+  EXPECT_NEAR(centre(r).y, expected, 1e-3 * expected);
+}
+
+TEST(PathTracer, WhiteFurnaceMatchesGeometricSeriesPerBounceCount) {
+  auto ref = analytic("furnace");
+  std::string file = scene_dir("furnace") + "/furnace.gltf";
+  for (auto [bounces, expected] : {std::pair{0, 1.5}, {1, 1.75}, {-1, 2.0}}) {
+    RenderOptions o;
+    o.spp = 32;
+    o.max_bounces = bounces;
+    auto r = render_scene(file, 24, 24, o);
+    double mean = mean_luminance(r.beauty);
+    EXPECT_NEAR(mean, expected, 0.005 * expected) << "max_bounces " << bounces;
+    EXPECT_EQ(r.nonfinite_samples, 0u);
+  }
+  EXPECT_DOUBLE_EQ(ref["radiance_infinite_bounces"].get<double>(), 2.0);
+}
+
+TEST(PathTracer, ReceiverUnderEmittingDiskMatchesLambertFormula) {
+  auto ref = analytic("disk");
+  double rho = ref["albedo"], radius = ref["R"], h = ref["h"], radiance = ref["L"];
+  double e = kPi * radiance * radius * radius / (radius * radius + h * h);
+  RenderOptions o;
+  o.spp = 1024;
+  o.max_bounces = 0;
+  auto r = render_scene(scene_dir("disk") + "/disk.gltf", 9, 9, o);
+  // The centre 3x3 pixels see the receiver within 2 mm of the axis under the disk.
+  double sum = 0;
+  for (int y = 3; y < 6; ++y)
+    for (int x = 3; x < 6; ++x) sum += r.beauty[std::size_t(y) * 9 + x].y;
+  double expected = rho / kPi * e;
+  // The 128-gon inscribed in the disk has 0.03% less area: inside the 1% bound.
+  EXPECT_NEAR(sum / 9, expected, 0.01 * expected);
+}
+
+TEST(PathTracer, GgxLobeConservesEnergyUnderUniformEnclosure) {
+  // Reflected radiance of a white metal ball in a radiance-1 enclosure is the lobe's
+  // directional albedo: at most 1, and close to 1 for a smooth lobe.
+  std::map<int, double> albedo;
+  for (int r100 : {10, 50, 100}) {
+    char name[64];
+    std::snprintf(name, sizeof name, "glossy_furnace_r%03d", r100);
+    RenderOptions o;
+    o.spp = 64;
+    o.max_bounces = 0;
+    auto r = render_scene(scene_dir(name) + "/" + name + ".gltf", 16, 16, o);
+    // The centre 4x4 pixels see the ball (it fills most of the view).
+    double sum = 0;
+    for (int y = 6; y < 10; ++y)
+      for (int x = 6; x < 10; ++x) sum += r.beauty[std::size_t(y) * 16 + x].x;
+    albedo[r100] = sum / 16;
+    EXPECT_LE(albedo[r100], 1.0 + 0.01) << name;
+    RecordProperty(name, std::to_string(albedo[r100]));
+    std::printf("GGX directional albedo near normal incidence, roughness %.2f: %.4f\n", r100 / 100.0, albedo[r100]);
+  }
+  EXPECT_GT(albedo[10], 0.97);
+  EXPECT_GE(albedo[10], albedo[100]);
+}
+
+TEST(Determinism, SameBytesForOneAndTwoThreads) {
+  std::string file = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/cornell.gltf";
+  RenderOptions o;
+  o.spp = 2;
+  RenderResult one, two;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = render_scene(file, 64, 48, o);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = render_scene(file, 64, 48, o);
+  }
+  ASSERT_EQ(one.beauty.size(), two.beauty.size());
+  EXPECT_EQ(std::memcmp(one.beauty.data(), two.beauty.data(), one.beauty.size() * sizeof(glm::vec3)), 0);
+  EXPECT_EQ(std::memcmp(one.indirect.data(), two.indirect.data(), one.indirect.size() * sizeof(glm::vec3)), 0);
+}
