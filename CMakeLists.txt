@@ -27,9 +27,12 @@ function(add_tool name)
   set(ICHEAT_TOOLS ${ICHEAT_TOOLS} PARENT_SCOPE)
 endfunction()
 
-set(ICHEAT_TOOLS)
+# An empty value, not set(ICHEAT_TOOLS): unsetting would expose the cached list of the
+# previous configure and every re-configure would append the tools again.
+set(ICHEAT_TOOLS "")
 add_tool(inspect)
 add_tool(render-final)
+add_tool(precompute-transport)
 set(ICHEAT_TOOLS ${ICHEAT_TOOLS} CACHE INTERNAL "all tools")
 
 add_subdirectory(tests)

@@ -2,6 +2,7 @@
 #include "core/cli.h"
 
 #include <tbb/global_control.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -11,6 +12,7 @@
 #include <iostream>
 #include <memory>
 #include <new>
+#include <sstream>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
@@ -66,8 +68,35 @@ CLI::Option* Tool::add_output(std::string& path, const std::string& description,
   return option;
 }
 
+std::string Tool::command_line_without(const std::vector<std::string>& options) const {
+  std::string out;
+  std::istringstream words(command_line_);
+  std::string word;
+  while (words >> word) {
+    bool drop = false;
+    for (const auto& o : options) {
+      if (word == o) {
+        std::string value;
+        words >> value;
+        drop = true;
+      } else if (word.rfind(o + "=", 0) == 0) {
+        drop = true;
+      }
+    }
+    if (drop) continue;
+    if (!out.empty()) out += ' ';
+    out += word;
+  }
+  return out;
+}
+
 void Tool::emit_json(const nlohmann::json& summary) const {
-  if (json_) std::cout << summary.dump(2) << std::endl;
+  if (!json_) return;
+  // Peak resident memory of the whole run, for benchmarks (DESIGN: time, error, size, memory).
+  nlohmann::json out = summary;
+  struct rusage usage {};
+  if (getrusage(RUSAGE_SELF, &usage) == 0) out["peak_memory_mib"] = double(usage.ru_maxrss) / 1024.0;
+  std::cout << out.dump(2) << std::endl;
 }
 
 void Tool::info(const std::string& line) const {

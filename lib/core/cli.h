@@ -36,6 +36,9 @@ class Tool {
   const std::string& name() const { return name_; }
   // The command line as given, for file headers and EXR metadata.
   const std::string& command_line() const { return command_line_; }
+  // The command line without the given options and their values (e.g. "--rows", "-o"):
+  // for headers that must not depend on how a job was split or where it was written.
+  std::string command_line_without(const std::vector<std::string>& options_with_values) const;
 
   // Prints the machine-readable summary on stdout when --json was given.
   void emit_json(const nlohmann::json& summary) const;

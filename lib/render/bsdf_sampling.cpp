@@ -82,4 +82,38 @@ BsdfSample sample_bsdf(const Bsdf& bsdf, glm::vec3 n, glm::vec3 wo, float u_lobe
   return s;
 }
 
+AlbedoTable directional_albedo(const Bsdf& bsdf) {
+  AlbedoTable table;
+  if (!bsdf.has_specular()) {
+    table.a.fill(bsdf.diffuse_color);
+    return table;
+  }
+  // Both lobes sampled on a fixed 16×16 stratified pattern each, combined with the
+  // multi-sample balance heuristic: deterministic, and good for sharp and broad lobes.
+  constexpr int kSide = 16;
+  glm::vec3 n(0.0f, 0.0f, 1.0f);
+  for (int k = 0; k < AlbedoTable::kNodes; ++k) {
+    float mu = std::max(0.02f, float(k) / float(AlbedoTable::kNodes - 1));
+    glm::vec3 wo(std::sqrt(std::max(0.0f, 1.0f - mu * mu)), 0.0f, mu);
+    float ps = specular_probability(bsdf, mu);
+    bool lobe_active[2] = {ps > 0.0f, ps < 1.0f};  // specular, diffuse
+    glm::dvec3 sum(0.0);
+    for (int lobe = 0; lobe < 2; ++lobe) {
+      if (!lobe_active[lobe]) continue;
+      for (int i = 0; i < kSide; ++i)
+        for (int j = 0; j < kSide; ++j) {
+          float u1 = (float(i) + 0.5f) / kSide, u2 = (float(j) + 0.5f) / kSide;
+          BsdfSample s = sample_bsdf(bsdf, n, wo, lobe == 0 ? 0.0f : 0.99999f, u1, u2);
+          if (!(s.pdf > 0)) continue;
+          double pdf_d = lobe_active[1] ? double(s.wi.z) / kPi : 0.0;
+          double pdf_s = lobe_active[0] ? double(vndf_pdf(bsdf, n, wo, s.wi)) : 0.0;
+          double denominator = double(kSide * kSide) * (pdf_d + pdf_s);
+          if (denominator > 0) sum += glm::dvec3(s.f * s.wi.z) / denominator;
+        }
+    }
+    table.a[k] = glm::min(glm::vec3(sum), glm::vec3(1.0f));
+  }
+  return table;
+}
+
 }  // namespace icheat

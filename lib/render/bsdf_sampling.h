@@ -19,6 +19,10 @@ BsdfSample sample_bsdf(const Bsdf& bsdf, glm::vec3 n, glm::vec3 wo, float u_lobe
 // The density sample_bsdf has for wi (for multiple importance sampling).
 float bsdf_pdf(const Bsdf& bsdf, glm::vec3 n, glm::vec3 wo, glm::vec3 wi);
 
+// The directional albedo table of a BRDF, by importance sampling with a fixed stratified
+// pattern (deterministic). Exact ρ for a pure Lambert lobe.
+AlbedoTable directional_albedo(const Bsdf& bsdf);
+
 // An orthonormal basis with n as its third axis (Duff et al. 2017).
 void orthonormal_basis(glm::vec3 n, glm::vec3& t, glm::vec3& b);
 

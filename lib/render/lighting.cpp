@@ -94,39 +94,9 @@ float emitter_pdf_area(const SceneFrame& frame, std::uint32_t triangle) {
 }
 
 glm::vec3 direct_lighting(const SceneFrame& frame, const ShadingPoint& p, Rng& rng, const DirectOptions& options) {
-  glm::vec3 total(0.0f);
-  glm::vec3 x = p.surface.position;
-  if (options.include_punctual) {
-    for (const auto& light : frame.lights) {
-      PunctualIncidence inc = punctual_incidence(frame, light, x, p.ng);
-      if (inc.radiance == glm::vec3(0.0f)) continue;
-      total += p.bsdf.eval(p.n, p.wo, inc.wi) * inc.radiance * std::max(0.0f, glm::dot(p.n, inc.wi));
-    }
-  }
-  if (options.include_emitters && !frame.emitters.empty() && options.emitter_samples > 0) {
-    glm::vec3 sum(0.0f);
-    for (int k = 0; k < options.emitter_samples; ++k) {
-      // Stratify the pick across the samples of this call.
-      float u_pick = (float(k) + rng.next_float()) / float(options.emitter_samples);
-      EmitterSample s = sample_emitter(frame, u_pick, rng.next_float(), rng.next_float());
-      glm::vec3 d = s.position - x;
-      float r2 = glm::dot(d, d);
-      if (!(r2 > 0)) continue;
-      float r = std::sqrt(r2);
-      glm::vec3 wi = d / r;
-      float cos_x = glm::dot(p.ng, wi);
-      float cos_e = -glm::dot(s.normal, wi);
-      const EmissiveTriangle& e = frame.emitters[s.emitter];
-      if (cos_x <= 0) continue;
-      if (cos_e <= 0 && !e.double_sided) continue;
-      cos_e = std::abs(cos_e);
-      if (!frame.visible(x, p.ng, s.position, s.normal)) continue;
-      glm::vec3 f = p.bsdf.eval(p.n, p.wo, wi);
-      sum += f * s.radiance * (std::max(0.0f, glm::dot(p.n, wi)) * cos_e / (r2 * s.pdf_area));
-    }
-    total += sum / float(options.emitter_samples);
-  }
-  return total;
+  return direct_lighting_with(frame, p.surface.position, p.ng, rng, options, [&](glm::vec3 wi) {
+    return p.bsdf.eval(p.n, p.wo, wi) * std::max(0.0f, glm::dot(p.n, wi));
+  });
 }
 
 }  // namespace icheat

@@ -2,6 +2,7 @@
 // (area sampling by power), the next-event estimation every integrator shares.
 #pragma once
 
+#include <cmath>
 #include <glm/glm.hpp>
 
 #include "core/rng.h"
@@ -50,8 +51,44 @@ struct DirectOptions {
   bool include_emitters = true;
 };
 
+// Direct light reflected at x: Σ over punctual lights and `emitter_samples` area-light
+// samples of reflect(wi)·Li, where reflect(wi) = f_r(wi)·cosθ_i is supplied by the
+// caller (a full BRDF at view samples, a diffuse-equivalent lobe at gather samples).
+template <class Reflect>
+glm::vec3 direct_lighting_with(const SceneFrame& frame, glm::vec3 x, glm::vec3 ng, Rng& rng, const DirectOptions& options,
+                               const Reflect& reflect) {
+  glm::vec3 total(0.0f);
+  if (options.include_punctual) {
+    for (const auto& light : frame.lights) {
+      PunctualIncidence inc = punctual_incidence(frame, light, x, ng);
+      if (inc.radiance == glm::vec3(0.0f)) continue;
+      total += reflect(inc.wi) * inc.radiance;
+    }
+  }
+  if (options.include_emitters && !frame.emitters.empty() && options.emitter_samples > 0) {
+    glm::vec3 sum(0.0f);
+    for (int k = 0; k < options.emitter_samples; ++k) {
+      // Stratify the pick across the samples of this call.
+      float u_pick = (float(k) + rng.next_float()) / float(options.emitter_samples);
+      float u1 = rng.next_float(), u2 = rng.next_float();
+      EmitterSample s = sample_emitter(frame, u_pick, u1, u2);
+      glm::vec3 d = s.position - x;
+      float r2 = glm::dot(d, d);
+      if (!(r2 > 0)) continue;
+      glm::vec3 wi = d / std::sqrt(r2);
+      float cos_e = -glm::dot(s.normal, wi);
+      if (glm::dot(ng, wi) <= 0) continue;
+      if (cos_e <= 0 && !frame.emitters[s.emitter].double_sided) continue;
+      if (!frame.visible(x, ng, s.position, s.normal)) continue;
+      sum += reflect(wi) * s.radiance * (std::abs(cos_e) / (r2 * s.pdf_area));
+    }
+    total += sum / float(options.emitter_samples);
+  }
+  return total;
+}
+
 // Outgoing radiance at p toward wo from direct light only, estimated with light
-// sampling alone (no MIS): used for previews and for B(g) of gather samples.
+// sampling alone (no MIS): the direct preview.
 glm::vec3 direct_lighting(const SceneFrame& frame, const ShadingPoint& p, Rng& rng, const DirectOptions& options);
 
 }  // namespace icheat

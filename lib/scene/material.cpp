@@ -85,6 +85,27 @@ glm::vec3 Bsdf::eval(glm::vec3 n, glm::vec3 wo, glm::vec3 wi) const {
   return diffuse * (glm::vec3(1.0f) - f_dielectric) + ((1.0f - metallic) * f_dielectric + metallic * f_metal) * spec;
 }
 
+glm::vec3 AlbedoTable::at(float mu) const {
+  float x = std::clamp(mu, 0.0f, 1.0f) * float(kNodes - 1);
+  int k = std::min(int(x), kNodes - 2);
+  float t = x - float(k);
+  return a[k] * (1.0f - t) + a[k + 1] * t;
+}
+
+glm::vec3 AlbedoTable::hemispherical() const {
+  // Exact for the piecewise-linear a(μ): 2∫ a(μ) μ dμ, segment by segment.
+  glm::vec3 sum(0.0f);
+  float h = 1.0f / float(kNodes - 1);
+  for (int k = 0; k + 1 < kNodes; ++k) {
+    float m0 = float(k) * h, m1 = float(k + 1) * h;
+    // ∫ over [m0,m1] of (a0 (m1−μ) + a1 (μ−m0))/h · μ dμ
+    float w0 = (m1 * (m1 * m1 - m0 * m0) / 2 - (m1 * m1 * m1 - m0 * m0 * m0) / 3) / h;
+    float w1 = ((m1 * m1 * m1 - m0 * m0 * m0) / 3 - m0 * (m1 * m1 - m0 * m0) / 2) / h;
+    sum += a[k] * w0 + a[k + 1] * w1;
+  }
+  return 2.0f * sum;
+}
+
 glm::vec3 Bsdf::diffuse_albedo() const {
   // Cosine-weighted hemispherical mean of (1 − μ)^5 is 1/21.
   glm::vec3 mean_f = f0_dielectric + (glm::vec3(1.0f) - f0_dielectric) * (1.0f / 21.0f);

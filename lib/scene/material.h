@@ -3,6 +3,7 @@
 // α = roughness², F0 = mix(0.04·specularColor·specularFactor, baseColor, metallic).
 #pragma once
 
+#include <array>
 #include <glm/glm.hpp>
 #include <string>
 #include <vector>
@@ -49,6 +50,17 @@ struct Bsdf {
   // Diffuse albedo of a gather sample (B(g) is treated as diffuse, DESIGN §3):
   // diffuse colour weighted by the hemispherical mean of (1 − specularFactor·F).
   glm::vec3 diffuse_albedo() const;
+};
+
+// Directional albedo a(μ) = ∫ f_r(ω, ω_i) cosθ_i dω_i for a direction ω at cosθ = μ (by
+// reciprocity also the fraction of light arriving from μ that leaves in all directions),
+// tabulated at μ = k/(N−1), linear in between. B(g) uses it to turn the full BRDF into
+// the energy-equivalent diffuse lobe a(μ_i)/π (DESIGN §3: B(g) is treated as diffuse).
+struct AlbedoTable {
+  static constexpr int kNodes = 8;
+  std::array<glm::vec3, kNodes> a{};
+  glm::vec3 at(float mu) const;
+  glm::vec3 hemispherical() const;  // 2∫ a(μ) μ dμ: the fraction of uniform light reflected
 };
 
 Bsdf resolve_bsdf(const Material& material, glm::vec3 base_color_texel);

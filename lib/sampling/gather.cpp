@@ -1,0 +1,260 @@
+// Gather set sampling, cluster ordering, evaluation at a frame, and file sections.
+#include "sampling/gather.h"
+
+#include <algorithm>
+#include <cstring>
+#include <cmath>
+#include <mutex>
+#include <numeric>
+#include <optional>
+
+#include "core/error.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "io/container.h"
+#include "render/bsdf_sampling.h"
+#include "render/lighting.h"
+
+namespace icheat {
+namespace {
+
+double triangle_area(const SceneFrame& f, std::uint32_t t) {
+  glm::dvec3 a = f.positions[f.triangles[t].x], b = f.positions[f.triangles[t].y], c = f.positions[f.triangles[t].z];
+  return 0.5 * glm::length(glm::cross(b - a, c - a));
+}
+
+void resize(GatherSet& s, std::size_t m) {
+  s.triangle.resize(m);
+  s.bary.resize(m);
+  s.position.resize(m);
+  s.normal.resize(m);
+  s.area.resize(m);
+  s.albedo.resize(m);
+  s.emission.resize(m);
+  s.node.resize(m);
+  s.material.resize(m);
+  s.reflectance.resize(m);
+  s.area_at_creation.resize(m);
+  s.triangle_area.resize(m);
+}
+
+// Fills the frame-dependent fields of sample j; `area` is set by the caller.
+ShadingPoint evaluate_sample(GatherSet& s, std::size_t j, const SceneFrame& f) {
+  SurfacePoint sp = f.surface(s.triangle[j], s.bary[j].x, s.bary[j].y);
+  // Gather samples are one-sided by winding: B(g) leaves the front face.
+  ShadingPoint p = make_shading_point(f, sp, sp.geometric_normal);
+  s.position[j] = sp.position;
+  s.normal[j] = p.n;
+  s.emission[j] = f.asset().material(sp.material).emission;
+  s.node[j] = sp.node;
+  s.material[j] = sp.material;
+  return p;
+}
+
+}  // namespace
+
+GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t seed) {
+  std::vector<std::optional<AlbedoTable>> per_material(frame.asset().materials.size() + 1);
+  std::mutex per_material_mutex;
+  auto untextured_reflectance = [&](int material, const Bsdf& bsdf) {
+    std::lock_guard<std::mutex> lock(per_material_mutex);
+    auto& slot = per_material[std::size_t(material + 1)];
+    if (!slot) slot = directional_albedo(bsdf);
+    return *slot;
+  };
+  if (m == 0) throw UsageError("the gather set needs at least one sample");
+  std::vector<double> cdf(frame.triangles.size());
+  double total = 0;
+  for (std::uint32_t t = 0; t < frame.triangles.size(); ++t) {
+    total += triangle_area(frame, t);
+    cdf[t] = total;
+  }
+  if (!(total > 0)) throw InputError(frame.asset().path, "has no surface area to place gather samples on");
+  GatherSet s;
+  resize(s, m);
+  s.time = frame.time();
+  s.total_area = total;
+  s.r_min = std::sqrt(total / double(m));
+  s.seed = seed;
+  parallel_chunks(m, 4096, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      Rng rng(seed ^ 0x6761746865727365ull, k);  // "gatherse": its own stream family
+      double u = (double(k) + rng.next_double()) / double(m) * total;
+      auto t = std::uint32_t(std::min<std::size_t>(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin(),
+                                                   cdf.size() - 1));
+      float su = std::sqrt(rng.next_float());
+      float b1 = 1.0f - su, b2 = rng.next_float() * su;
+      s.triangle[k] = t;
+      s.bary[k] = {b1, b2};
+      s.area[k] = s.area_at_creation[k] = float(total / double(m));
+      s.triangle_area[k] = float(triangle_area(frame, t));
+      ShadingPoint p = evaluate_sample(s, k, frame);
+      // Untextured materials share one table; textured ones vary per sample.
+      const Material& mat = frame.asset().material(p.surface.material);
+      s.reflectance[k] = mat.base_color_texture < 0 ? untextured_reflectance(p.surface.material, p.bsdf)
+                                                    : directional_albedo(p.bsdf);
+      s.albedo[k] = s.reflectance[k].hemispherical();
+    }
+  });
+  order_by_cluster_tree(s);
+  return s;
+}
+
+void evaluate_gather_set(GatherSet& s, const SceneFrame& frame) {
+  // ΔA_j scales with its triangle's area, so a deforming or scaled object keeps its
+  // share of the sampling density it had when the set was made.
+  for (std::size_t j = 0; j < s.size(); ++j) {
+    if (s.triangle[j] >= frame.triangles.size())
+      throw InputError(frame.asset().path, "gather sample " + std::to_string(j) + " names triangle " +
+                                               std::to_string(s.triangle[j]) + ", the scene has " +
+                                               std::to_string(frame.triangles.size()));
+    evaluate_sample(s, j, frame);
+    double now = triangle_area(frame, s.triangle[j]), then = s.triangle_area[j];
+    s.area[j] = float(double(s.area_at_creation[j]) * (then > 0 ? now / then : 0.0));
+  }
+  s.time = frame.time();
+}
+
+void order_by_cluster_tree(GatherSet& s) {
+  std::size_t m = s.size();
+  std::vector<std::uint32_t> order(m);
+  std::iota(order.begin(), order.end(), 0u);
+  // Iterative median split on the longest axis; ties by original index keep it deterministic.
+  struct Range { std::size_t lo, hi; };
+  std::vector<Range> stack = {{0, m}};
+  while (!stack.empty()) {
+    Range r = stack.back();
+    stack.pop_back();
+    if (r.hi - r.lo <= 1) continue;
+    glm::vec3 lo(INFINITY), hi(-INFINITY);
+    for (std::size_t k = r.lo; k < r.hi; ++k) {
+      lo = glm::min(lo, s.position[order[k]]);
+      hi = glm::max(hi, s.position[order[k]]);
+    }
+    glm::vec3 ext = hi - lo;
+    int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
+    std::size_t mid = r.lo + (r.hi - r.lo) / 2;
+    std::nth_element(order.begin() + std::ptrdiff_t(r.lo), order.begin() + std::ptrdiff_t(mid),
+                     order.begin() + std::ptrdiff_t(r.hi), [&](std::uint32_t a, std::uint32_t b) {
+                       float pa = s.position[a][axis], pb = s.position[b][axis];
+                       return pa < pb || (pa == pb && a < b);
+                     });
+    stack.push_back({r.lo, mid});
+    stack.push_back({mid, r.hi});
+  }
+  auto permute = [&](auto& v) {
+    auto copy = v;
+    for (std::size_t k = 0; k < m; ++k) v[k] = copy[order[k]];
+  };
+  permute(s.triangle);
+  permute(s.bary);
+  permute(s.position);
+  permute(s.normal);
+  permute(s.area);
+  permute(s.albedo);
+  permute(s.emission);
+  permute(s.node);
+  permute(s.material);
+  permute(s.reflectance);
+  permute(s.area_at_creation);
+  permute(s.triangle_area);
+}
+
+void add_gather_sections(ContainerWriter& w, const GatherSet& s) {
+  std::uint64_t m = s.size();
+  auto flat3 = [](const std::vector<glm::vec3>& v) {
+    return std::vector<float>(reinterpret_cast<const float*>(v.data()), reinterpret_cast<const float*>(v.data()) + 3 * v.size());
+  };
+  w.add("triangle", s.triangle);
+  w.add("bary", std::vector<float>(reinterpret_cast<const float*>(s.bary.data()),
+                                   reinterpret_cast<const float*>(s.bary.data()) + 2 * m),
+        {m, 2});
+  w.add("position", flat3(s.position), {m, 3});
+  w.add("normal", flat3(s.normal), {m, 3});
+  w.add("area", s.area);
+  w.add("area_at_creation", s.area_at_creation);
+  w.add("triangle_area", s.triangle_area);
+  w.add("albedo", flat3(s.albedo), {m, 3});
+  w.add("reflectance", std::vector<float>(reinterpret_cast<const float*>(s.reflectance.data()),
+                                          reinterpret_cast<const float*>(s.reflectance.data()) + m * 3 * AlbedoTable::kNodes),
+        {m, std::uint64_t(AlbedoTable::kNodes), 3});
+  w.add("emission", flat3(s.emission), {m, 3});
+  w.add("node", s.node);
+  w.add("material", s.material);
+  w.header()["count"] = m;
+  w.header()["total_area"] = s.total_area;
+  w.header()["r_min"] = s.r_min;
+  w.header()["time"] = s.time;
+  w.header()["seed"] = std::to_string(s.seed);
+}
+
+GatherSet read_gather_set(const Container& f) {
+  GatherSet s;
+  auto tri = f.view<std::uint32_t>("triangle", 1);
+  std::size_t m = tri.size();
+  auto need = [&](const char* name, std::size_t cols) {
+    const auto& info = f.section(name);
+    std::vector<std::uint64_t> want = cols ? std::vector<std::uint64_t>{m, cols} : std::vector<std::uint64_t>{m};
+    if (info.shape != want)
+      throw InputError(f.path(), std::string("section '") + name + "' does not have one entry per gather sample");
+  };
+  for (auto [name, cols] : {std::pair{"bary", 2}, {"position", 3}, {"normal", 3}, {"albedo", 3}, {"emission", 3},
+                            {"area", 0}, {"area_at_creation", 0}, {"triangle_area", 0}, {"node", 0}, {"material", 0}})
+    need(name, std::size_t(cols));
+  resize(s, m);
+  std::copy(tri.begin(), tri.end(), s.triangle.begin());
+  auto copy3 = [&](const char* name, std::vector<glm::vec3>& dst) {
+    auto v = f.view<float>(name, 2);
+    std::memcpy(dst.data(), v.data(), v.size() * sizeof(float));
+  };
+  const auto& refl = f.section("reflectance");
+  if (refl.shape != std::vector<std::uint64_t>{m, std::uint64_t(AlbedoTable::kNodes), 3})
+    throw InputError(f.path(), "section 'reflectance' is not [m, " + std::to_string(AlbedoTable::kNodes) + ", 3]");
+  auto rv = f.view<float>("reflectance", 3);
+  std::memcpy(s.reflectance.data(), rv.data(), rv.size() * sizeof(float));
+  auto b = f.view<float>("bary", 2);
+  std::memcpy(s.bary.data(), b.data(), b.size() * sizeof(float));
+  copy3("position", s.position);
+  copy3("normal", s.normal);
+  copy3("albedo", s.albedo);
+  copy3("emission", s.emission);
+  auto area = f.view<float>("area", 1);
+  std::copy(area.begin(), area.end(), s.area.begin());
+  auto created = f.view<float>("area_at_creation", 1);
+  std::copy(created.begin(), created.end(), s.area_at_creation.begin());
+  auto tri_area = f.view<float>("triangle_area", 1);
+  std::copy(tri_area.begin(), tri_area.end(), s.triangle_area.begin());
+  auto node = f.view<std::int32_t>("node", 1);
+  std::copy(node.begin(), node.end(), s.node.begin());
+  auto mat = f.view<std::int32_t>("material", 1);
+  std::copy(mat.begin(), mat.end(), s.material.begin());
+  s.total_area = f.header_field("total_area").get<double>();
+  s.r_min = f.header_field("r_min").get<double>();
+  s.time = f.header_field("time").get<double>();
+  s.seed = std::stoull(f.header_field("seed").get<std::string>());
+  for (std::size_t j = 0; j < m; ++j)
+    if (!(std::isfinite(s.area[j]) && s.area[j] >= 0))
+      throw InputError(f.path(), "gather sample " + std::to_string(j) + " has an invalid area");
+  return s;
+}
+
+std::vector<glm::vec3> gather_direct_radiance(const SceneFrame& frame, const GatherSet& s, int samples,
+                                              std::uint64_t seed) {
+  std::vector<glm::vec3> b(s.size());
+  parallel_chunks(s.size(), 1024, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t j = begin; j < end; ++j) {
+      Rng rng(seed ^ 0x42676174686572ull, j);
+      glm::vec3 n = s.normal[j];
+      const AlbedoTable& table = s.reflectance[j];
+      DirectOptions o;
+      o.emitter_samples = samples;
+      b[j] = direct_lighting_with(frame, s.position[j], n, rng, o, [&](glm::vec3 wi) {
+        float cos_i = std::max(0.0f, glm::dot(n, wi));
+        return table.at(cos_i) * (cos_i / 3.14159265358979f);
+      });
+    }
+  });
+  return b;
+}
+
+}  // namespace icheat

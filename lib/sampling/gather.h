@@ -1,0 +1,61 @@
+// The gather set (DESIGN §3, §5): m points stratified uniformly by area over every
+// surface, numbered in the leaf order of a binary cluster tree (median split on the
+// longest bounding-box axis), so the tree's Haar basis is a 1D Haar over the index.
+// Made once per shot; re-evaluated at any frame from the parametric locations.
+#pragma once
+
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <string>
+#include <vector>
+
+#include "scene/scene.h"
+
+namespace icheat {
+
+class Container;
+class ContainerWriter;
+
+struct GatherSet {
+  // Parametric location (stable across frames).
+  std::vector<std::uint32_t> triangle;  // global triangle index of the SceneAsset
+  std::vector<glm::vec2> bary;          // (b1, b2)
+  std::vector<float> area_at_creation;  // ΔA_j when the set was made
+  std::vector<float> triangle_area;     // its triangle's area then (ΔA follows it per frame)
+  // Evaluated at `time`.
+  std::vector<glm::vec3> position, normal;  // normal: front face by winding, shading-smooth
+  std::vector<float> area;                  // ΔA_j, m²
+  std::vector<AlbedoTable> reflectance;     // directional albedo a(μ) of the full BRDF (texture applied)
+  std::vector<glm::vec3> albedo, emission;  // hemispherical albedo of a(μ), emitted radiance
+  std::vector<std::int32_t> node, material;
+  double time = 0.0;
+  double total_area = 0.0;
+  double r_min = 0.0;  // the 1/r² clamp distance: one gather spacing, sqrt(total_area / m)
+  std::uint64_t seed = 0;
+
+  std::size_t size() const { return triangle.size(); }
+};
+
+// Samples m points over `frame` (stratified by area), orders them by the cluster tree.
+GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t seed);
+
+// Re-evaluates positions, normals, areas and materials of `set` at another frame of the
+// same scene (column j stays the same surface point).
+void evaluate_gather_set(GatherSet& set, const SceneFrame& frame);
+
+// Reorders samples in place into cluster-tree leaf order (balanced median splits).
+void order_by_cluster_tree(GatherSet& set);
+
+// Container I/O: kind "gather".
+void add_gather_sections(ContainerWriter& writer, const GatherSet& set);
+GatherSet read_gather_set(const Container& file);
+
+// B(g_j): direct light reflected by each gather sample, its own emission excluded, made
+// diffuse by energy (DESIGN §3): light arriving at cosθ_i leaves with radiance
+// a(cosθ_i)/π per unit irradiance, so B(g) carries all the energy the full BRDF
+// reflects, glossy part included, spread as a Lambertian lobe. `samples` shadow rays to
+// area lights per gather sample.
+std::vector<glm::vec3> gather_direct_radiance(const SceneFrame& frame, const GatherSet& set, int samples,
+                                              std::uint64_t seed);
+
+}  // namespace icheat

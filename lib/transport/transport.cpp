@@ -1,0 +1,282 @@
+// Transport rows: evaluation, wavelet compression, products and file sections.
+#include "transport/transport.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+
+#include "core/error.h"
+#include "core/hash.h"
+#include "core/parallel.h"
+#include "core/progress.h"
+#include "io/container.h"
+#include "render/lighting.h"
+#include "wavelet/haar.h"
+
+namespace icheat {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct RowCounters {
+  std::uint64_t rays = 0, visible = 0;
+};
+
+// Fills rows[c][j] with T_c(i, j) for one view sample; the only place T is defined.
+template <class Sink>
+void evaluate_row(const SceneFrame& frame, const ViewSample& view, const GatherSet& g, RowCounters& counters,
+                  const Sink& sink) {
+  ShadingPoint p = make_shading_point(frame, view.surface, view.wo);
+  glm::vec3 x = p.surface.position;
+  double r_min2 = g.r_min * g.r_min;
+  for (std::size_t j = 0; j < g.size(); ++j) {
+    glm::vec3 d = g.position[j] - x;
+    float r2 = glm::dot(d, d);
+    if (!(r2 > 0.0f)) continue;  // a gather sample exactly at the view sample: no direction
+    glm::vec3 wi = d / std::sqrt(r2);
+    float cos_i = glm::dot(p.n, wi);
+    if (cos_i <= 0.0f || glm::dot(p.ng, wi) <= 0.0f) continue;  // behind the receiver
+    float cos_j = -glm::dot(g.normal[j], wi);
+    if (cos_j <= 0.0f) continue;  // the gather sample faces away: B(g) leaves its front
+    glm::vec3 f = p.bsdf.eval(p.n, p.wo, wi);
+    if (f == glm::vec3(0.0f)) continue;
+    ++counters.rays;
+    if (!frame.visible(x, p.ng, g.position[j], g.normal[j])) continue;
+    ++counters.visible;
+    double geometry = double(cos_i) * double(cos_j) * double(g.area[j]) / std::max(double(r2), r_min2);
+    sink(j, glm::dvec3(f) * geometry);
+  }
+}
+
+}  // namespace
+
+std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& g) {
+  std::vector<glm::dvec3> row(g.size(), glm::dvec3(0.0));
+  RowCounters counters;
+  evaluate_row(frame, view, g, counters, [&](std::size_t j, glm::dvec3 t) { row[j] = t; });
+  return row;
+}
+
+TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
+                                const TransportOptions& o) {
+  std::size_t n = views.samples.size();
+  std::size_t begin = std::min(o.row_begin, n), end = std::min(o.row_end, n);
+  if (begin > end) throw UsageError("--rows: the first row is past the last");
+  std::size_t rows = end - begin, m = g.size();
+  TransportRows out;
+  out.gather_count = m;
+  out.haar_size = haar_size(m);
+  out.row_begin = begin;
+  std::vector<CulledRow> culled(rows);
+  std::vector<RowCounters> counters(rows);
+  std::vector<double> seconds_rows(rows), seconds_compress(rows);
+  CullOptions cull;
+  cull.keep = o.keep;
+  cull.max_error = o.max_error;
+  Progress progress("transport rows", rows);
+  constexpr std::size_t kGrain = 8;
+  parallel_chunks(rows, kGrain, [&](std::size_t r0, std::size_t r1) {
+    RowCompressor compressor(m, 3);
+    std::vector<double> dense(3 * m);
+    for (std::size_t r = r0; r < r1; ++r) {
+      auto t0 = Clock::now();
+      std::fill(dense.begin(), dense.end(), 0.0);
+      evaluate_row(frame, views.samples[begin + r], g, counters[r], [&](std::size_t j, glm::dvec3 t) {
+        dense[j] = t.x;
+        dense[m + j] = t.y;
+        dense[2 * m + j] = t.z;
+      });
+      auto t1 = Clock::now();
+      const double* channels[3] = {dense.data(), dense.data() + m, dense.data() + 2 * m};
+      compressor.compress(channels, cull, culled[r]);
+      auto t2 = Clock::now();
+      seconds_rows[r] = std::chrono::duration<double>(t1 - t0).count();
+      seconds_compress[r] = std::chrono::duration<double>(t2 - t1).count();
+    }
+    progress.advance(r1 - r0);
+  });
+  progress.finish();
+  out.row_offset.reserve(rows + 1);
+  for (std::size_t r = 0; r < rows; ++r) {
+    const CulledRow& c = culled[r];
+    out.index.insert(out.index.end(), c.index.begin(), c.index.end());
+    out.value.insert(out.value.end(), c.value.begin(), c.value.end());
+    out.row_offset.push_back(out.index.size());
+    for (int ch = 0; ch < 3; ++ch) {
+      out.row_error.push_back(float(c.relative_error[ch]));
+      out.row_energy.push_back(float(c.total_energy[ch]));
+    }
+    out.stats.rays += counters[r].rays;
+    out.stats.visible += counters[r].visible;
+    out.stats.seconds_rows += seconds_rows[r];
+    out.stats.seconds_compress += seconds_compress[r];
+  }
+  out.stats.pairs = std::uint64_t(rows) * m;
+  return out;
+}
+
+std::vector<glm::dvec3> gather_vector_coefficients(std::span<const glm::vec3> values, std::size_t haar_size_) {
+  std::vector<glm::dvec3> out(haar_size_, glm::dvec3(0.0));
+  std::vector<double> channel(haar_size_);
+  for (int c = 0; c < 3; ++c) {
+    std::fill(channel.begin(), channel.end(), 0.0);
+    for (std::size_t j = 0; j < values.size(); ++j) channel[j] = values[j][c];
+    haar_forward(channel);
+    for (std::size_t k = 0; k < haar_size_; ++k) out[k][c] = channel[k];
+  }
+  return out;
+}
+
+std::vector<glm::vec3> multiply_rows(const TransportRows& rows, std::span<const glm::dvec3> coefficients) {
+  std::vector<glm::vec3> out(rows.rows());
+  parallel_chunks(rows.rows(), 256, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) {
+      glm::dvec3 sum(0.0);
+      for (std::uint64_t k = rows.row_offset[r]; k < rows.row_offset[r + 1]; ++k) {
+        const glm::dvec3& b = coefficients[rows.index[k]];
+        sum += glm::dvec3(rows.value[3 * k], rows.value[3 * k + 1], rows.value[3 * k + 2]) * b;
+      }
+      out[r] = glm::vec3(sum);
+    }
+  });
+  return out;
+}
+
+// ------------------------------------------------------------------ file I/O
+
+namespace {
+
+template <class T>
+std::span<const float> as_floats(const std::vector<T>& v) {
+  return {reinterpret_cast<const float*>(v.data()), v.size() * sizeof(T) / sizeof(float)};
+}
+
+}  // namespace
+
+void write_transport_file(const std::string& path, const ViewSet& views, const TransportRows& rows,
+                          nlohmann::json header) {
+  std::uint64_t n = views.samples.size();
+  std::vector<std::uint32_t> pixel(n), triangle(n);
+  std::vector<glm::vec2> bary(n);
+  std::vector<glm::vec3> position(n), wo(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const ViewSample& v = views.samples[i];
+    pixel[i] = v.pixel;
+    triangle[i] = v.surface.triangle;
+    position[i] = v.surface.position;
+    wo[i] = v.wo;
+  }
+  header["width"] = views.width;
+  header["height"] = views.height;
+  header["view_count"] = n;
+  header["gather_count"] = rows.gather_count;
+  header["haar_size"] = rows.haar_size;
+  header["rows"] = {rows.row_begin, rows.row_begin + rows.rows()};
+  header["coefficients"] = rows.index.size();
+  ContainerWriter w("transport", std::move(header));
+  w.add("view_pixel", pixel);
+  w.add("view_triangle", triangle);
+  w.add("view_position", std::vector<float>(as_floats(position).begin(), as_floats(position).end()), {n, 3});
+  w.add("view_wo", std::vector<float>(as_floats(wo).begin(), as_floats(wo).end()), {n, 3});
+  w.add("row_offset", rows.row_offset);
+  w.add("coef_index", rows.index);
+  w.add("coef_value", rows.value, {rows.index.size(), 3});
+  w.add("row_error", rows.row_error, {rows.rows(), 3});
+  w.add("row_energy", rows.row_energy, {rows.rows(), 3});
+  w.write(path);
+}
+
+TransportFile read_transport_file(const Container& f) {
+  TransportFile t;
+  t.header = f.header();
+  t.views.width = f.header_field("width").get<int>();
+  t.views.height = f.header_field("height").get<int>();
+  auto pixel = f.view<std::uint32_t>("view_pixel", 1);
+  auto triangle = f.view<std::uint32_t>("view_triangle", 1);
+  auto position = f.view<float>("view_position", 2);
+  auto wo = f.view<float>("view_wo", 2);
+  std::size_t n = pixel.size();
+  if (triangle.size() != n || position.size() != 3 * n || wo.size() != 3 * n)
+    throw InputError(f.path(), "view sample sections disagree in length");
+  std::size_t pixels = std::size_t(t.views.width) * std::size_t(t.views.height);
+  t.views.pixel_sample.assign(pixels, -1);
+  t.views.samples.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (pixel[i] >= pixels) throw InputError(f.path(), "view sample " + std::to_string(i) + " lies outside the image");
+    ViewSample& v = t.views.samples[i];
+    v.pixel = pixel[i];
+    v.surface.triangle = triangle[i];
+    v.surface.position = {position[3 * i], position[3 * i + 1], position[3 * i + 2]};
+    v.wo = {wo[3 * i], wo[3 * i + 1], wo[3 * i + 2]};
+    t.views.pixel_sample[pixel[i]] = std::int32_t(i);
+  }
+  auto offset = f.view<std::uint64_t>("row_offset", 1);
+  auto index = f.view<std::uint32_t>("coef_index", 1);
+  auto value = f.view<float>("coef_value", 2);
+  auto err = f.view<float>("row_error", 2);
+  auto energy = f.view<float>("row_energy", 2);
+  TransportRows& r = t.rows;
+  r.gather_count = f.header_field("gather_count").get<std::size_t>();
+  r.haar_size = f.header_field("haar_size").get<std::size_t>();
+  auto range = f.header_field("rows").get<std::vector<std::size_t>>();
+  if (range.size() != 2 || range[0] > range[1] || range[1] > n) throw InputError(f.path(), "header 'rows' is not a valid range");
+  r.row_begin = range[0];
+  std::size_t rows = range[1] - range[0];
+  if (offset.size() != rows + 1 || offset[0] != 0 || offset[rows] != index.size() || value.size() != 3 * index.size() ||
+      err.size() != 3 * rows || energy.size() != 3 * rows)
+    throw InputError(f.path(), "row sections disagree with the header's row range");
+  for (std::size_t k = 0; k < rows; ++k)
+    if (offset[k + 1] < offset[k]) throw InputError(f.path(), "row_offset is not monotonic at row " + std::to_string(k));
+  for (auto ix : index)
+    if (ix >= r.haar_size) throw InputError(f.path(), "coefficient index " + std::to_string(ix) + " exceeds the basis size");
+  r.row_offset.assign(offset.begin(), offset.end());
+  r.index.assign(index.begin(), index.end());
+  r.value.assign(value.begin(), value.end());
+  r.row_error.assign(err.begin(), err.end());
+  r.row_energy.assign(energy.begin(), energy.end());
+  return t;
+}
+
+TransportFile merge_transport_shards(const std::vector<Container>& shards) {
+  if (shards.empty()) throw UsageError("--merge needs at least one shard");
+  std::vector<TransportFile> parts;
+  for (const auto& s : shards) parts.push_back(read_transport_file(s));
+  std::vector<std::size_t> order(parts.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](auto a, auto b) { return parts[a].rows.row_begin < parts[b].rows.row_begin; });
+  auto identity = [](nlohmann::json h) {
+    h.erase("rows");
+    h.erase("coefficients");
+    return h;
+  };
+  TransportFile out = parts[order[0]];
+  std::size_t next = 0;
+  out.rows = TransportRows{};
+  out.rows.gather_count = parts[order[0]].rows.gather_count;
+  out.rows.haar_size = parts[order[0]].rows.haar_size;
+  for (auto k : order) {
+    const TransportFile& p = parts[k];
+    const std::string& name = shards[k].path();
+    if (identity(p.header) != identity(parts[order[0]].header))
+      throw InputError(name, "is a shard of a different run than " + shards[order[0]].path());
+    if (p.rows.row_begin != next)
+      throw InputError(name, "rows start at " + std::to_string(p.rows.row_begin) + ", expected " + std::to_string(next) +
+                                 (p.rows.row_begin > next ? " (a gap)" : " (an overlap)"));
+    std::uint64_t base = out.rows.index.size();
+    for (std::size_t r = 0; r < p.rows.rows(); ++r) out.rows.row_offset.push_back(base + p.rows.row_offset[r + 1]);
+    out.rows.index.insert(out.rows.index.end(), p.rows.index.begin(), p.rows.index.end());
+    out.rows.value.insert(out.rows.value.end(), p.rows.value.begin(), p.rows.value.end());
+    out.rows.row_error.insert(out.rows.row_error.end(), p.rows.row_error.begin(), p.rows.row_error.end());
+    out.rows.row_energy.insert(out.rows.row_energy.end(), p.rows.row_energy.begin(), p.rows.row_energy.end());
+    next += p.rows.rows();
+  }
+  if (next != out.views.samples.size())
+    throw InputError(shards[order.back()].path(), "shards end at row " + std::to_string(next) + " of " +
+                                                      std::to_string(out.views.samples.size()));
+  out.header = identity(out.header);
+  return out;
+}
+
+}  // namespace icheat

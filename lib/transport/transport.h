@@ -1,0 +1,76 @@
+// Transport rows (DESIGN §3): T_c(i,j) = f_r,c(x_i; ω_ij, ω_o)·cosθ_i·cosθ_j·V(i,j)·ΔA_j /
+// max(r², r_min²), one row per view sample, projected into the gather set's Haar basis
+// and culled as soon as it is computed (the dense matrix is never held).
+#pragma once
+
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "sampling/gather.h"
+#include "sampling/view_samples.h"
+#include "scene/scene.h"
+
+namespace icheat {
+
+class Container;
+
+struct TransportOptions {
+  std::size_t keep = 256;   // coefficients kept per row; 0 = every nonzero coefficient
+  double max_error = -1.0;  // ≥ 0: keep as few as meet this relative L2 error per row instead
+  std::size_t row_begin = 0, row_end = std::numeric_limits<std::size_t>::max();  // a shard of rows
+};
+
+struct TransportStats {
+  std::uint64_t pairs = 0;         // n·m of the computed rows
+  std::uint64_t rays = 0;          // visibility rays traced after skipping
+  std::uint64_t visible = 0;       // of those, unoccluded
+  double seconds_rows = 0.0;       // tracing + BRDF evaluation (thread-seconds)
+  double seconds_compress = 0.0;   // transform + culling (thread-seconds)
+};
+
+// Compressed rows: row r's coefficients are index[row_offset[r] .. row_offset[r+1]),
+// with RGB values value[3·k .. 3·k+3).
+struct TransportRows {
+  std::size_t gather_count = 0;  // m
+  std::size_t haar_size = 0;     // M (m padded to a power of two)
+  std::size_t row_begin = 0;     // index of the first row in the full view set
+  std::vector<std::uint64_t> row_offset = {0};
+  std::vector<std::uint32_t> index;
+  std::vector<float> value;
+  std::vector<float> row_error;   // relative L2 error dropped, 3 per row
+  std::vector<float> row_energy;  // Σ T² per channel, 3 per row (sample domain)
+  TransportStats stats;
+  std::size_t rows() const { return row_offset.size() - 1; }
+};
+
+// Computes rows [row_begin, row_end) of the view set (clamped to its size).
+TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
+                                const TransportOptions& options);
+
+// One dense, uncompressed row in the sample domain (tests and references).
+std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& gather);
+
+// Haar coefficients of a gather vector (per channel, padded to M), for products with rows.
+std::vector<glm::dvec3> gather_vector_coefficients(std::span<const glm::vec3> values, std::size_t haar_size);
+// Σ_j T(i,j)∘B(g_j) for every row, from the compressed rows and B's coefficients.
+std::vector<glm::vec3> multiply_rows(const TransportRows& rows, std::span<const glm::dvec3> coefficients);
+
+// Container I/O, kind "transport": the view samples of the rows and the rows.
+void write_transport_file(const std::string& path, const ViewSet& views, const TransportRows& rows,
+                          nlohmann::json header);
+struct TransportFile {
+  ViewSet views;  // surface points are reconstructed only partially: see read_transport_file
+  TransportRows rows;
+  nlohmann::json header;
+};
+TransportFile read_transport_file(const Container& file);
+// Concatenates shards (in row order) into the rows of a full run; InputError on gaps,
+// overlaps or shards from different runs.
+TransportFile merge_transport_shards(const std::vector<Container>& shards);
+
+}  // namespace icheat

@@ -1,0 +1,201 @@
+// Transport rows: accuracy against the path tracer's one-bounce indirect, scale
+// invariance, finiteness on every bundled scene, and exact sharding.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "render/render.h"
+#include "sampling/gather.h"
+#include "sampling/view_samples.h"
+#include "scene/scene.h"
+#include "tool_runner.h"
+#include "transport/transport.h"
+#include "wavelet/haar.h"
+
+using namespace icheat;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string scene_file(const std::string& name) {
+  return std::string(ICHEAT_SOURCE_DIR) + "/scenes/" + name + "/" + name + ".gltf";
+}
+
+// Uniformly scales a whole scene about the origin (roots' translation and scale).
+void scale_scene(SceneAsset& a, float s) {
+  for (int r : a.roots) {
+    Node& n = a.nodes[r];
+    if (n.has_matrix) {
+      n.matrix = glm::mat4(glm::mat3(s)) * n.matrix;
+    } else {
+      n.translation *= s;
+      n.scale *= s;
+    }
+  }
+}
+
+struct Pipeline {
+  SceneAsset asset;
+  std::unique_ptr<SceneFrame> frame;
+  GatherSet gather;
+  ViewSet views;
+};
+
+Pipeline build(const std::string& file, std::size_t m, int w, int h, float scale = 1.0f) {
+  Pipeline p;
+  p.asset = SceneAsset::load(file);
+  if (scale != 1.0f) scale_scene(p.asset, scale);
+  p.frame = std::make_unique<SceneFrame>(p.asset, 0.0);
+  p.gather = make_gather_set(*p.frame, m, 7);
+  p.views = trace_view_samples(*p.frame, *p.asset.camera("", 0.0), w, h);
+  return p;
+}
+
+}  // namespace
+
+class OneBounce : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(OneBounce, TransportTimesGatherRadianceMatchesPathTracer) {
+  // Σ_j T(i,j)·B(g_j) with B the direct-lit reflected radiance against the path
+  // tracer's indirect layer at --max-bounces 1 (the same light paths: light → g → v).
+  const int w = 40, h = 30;
+  const std::string name = GetParam();
+  Pipeline p = build(scene_file(name), 16384, w, h);
+  TransportOptions o;
+  o.keep = 0;  // no culling
+  TransportRows rows = compute_transport(*p.frame, p.views, p.gather, o);
+  auto b = gather_direct_radiance(*p.frame, p.gather, 64, 3);
+  auto coefficients = gather_vector_coefficients(b, rows.haar_size);
+  auto indirect = multiply_rows(rows, coefficients);
+  RenderOptions ro;
+  ro.spp = 512;
+  ro.max_bounces = 1;
+  RenderResult ref = render(*p.frame, *p.asset.camera("", 0.0), w, h, ro);
+  double sum_t = 0, sum_ref = 0;
+  for (std::size_t i = 0; i < p.views.samples.size(); ++i) {
+    std::uint32_t pix = p.views.samples[i].pixel;
+    sum_t += indirect[i].x + indirect[i].y + indirect[i].z;
+    sum_ref += ref.indirect[pix].x + ref.indirect[pix].y + ref.indirect[pix].z;
+  }
+  double relative = (sum_t - sum_ref) / sum_ref;
+  std::printf("%s 40x30, m=16384, no culling: image mean %.5f (transport) vs %.5f (path), %+.2f%%\n", name.c_str(),
+              sum_t / double(p.views.samples.size()) / 3, sum_ref / double(p.views.samples.size()) / 3,
+              100 * relative);
+  EXPECT_LT(std::abs(relative), 0.02);
+  // Without culling nothing is dropped.
+  for (float e : rows.row_error) EXPECT_LE(e, 1e-6f);
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, OneBounce, ::testing::Values("cornell", "room"));
+
+TEST(Transport, CompressedRowsMatchDenseRowsWithinReportedError) {
+  // m = 1024: the reported error is the reconstruction error (Parseval). m = 1000 is
+  // padded to 1024 columns; the culled row's error then partly falls on the padding,
+  // which is discarded, so the sample-domain error is at most the reported one.
+  for (std::size_t m : {1024u, 1000u}) {
+    Pipeline p = build(scene_file("cornell"), m, 16, 12);
+    TransportOptions o;
+    o.keep = 50;
+    TransportRows rows = compute_transport(*p.frame, p.views, p.gather, o);
+    ASSERT_EQ(rows.haar_size, 1024u);
+    int checked = 0;
+    for (std::size_t r = 0; r < rows.rows(); r += 17) {
+      auto dense = transport_row_dense(*p.frame, p.views.samples[r], p.gather);
+      CulledRow row;
+      auto first = std::ptrdiff_t(rows.row_offset[r]), last = std::ptrdiff_t(rows.row_offset[r + 1]);
+      row.index.assign(rows.index.begin() + first, rows.index.begin() + last);
+      row.value.assign(rows.value.begin() + 3 * first, rows.value.begin() + 3 * last);
+      for (int c = 0; c < 3; ++c) {
+        std::vector<double> back(p.gather.size());
+        reconstruct(row, 3, c, p.gather.size(), back);
+        double err = 0, norm = 0;
+        for (std::size_t j = 0; j < dense.size(); ++j) {
+          err += (back[j] - dense[j][c]) * (back[j] - dense[j][c]);
+          norm += dense[j][c] * dense[j][c];
+        }
+        if (norm == 0) continue;
+        double actual = std::sqrt(err / norm), reported = rows.row_error[3 * r + c];
+        // Values are stored as float: allow float rounding on top.
+        if (m == 1024) EXPECT_NEAR(actual, reported, 1e-5 + 1e-5 * reported) << "row " << r << " channel " << c;
+        else EXPECT_LE(actual, reported + 1e-5) << "row " << r << " channel " << c;
+        ++checked;
+      }
+    }
+    EXPECT_GT(checked, 10);
+  }
+}
+
+TEST(Transport, IsScaleInvariant) {
+  TransportOptions o;
+  o.keep = 0;
+  Pipeline unit = build(scene_file("cornell"), 2048, 12, 9);
+  auto base = compute_transport(*unit.frame, unit.views, unit.gather, o);
+  for (float s : {1e-3f, 1e3f}) {
+    Pipeline scaled = build(scene_file("cornell"), 2048, 12, 9, s);
+    auto rows = compute_transport(*scaled.frame, scaled.views, scaled.gather, o);
+    ASSERT_EQ(rows.rows(), base.rows()) << s;
+    // Compare each row's energy (visibility decisions at exact grazing may flip one
+    // pair, so compare the aggregate per row, which is what the image sees).
+    double worst = 0;
+    for (std::size_t k = 0; k < base.row_energy.size(); ++k) {
+      double a = std::sqrt(double(base.row_energy[k])), b = std::sqrt(double(rows.row_energy[k]));
+      if (a > 0) worst = std::max(worst, std::abs(a - b) / a);
+    }
+    EXPECT_LT(worst, 2e-3) << "scale " << s;
+  }
+}
+
+TEST(Transport, FiniteOnEveryBundledSceneIncludingDegenerateConfigurations) {
+  for (const char* name : {"cornell", "room", "stairs", "anim"}) {
+    Pipeline p = build(scene_file(name), 512, 16, 12);
+    TransportOptions o;
+    o.keep = 32;
+    auto rows = compute_transport(*p.frame, p.views, p.gather, o);
+    for (float v : rows.value) ASSERT_TRUE(std::isfinite(v)) << name;
+    for (float e : rows.row_error) ASSERT_TRUE(std::isfinite(e) && e >= 0 && e <= 1.0001f) << name;
+  }
+  // A gather sample exactly at a view sample and one touching it: finite, zero for the
+  // coincident pair (no direction), bounded by r_min for the touching one.
+  Pipeline p = build(scene_file("cornell"), 64, 8, 6);
+  const ViewSample& v = p.views.samples[p.views.samples.size() / 2];
+  p.gather.position[0] = v.surface.position;
+  p.gather.position[1] = v.surface.position + v.surface.shading_normal * 1e-7f;
+  p.gather.normal[1] = -v.surface.shading_normal;
+  auto row = transport_row_dense(*p.frame, v, p.gather);
+  for (auto& t : row) ASSERT_TRUE(std::isfinite(t.x) && std::isfinite(t.y) && std::isfinite(t.z));
+  EXPECT_EQ(row[0], glm::dvec3(0.0));
+  // T ≤ f·ΔA/r_min² for the touching pair: the clamp bounds the singularity.
+  double bound = 1.0 / 3.14159 * p.gather.area[1] / (p.gather.r_min * p.gather.r_min);
+  EXPECT_LE(row[1].x, bound * 1.01);
+}
+
+TEST(TransportTool, ShardsMergeToTheSingleRunByteForByteAndThreadsDoNotMatter) {
+  test::TempDir dir;
+  std::string scene = scene_file("cornell");
+  auto ok = [](const test::RunResult& r) { return r.exit_code == 0 ? std::string() : r.err; };
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "1024", "-o", dir / "shot.gather"})), "");
+  std::vector<std::string> common = {scene, dir / "shot.gather", "--res", "24x18", "--keep", "64", "--quiet"};
+  auto with = [&](std::vector<std::string> extra) {
+    auto args = common;
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
+  };
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", with({"-o", dir / "one.transport", "--threads", "1"}))), "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", with({"-o", dir / "two.transport", "--threads", "2"}))), "");
+  EXPECT_EQ(test::read_text(dir / "one.transport"), test::read_text(dir / "two.transport"));
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", with({"-o", dir / "a.transport", "--rows", "0:150"}))), "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", with({"-o", dir / "b.transport", "--rows", "150:100000"}))), "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--merge", dir / "b.transport", dir / "a.transport", "-o", dir / "merged.transport"})), "");
+  EXPECT_EQ(test::read_text(dir / "merged.transport"), test::read_text(dir / "one.transport"));
+  // A gap is refused with exit 3 and nothing is written.
+  auto gap = test::run_tool("precompute-transport", {"--merge", dir / "b.transport", "-o", dir / "gap.transport"});
+  EXPECT_EQ(gap.exit_code, 3);
+  EXPECT_NE(gap.err.find("gap"), std::string::npos) << gap.err;
+  EXPECT_FALSE(fs::exists(dir / "gap.transport"));
+  // A gather set of another scene is refused.
+  auto other = test::run_tool("precompute-transport", {scene_file("stairs"), dir / "shot.gather", "-o", dir / "x.transport"});
+  EXPECT_EQ(other.exit_code, 3);
+  EXPECT_NE(other.err.find("another scene"), std::string::npos) << other.err;
+}

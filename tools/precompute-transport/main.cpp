@@ -1,0 +1,137 @@
+// precompute-transport: the gather set of a shot, and per frame the compressed transport
+// rows from view samples to gather samples (Hašan et al. 2006; DESIGN §3, §5).
+#include <chrono>
+#include <regex>
+
+#include "core/cli.h"
+#include "core/error.h"
+#include "core/hash.h"
+#include "io/container.h"
+#include "sampling/gather.h"
+#include "sampling/view_samples.h"
+#include "scene/scene.h"
+#include "scene/shot_options.h"
+#include "transport/transport.h"
+
+using namespace icheat;
+
+namespace {
+
+std::pair<std::size_t, std::size_t> parse_rows(const std::string& text) {
+  static const std::regex pattern(R"(^([0-9]+):([0-9]+)$)");
+  std::smatch m;
+  if (!std::regex_match(text, m, pattern)) throw UsageError("--rows '" + text + "' is not FIRST:END (e.g. 0:1000)");
+  std::size_t a = std::stoull(m[1]), b = std::stoull(m[2]);
+  if (a >= b) throw UsageError("--rows '" + text + "' is empty (FIRST must be below END)");
+  return {a, b};
+}
+
+nlohmann::json provenance(const Tool& tool, const SceneAsset& asset) {
+  return {{"tool", tool.name()},
+          {"version", toolchain_version()},
+          {"scene", asset.path},
+          {"scene_hash", hex64(asset.content_hash)}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Tool tool("precompute-transport",
+            "Make a shot's gather set (--make-gather), or one frame's compressed transport rows from a scene and its "
+            "gather set, or merge row shards (--merge).");
+  std::vector<std::string> inputs;
+  std::string output, rows_text;
+  bool make_gather = false, merge = false;
+  std::size_t gather_count = 16384;
+  ShotOptions shot;
+  TransportOptions options;
+  auto& app = tool.app();
+  tool.add_inputs(inputs, "SCENE (--make-gather); SCENE SHOT.gather (rows); SHARD.transport... (--merge)");
+  tool.add_output(output, "output file: a .gather or a .transport container");
+  app.add_flag("--make-gather", make_gather, "make the shot's gather set from SCENE (once per shot)");
+  app.add_flag("--merge", merge, "combine row shards into the file a single run would write");
+  app.add_option("--gather", gather_count, "gather samples m (with --make-gather)")
+      ->check(CLI::Range(std::size_t(1), std::size_t(1) << 24))
+      ->capture_default_str();
+  app.add_option("--keep", options.keep, "wavelet coefficients kept per row (0 = all nonzero)")->capture_default_str();
+  app.add_option("--max-error", options.max_error,
+                 "keep as few coefficients as meet this relative L2 error per row (instead of --keep)")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--rows", rows_text, "compute only view-sample rows FIRST:END (a shard for --merge)");
+  add_shot_options(app, shot);
+  return tool.run(argc, argv, [&] {
+    if (int(make_gather) + int(merge) > 1) throw UsageError("--make-gather and --merge exclude each other");
+    auto start = std::chrono::steady_clock::now();
+    if (merge) {
+      std::vector<Container> shards;
+      for (auto& path : inputs) shards.push_back(Container::open(path, "transport"));
+      TransportFile merged = merge_transport_shards(shards);
+      write_transport_file(output, merged.views, merged.rows, merged.header);
+      tool.info("merged " + std::to_string(shards.size()) + " shards into " + output);
+      tool.emit_json({{"output", output}, {"shards", shards.size()}, {"rows", merged.rows.rows()}});
+      return;
+    }
+    if (make_gather) {
+      if (inputs.size() != 1) throw UsageError("--make-gather takes one input, the scene");
+      SceneAsset asset = SceneAsset::load(inputs[0]);
+      SceneFrame frame(asset, 0.0);
+      GatherSet set = make_gather_set(frame, gather_count, tool.seed());
+      nlohmann::json header = provenance(tool, asset);
+      header["command_line"] = tool.command_line();
+      ContainerWriter w("gather", header);
+      add_gather_sections(w, set);
+      w.write(output);
+      tool.info("wrote " + output + ": " + std::to_string(set.size()) + " gather samples over " +
+                std::to_string(set.total_area) + " m², r_min " + std::to_string(set.r_min) + " m");
+      tool.emit_json({{"output", output}, {"gather_count", set.size()}, {"total_area", set.total_area},
+                      {"r_min", set.r_min}});
+      return;
+    }
+    if (inputs.size() != 2) throw UsageError("rows need two inputs: SCENE SHOT.gather");
+    validate_shot_options(shot);
+    if (!rows_text.empty()) std::tie(options.row_begin, options.row_end) = parse_rows(rows_text);
+    SceneAsset asset = SceneAsset::load(inputs[0]);
+    Container gather_file = Container::open(inputs[1], "gather");
+    if (gather_file.header_field("scene_hash").get<std::string>() != hex64(asset.content_hash))
+      throw InputError(inputs[1], "was made from another scene (scene hash " +
+                                      gather_file.header_field("scene_hash").get<std::string>() + ", " + inputs[0] +
+                                      " has " + hex64(asset.content_hash) + ")");
+    GatherSet gather = read_gather_set(gather_file);
+    SceneFrame frame(asset, shot.time());
+    evaluate_gather_set(gather, frame);
+    Camera camera = resolve_camera(asset, frame, shot);
+    ViewSet views = trace_view_samples(frame, camera, shot.width(), shot.height());
+    TransportRows rows = compute_transport(frame, views, gather, options);
+    nlohmann::json header = provenance(tool, asset);
+    header["gather_file_hash"] = hex64(hash_file(inputs[1]));
+    // Without --rows and -o, so shards and a single run share one header (merge is exact).
+    header["command_line"] = tool.command_line_without({"--rows", "-o", "--output"});
+    header["camera"] = camera.name;
+    header["frame"] = shot.frame;
+    header["fps"] = shot.fps;
+    header["keep"] = options.keep;
+    header["max_error"] = options.max_error;
+    header["r_min"] = gather.r_min;
+    write_transport_file(output, views, rows, header);
+    double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    double pairs = double(rows.stats.pairs);
+    double mean_error = 0;
+    for (float e : rows.row_error) mean_error += e;
+    mean_error /= std::max<std::size_t>(1, rows.row_error.size());
+    tool.info("wrote " + output + ": " + std::to_string(rows.rows()) + " rows x " + std::to_string(gather.size()) +
+              " gather samples, " + std::to_string(rows.index.size()) + " coefficients, " +
+              std::to_string(rows.stats.rays) + " rays (" + std::to_string(100.0 * double(rows.stats.rays) / std::max(pairs, 1.0)).substr(0, 5) +
+              "% of pairs), mean row error " + std::to_string(mean_error) + ", " + std::to_string(seconds).substr(0, 6) + " s");
+    tool.emit_json({{"output", output},
+                    {"rows", rows.rows()},
+                    {"gather_count", gather.size()},
+                    {"coefficients", rows.index.size()},
+                    {"pairs", rows.stats.pairs},
+                    {"rays", rows.stats.rays},
+                    {"visible", rows.stats.visible},
+                    {"mean_row_error", mean_error},
+                    {"thread_seconds_rows", rows.stats.seconds_rows},
+                    {"thread_seconds_compress", rows.stats.seconds_compress},
+                    {"seconds", seconds}});
+  });
+}
