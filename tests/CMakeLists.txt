@@ -1,10 +1,36 @@
 # Unit tests (tests/*_test.cpp, one GoogleTest binary) and command-line contract tests.
 include(GoogleTest)
 file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-add_executable(icheat_tests ${TEST_SOURCES})
+add_executable(icheat_tests ${TEST_SOURCES} tool_runner.cpp)
 target_link_libraries(icheat_tests PRIVATE icheat GTest::gtest GTest::gtest_main)
+
+# Writes tests/fixtures/broken/; built, never run by the build (see the file's banner).
+add_executable(make_broken_fixtures fixtures/make_broken_fixtures.cpp)
+target_link_libraries(make_broken_fixtures PRIVATE icheat)
+
+# The command-line tests run the built tools: build them first and pass "name=path,..."
+# so the tests find each executable wherever CMake puts it.
+set(tool_paths)
+foreach(tool IN LISTS ICHEAT_TOOLS)
+  list(APPEND tool_paths "${tool}=$<TARGET_FILE:${tool}>")
+endforeach()
+list(JOIN tool_paths "," tool_paths)
+add_dependencies(icheat_tests ${ICHEAT_TOOLS} make_broken_fixtures)
+target_compile_definitions(icheat_tests PRIVATE
+  ICHEAT_TOOL_PATHS="${tool_paths}"
+  ICHEAT_FIXTURE_GENERATOR="$<TARGET_FILE:make_broken_fixtures>")
 target_compile_definitions(icheat_tests PRIVATE
   ICHEAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   ICHEAT_BINARY_DIR="${PROJECT_BINARY_DIR}"
   ICHEAT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 gtest_discover_tests(icheat_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# A bounded libFuzzer run of the container reader, when clang is installed. fuzz/ is its
+# own small clang project (the main build uses g++); fuzz/run.sh builds and runs it.
+find_program(ICHEAT_CLANGXX NAMES clang++ clang++-19 clang++-18 clang++-17 clang++-16 clang++-15 clang++-14)
+if(ICHEAT_CLANGXX)
+  add_test(NAME container_fuzzer_20s COMMAND ${PROJECT_SOURCE_DIR}/fuzz/run.sh 20)
+  set_tests_properties(container_fuzzer_20s PROPERTIES
+    LABELS fuzz TIMEOUT 900 SKIP_RETURN_CODE 77
+    ENVIRONMENT "ICHEAT_FUZZ_BUILD_DIR=${PROJECT_BINARY_DIR}/fuzz;ICHEAT_FUZZ_CXX=${ICHEAT_CLANGXX}")
+endif()

@@ -1,7 +1,10 @@
 // Container round trip and verification of every header and section field.
 #include <gtest/gtest.h>
 
+#include <cstring>
+
 #include "core/error.h"
+#include "core/hash.h"
 #include "io/container.h"
 
 using namespace icheat;
@@ -67,4 +70,30 @@ TEST(Container, KindMismatchNamesBothKinds) {
   } catch (const InputError& e) {
     EXPECT_EQ(e.describe(), "f.gather: is a 'gather' file, expected a 'transport' file");
   }
+}
+
+// Found by fuzz/container_fuzzer: a section name with non-UTF-8 bytes passed the reader and
+// made inspect's JSON summary throw. Names and kinds are printable ASCII on both sides now.
+TEST(Container, NonPrintableNamesAreRejected) {
+  using namespace container_layout;
+  ContainerWriter w("edit", {});
+  w.add("scale", std::vector<float>{1, 2});
+  auto bytes = w.serialize();
+  auto c = Container::from_bytes(bytes, "mem");
+  std::uint64_t table;
+  std::memcpy(&table, bytes.data() + kOffTableOffset, 8);
+  bytes[table + kOffName + 1] = std::byte{0xff};
+  std::uint64_t table_checksum = hash_bytes(bytes.data() + table, kSectionEntrySize);
+  std::memcpy(bytes.data() + kOffTableChecksum, &table_checksum, 8);
+  std::uint64_t header_checksum = hash_bytes(bytes.data(), kOffHeaderChecksum);
+  std::memcpy(bytes.data() + kOffHeaderChecksum, &header_checksum, 8);
+  try {
+    Container::from_bytes(bytes, "mem");
+    FAIL() << "a non-ASCII section name was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.describe(), "mem: section 0 has a bad name (empty, unterminated or not printable ASCII)");
+  }
+  EXPECT_THROW(ContainerWriter("two words", {}), std::logic_error);
+  EXPECT_THROW(w.add("bad\xff", std::vector<float>{1}), std::logic_error);
+  EXPECT_THROW(w.add("", std::vector<float>{1}), std::logic_error);
 }

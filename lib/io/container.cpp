@@ -31,6 +31,13 @@ using namespace container_layout;
 
 }  // namespace
 
+bool is_container_name(std::string_view name) {
+  if (name.empty()) return false;
+  for (char c : name)
+    if (c < 0x21 || c > 0x7e) return false;
+  return true;
+}
+
 std::string shape_text(std::span<const std::uint64_t> shape) {
   // append(), not "," + to_string(): GCC 12 warns falsely (-Wrestrict) on the latter.
   std::string s = "[";
@@ -71,14 +78,16 @@ std::uint64_t SectionInfo::count() const {
 
 ContainerWriter::ContainerWriter(std::string kind, nlohmann::json header)
     : kind_(std::move(kind)), header_(std::move(header)) {
-  if (kind_.empty() || kind_.size() > kMaxKindLength) throw std::logic_error("container kind length out of range");
+  if (kind_.size() > kMaxKindLength || !is_container_name(kind_))
+    throw std::logic_error("container kind must be 1-15 printable ASCII characters: " + kind_);
   if (header_.is_null()) header_ = nlohmann::json::object();
   if (!header_.is_object()) throw std::logic_error("container header must be a JSON object");
 }
 
 void ContainerWriter::add_bytes(const std::string& name, DType dtype, std::vector<std::uint64_t> shape,
                                 std::span<const std::byte> bytes) {
-  if (name.empty() || name.size() > kMaxSectionNameLength) throw std::logic_error("section name length: " + name);
+  if (name.size() > kMaxSectionNameLength || !is_container_name(name))
+    throw std::logic_error("section name must be 1-63 printable ASCII characters: " + name);
   if (shape.empty() || shape.size() > kMaxDims) throw std::logic_error("section rank out of range: " + name);
   for (auto& s : sections_)
     if (s.info.name == name) throw std::logic_error("duplicate section: " + name);
@@ -196,6 +205,7 @@ void Container::verify(std::string_view expected_kind) {
   const char* kind_chars = reinterpret_cast<const char*>(data_ + kOffKind);
   kind_.assign(kind_chars, strnlen(kind_chars, kMaxKindLength + 1));
   if (kind_.size() > kMaxKindLength) fail("kind field is not terminated");
+  if (!is_container_name(kind_)) fail("kind field is empty or not printable ASCII");
   std::uint64_t declared_size = get_u64(data_ + kOffFileSize);
   if (declared_size != size_)
     fail(size_ < declared_size ? "truncated: " + std::to_string(size_) + " bytes of " + std::to_string(declared_size)
@@ -227,7 +237,8 @@ void Container::verify(std::string_view expected_kind) {
     SectionInfo s;
     const char* name = reinterpret_cast<const char*>(e + kOffName);
     std::size_t name_len = strnlen(name, kMaxSectionNameLength + 1);
-    if (name_len == 0 || name_len > kMaxSectionNameLength) fail("section " + std::to_string(i) + " has a bad name");
+    if (name_len > kMaxSectionNameLength || !is_container_name({name, name_len}))
+      fail("section " + std::to_string(i) + " has a bad name (empty, unterminated or not printable ASCII)");
     s.name.assign(name, name_len);
     auto what = "section '" + s.name + "': ";
     auto code = static_cast<std::uint8_t>(e[kOffDType]);

@@ -53,6 +53,9 @@ const char* dtype_name(DType dtype);
 bool dtype_valid(std::uint8_t code);
 // "[2,3,4]", for messages.
 std::string shape_text(std::span<const std::uint64_t> shape);
+// Kinds and section names are printable ASCII without spaces: they appear in messages,
+// tables, JSON and on command lines (--section NAME), so arbitrary bytes are refused.
+bool is_container_name(std::string_view name);
 
 template <class T>
 constexpr DType dtype_of();

@@ -4,9 +4,9 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <cstdint>
-#include <climits>
 #include <set>
 #include <stdexcept>
 
@@ -96,6 +96,9 @@ void write_png(const std::string& path, int width, int height, int channels, std
   spec.channelnames = default_channel_names(channels);
   if (channels == 2) spec.channelnames = {"Y", "A"};
   spec.alpha_channel = has_alpha ? channels - 1 : -1;
+  // The values are straight (unpremultiplied), as PNG stores them; without this OIIO would
+  // divide them by alpha on the way out.
+  if (has_alpha) spec.attribute("oiio:UnassociatedAlpha", 1);
   apply_metadata(spec, metadata);
   write_image(path, spec, OIIO::TypeDesc::UINT8, bytes.data());
 }

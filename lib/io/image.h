@@ -27,7 +27,8 @@ void write_exr(const std::string& path, int width, int height, const std::vector
 
 // An 8-bit sRGB preview of linear values: v * 2^exposure_stops, clamped to [0, 1], sRGB
 // encoded; NaN becomes 0. `channels` is 1 (grey), 2 (grey + alpha), 3 (RGB) or 4 (RGBA);
-// alpha is clamped but neither exposed nor sRGB-encoded.
+// alpha is clamped but neither exposed nor sRGB-encoded, and colour is not divided by it
+// (straight alpha, as PNG stores it).
 void write_png(const std::string& path, int width, int height, int channels, std::span<const float> pixels,
                float exposure_stops = 0.f, const nlohmann::json& metadata = nlohmann::json::object());
 

@@ -1,0 +1,112 @@
+// Orthonormal 1D Haar basis over the gather column index, and per-row culling of transport / edit rows (DESIGN §5).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace icheat {
+
+// Gather samples are numbered in the leaf order of a balanced binary cluster tree, so a 1D Haar transform over the
+// column index is the tree's Haar basis. A row of m samples is padded with zero columns to M = haar_size(m).
+//
+// Coefficient layout for M = 2^L ("heap" order):
+//   [0]          the scaling coefficient, sum(v) / sqrt(M);
+//   [k], k >= 1  the detail at level l = floor(log2 k), covering the columns [j·w, (j + 1)·w) with j = k − 2^l and
+//                w = M / 2^l: (sum of the left half − sum of the right half) / sqrt(w).
+// Index 1 is the top-level detail, 2..3 the next level, ..., M/2..M−1 the finest pairs.
+
+// The smallest power of two >= m (1 for m = 0).
+std::size_t haar_size(std::size_t m);
+
+// In place; v.size() must be a power of two and scratch.size() >= v.size(). The overloads without scratch use a
+// thread-local buffer (allocated once per thread and size).
+void haar_forward(std::span<double> v, std::span<double> scratch);
+void haar_inverse(std::span<double> v, std::span<double> scratch);
+void haar_forward(std::span<double> v);
+void haar_inverse(std::span<double> v);
+
+// Out of place: the m = samples.size() samples padded with zeros into coefficients.size() == haar_size(m)
+// coefficients, and back: the first samples.size() <= coefficients.size() values of the inverse. scratch.size() >=
+// coefficients.size(); no buffer may overlap another.
+void haar_forward_padded(std::span<const double> samples, std::span<double> coefficients, std::span<double> scratch);
+void haar_inverse_truncated(std::span<const double> coefficients, std::span<double> samples,
+                            std::span<double> scratch);
+
+// A row of C channels culled to one shared set of Haar coefficients.
+struct CulledRow {
+  std::vector<std::uint32_t> index;  // ascending coefficient indices
+  std::vector<float> value;          // index.size() * channels, interleaved: value[i * channels + c]
+  // Per channel, in double. relative_error = sqrt(dropped) / sqrt(total), with the dropped energy summed directly
+  // over the dropped coefficients (equal to total − kept without its cancellation); 0 when total is 0. By Parseval
+  // it is the relative L2 error of the row rebuilt from the kept coefficients in double, over all M padded columns;
+  // over the m real columns (all a zero-padded light vector sees) the error is at most that. stored_error adds the
+  // rounding of the kept values to float: the same error for reconstruct() on this row.
+  std::array<double, 3> total_energy{}, kept_energy{}, relative_error{}, stored_error{};
+};
+
+// Both give the same result; nth_element is kept as the measured baseline (DESIGN §9).
+enum class Selection { kHeap, kNthElement };
+
+struct CullOptions {
+  // The `keep` coefficients of largest combined energy sum_c coef_c², ties to the lower index; 0 keeps every nonzero
+  // coefficient.
+  std::size_t keep = 100;
+  // >= 0: instead of `keep`, as few coefficients as give relative_error <= max_error in every channel (channels with
+  // total 0 satisfy it trivially). Exactly the smallest set for one channel; for several, a set from which no single
+  // coefficient can be dropped (the exact minimum is a covering problem).
+  double max_error = -1;
+  Selection selection = Selection::kHeap;  // for `keep` only
+};
+
+// Transforms and culls rows of m samples per channel. Reusable, one per thread: it owns every buffer, so compress()
+// does not allocate once its buffers and `out` have grown to their working sizes.
+class RowCompressor {
+ public:
+  RowCompressor(std::size_t m, int channels);  // channels in 1..3
+
+  // rows[c] points at m doubles (sample domain, not padded). Zero coefficients are never kept. Throws RuntimeError
+  // for a row whose energy is not finite (NaN / Inf values, or magnitudes beyond ~1e150 whose squares overflow).
+  void compress(const double* const* rows, const CullOptions& options, CulledRow& out);
+
+  std::size_t samples() const { return m_; }
+  std::size_t padded_size() const { return size_; }
+  int channels() const { return channels_; }
+
+ private:
+  struct Entry {
+    double key;
+    std::uint32_t index;
+  };
+  double* coefficients(int c) { return coefficients_.data() + static_cast<std::size_t>(c) * size_; }
+  void select_all_nonzero();
+  template <int C>
+  void select_top_heap(std::size_t keep);
+  void select_top_nth_element(std::size_t keep);
+  void select_max_error(double max_error, const std::array<double, 3>& total);
+  void prune(double max_error, const std::array<double, 3>& total, std::array<double, 3>& dropped);
+  void emit(const std::array<double, 3>& total, CulledRow& out);
+
+  std::size_t m_, size_;
+  int channels_;
+  std::vector<double> coefficients_;    // channels × size_
+  std::vector<double> scratch_;         // transform scratch; per-coefficient keys in max-error mode
+  std::vector<std::uint8_t> kept_mask_;  // 1 at kept indices while emitting, otherwise all 0
+  std::vector<std::uint32_t> kept_;
+  std::vector<Entry> entries_;
+  std::vector<std::uint32_t> bucket_count_;  // max-error mode: per binade of the key, all 0 between calls
+  std::vector<double> bucket_energy_;        // ... and its per-channel energy, 3 per bucket
+  std::vector<std::array<double, 3>> below_;  // max-error mode: energy of the binades under each one
+  std::vector<std::uint32_t> removed_;        // max-error mode: pruned indices
+};
+
+// The dot product of channel c of a culled row with a dense vector of M = haar_size(m) wavelet coefficients (by
+// Parseval, the row times the sample-domain vector).
+double sparse_dot(const CulledRow& row, int channels, int c, std::span<const double> dense_coefficients);
+
+// Channel c of a culled row rebuilt into out.size() = m sample-domain values.
+void reconstruct(const CulledRow& row, int channels, int c, std::size_t m, std::span<double> out);
+
+}  // namespace icheat
