@@ -320,7 +320,8 @@ bool SceneFrame::occluded(glm::vec3 origin, glm::vec3 direction, float tmin, flo
   return r.tfar < 0.0f;  // Embree sets tfar = -inf on a hit
 }
 
-bool SceneFrame::visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const {
+bool SceneFrame::visibility_segment(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb, glm::vec3& origin,
+                                    glm::vec3& direction, float& length) const {
   glm::vec3 d = b - a;
   float eps = 1e-5f * scene_scale;
   // Offset each end to the side of its surface the segment leaves from.
@@ -328,8 +329,43 @@ bool SceneFrame::visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) c
   glm::vec3 ob = b + (glm::dot(nb, -d) >= 0 ? nb : -nb) * eps;
   glm::vec3 seg = ob - oa;
   float len = glm::length(seg);
-  if (!(len > 2 * eps)) return true;  // touching points: nothing fits between them
-  return !occluded(oa, seg / len, 0.0f, len - eps);
+  if (!(len > 2 * eps)) return false;  // touching points: nothing fits between them
+  origin = oa;
+  direction = seg / len;
+  length = len - eps;
+  return true;
+}
+
+bool SceneFrame::visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const {
+  glm::vec3 origin, direction;
+  float length;
+  if (!visibility_segment(a, na, b, nb, origin, direction, length)) return true;
+  return !occluded(origin, direction, 0.0f, length);
+}
+
+void SceneFrame::occluded16(ShadowPacket16& p) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(64) RTCRay16 rays;
+  for (int k = 0; k < 16; ++k) {
+    rays.org_x[k] = p.ox[k];
+    rays.org_y[k] = p.oy[k];
+    rays.org_z[k] = p.oz[k];
+    rays.dir_x[k] = p.dx[k];
+    rays.dir_y[k] = p.dy[k];
+    rays.dir_z[k] = p.dz[k];
+    rays.tnear[k] = 0.0f;
+    rays.tfar[k] = p.tmax[k];
+    rays.time[k] = 0.0f;
+    rays.mask[k] = 0xFFFFFFFFu;
+    rays.id[k] = unsigned(k);
+    rays.flags[k] = 0;
+  }
+  alignas(64) int valid[16];
+  for (int k = 0; k < 16; ++k) valid[k] = p.valid[k];
+  rtcOccluded16(valid, embree_->scene, &context, &rays);
+  for (int k = 0; k < 16; ++k) p.occluded[k] = p.valid[k] && rays.tfar[k] < 0.0f;
 }
 
 SurfacePoint SceneFrame::surface(std::uint32_t triangle, float b1, float b2) const {

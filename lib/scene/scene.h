@@ -152,6 +152,14 @@ struct Hit {
 };
 
 // What a ray hit, ready for shading.
+// Sixteen shadow rays traced together (Embree's packet path): coherent rays, such as
+// neighbouring view samples towards one gather point, trace several times faster.
+struct ShadowPacket16 {
+  float ox[16], oy[16], oz[16], dx[16], dy[16], dz[16], tmax[16];
+  int valid[16];      // -1 active, 0 inactive (Embree's convention)
+  bool occluded[16];  // output
+};
+
 struct SurfacePoint {
   glm::vec3 position{0.0f};
   glm::vec3 geometric_normal{0.0f};  // unit, by winding (front face)
@@ -175,6 +183,11 @@ class SceneFrame {
 
   std::optional<Hit> intersect(const Ray& ray, float tmin, float tmax) const;
   bool occluded(glm::vec3 origin, glm::vec3 direction, float tmin, float tmax) const;
+  void occluded16(ShadowPacket16& packet) const;
+  // The segment visible() traces between two surface points: origin, unit direction and
+  // length, both ends offset off their surfaces. Returns false when the points touch.
+  bool visibility_segment(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb, glm::vec3& origin, glm::vec3& direction,
+                          float& length) const;
   // Visibility between two surface points, offsetting both ends along their normals by a
   // scale-relative epsilon so self-intersection never counts.
   bool visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const;

@@ -24,30 +24,84 @@ struct RowCounters {
   std::uint64_t rays = 0, visible = 0;
 };
 
-// Fills rows[c][j] with T_c(i, j) for one view sample; the only place T is defined.
+// T_c(i, j) for up to 16 view samples (a tile of neighbouring pixels) against every
+// gather sample: the only place T is defined. Pairs that cannot contribute (either end
+// facing away, zero BRDF) are skipped before any ray; the rest of one gather sample's
+// column is traced as one coherent 16-ray packet (shared end point), DESIGN §9.
 template <class Sink>
-void evaluate_row(const SceneFrame& frame, const ViewSample& view, const GatherSet& g, RowCounters& counters,
-                  const Sink& sink) {
-  ShadingPoint p = make_shading_point(frame, view.surface, view.wo);
-  glm::vec3 x = p.surface.position;
+void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
+                   RowCounters& counters, const Sink& sink) {
+  ShadingPoint p[16];
+  for (int a = 0; a < count; ++a) p[a] = make_shading_point(frame, views[a]->surface, views[a]->wo);
   double r_min2 = g.r_min * g.r_min;
-  for (std::size_t j = 0; j < g.size(); ++j) {
-    glm::vec3 d = g.position[j] - x;
-    float r2 = glm::dot(d, d);
-    if (!(r2 > 0.0f)) continue;  // a gather sample exactly at the view sample: no direction
-    glm::vec3 wi = d / std::sqrt(r2);
-    float cos_i = glm::dot(p.n, wi);
-    if (cos_i <= 0.0f || glm::dot(p.ng, wi) <= 0.0f) continue;  // behind the receiver
-    float cos_j = -glm::dot(g.normal[j], wi);
-    if (cos_j <= 0.0f) continue;  // the gather sample faces away: B(g) leaves its front
-    glm::vec3 f = p.bsdf.eval(p.n, p.wo, wi);
-    if (f == glm::vec3(0.0f)) continue;
-    ++counters.rays;
-    if (!frame.visible(x, p.ng, g.position[j], g.normal[j])) continue;
-    ++counters.visible;
-    double geometry = double(cos_i) * double(cos_j) * double(g.area[j]) / std::max(double(r2), r_min2);
-    sink(j, glm::dvec3(f) * geometry);
+  ShadowPacket16 packet;
+  // Inactive lanes still hold finite data: Embree's packet path checks every lane.
+  for (int a = 0; a < 16; ++a) {
+    packet.ox[a] = packet.oy[a] = packet.oz[a] = 0.0f;
+    packet.dx[a] = packet.dy[a] = 0.0f;
+    packet.dz[a] = 1.0f;
+    packet.tmax[a] = 0.0f;
   }
+  glm::dvec3 value[16];
+  for (std::size_t j = 0; j < g.size(); ++j) {
+    int active = 0;
+    for (int a = 0; a < 16; ++a) {
+      packet.valid[a] = 0;
+      if (a >= count) continue;
+      glm::vec3 x = p[a].surface.position;
+      glm::vec3 d = g.position[j] - x;
+      float r2 = glm::dot(d, d);
+      if (!(r2 > 0.0f)) continue;  // a gather sample exactly at the view sample: no direction
+      glm::vec3 wi = d / std::sqrt(r2);
+      float cos_i = glm::dot(p[a].n, wi);
+      if (cos_i <= 0.0f || glm::dot(p[a].ng, wi) <= 0.0f) continue;  // behind the receiver
+      float cos_j = -glm::dot(g.normal[j], wi);
+      if (cos_j <= 0.0f) continue;  // the gather sample faces away: B(g) leaves its front
+      glm::vec3 f = p[a].bsdf.eval(p[a].n, p[a].wo, wi);
+      if (f == glm::vec3(0.0f)) continue;
+      value[a] = glm::dvec3(f) * (double(cos_i) * double(cos_j) * double(g.area[j]) / std::max(double(r2), r_min2));
+      glm::vec3 origin, direction;
+      float length;
+      if (!frame.visibility_segment(x, p[a].ng, g.position[j], g.normal[j], origin, direction, length)) {
+        sink(a, j, value[a]);  // touching: nothing can occlude
+        continue;
+      }
+      packet.ox[a] = origin.x;
+      packet.oy[a] = origin.y;
+      packet.oz[a] = origin.z;
+      packet.dx[a] = direction.x;
+      packet.dy[a] = direction.y;
+      packet.dz[a] = direction.z;
+      packet.tmax[a] = length;
+      packet.valid[a] = -1;
+      ++active;
+    }
+    if (!active) continue;
+    counters.rays += std::uint64_t(active);
+    frame.occluded16(packet);
+    for (int a = 0; a < count; ++a) {
+      if (!packet.valid[a] || packet.occluded[a]) continue;
+      ++counters.visible;
+      sink(a, j, value[a]);
+    }
+  }
+}
+
+// Groups rows [begin, end) into tiles of up to 4×4 neighbouring pixels, in tile order.
+std::vector<std::vector<std::size_t>> make_tiles(const ViewSet& views, std::size_t begin, std::size_t end) {
+  int tiles_x = (views.width + 3) / 4;
+  std::vector<std::pair<std::size_t, std::size_t>> keyed;  // (tile id, sample)
+  for (std::size_t i = begin; i < end; ++i) {
+    std::size_t x = views.samples[i].pixel % std::size_t(views.width), y = views.samples[i].pixel / std::size_t(views.width);
+    keyed.push_back({(y / 4) * std::size_t(tiles_x) + x / 4, i});
+  }
+  std::sort(keyed.begin(), keyed.end());
+  std::vector<std::vector<std::size_t>> tiles;
+  for (std::size_t k = 0; k < keyed.size(); ++k) {
+    if (k == 0 || keyed[k].first != keyed[k - 1].first) tiles.emplace_back();
+    tiles.back().push_back(keyed[k].second);
+  }
+  return tiles;
 }
 
 }  // namespace
@@ -55,7 +109,8 @@ void evaluate_row(const SceneFrame& frame, const ViewSample& view, const GatherS
 std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& g) {
   std::vector<glm::dvec3> row(g.size(), glm::dvec3(0.0));
   RowCounters counters;
-  evaluate_row(frame, view, g, counters, [&](std::size_t j, glm::dvec3 t) { row[j] = t; });
+  const ViewSample* one[1] = {&view};
+  evaluate_tile(frame, one, 1, g, counters, [&](int, std::size_t j, glm::dvec3 t) { row[j] = t; });
   return row;
 }
 
@@ -71,31 +126,41 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
   out.row_begin = begin;
   std::vector<CulledRow> culled(rows);
   std::vector<RowCounters> counters(rows);
-  std::vector<double> seconds_rows(rows), seconds_compress(rows);
+  auto tiles = make_tiles(views, begin, end);
+  std::vector<double> seconds_rows(tiles.size()), seconds_compress(tiles.size());
   CullOptions cull;
   cull.keep = o.keep;
   cull.max_error = o.max_error;
   Progress progress("transport rows", rows);
-  constexpr std::size_t kGrain = 8;
-  parallel_chunks(rows, kGrain, [&](std::size_t r0, std::size_t r1) {
+  parallel_chunks(tiles.size(), 1, [&](std::size_t t0, std::size_t t1) {
     RowCompressor compressor(m, 3);
-    std::vector<double> dense(3 * m);
-    for (std::size_t r = r0; r < r1; ++r) {
-      auto t0 = Clock::now();
-      std::fill(dense.begin(), dense.end(), 0.0);
-      evaluate_row(frame, views.samples[begin + r], g, counters[r], [&](std::size_t j, glm::dvec3 t) {
-        dense[j] = t.x;
-        dense[m + j] = t.y;
-        dense[2 * m + j] = t.z;
+    std::vector<double> dense(16 * 3 * m);
+    for (std::size_t t = t0; t < t1; ++t) {
+      const auto& tile = tiles[t];
+      int count = int(tile.size());
+      auto start = Clock::now();
+      std::fill(dense.begin(), dense.begin() + std::ptrdiff_t(std::size_t(count) * 3 * m), 0.0);
+      const ViewSample* members[16];
+      for (int a = 0; a < count; ++a) members[a] = &views.samples[tile[std::size_t(a)]];
+      RowCounters tile_counters;
+      evaluate_tile(frame, members, count, g, tile_counters, [&](int a, std::size_t j, glm::dvec3 v) {
+        double* row = dense.data() + std::size_t(a) * 3 * m;
+        row[j] = v.x;
+        row[m + j] = v.y;
+        row[2 * m + j] = v.z;
       });
-      auto t1 = Clock::now();
-      const double* channels[3] = {dense.data(), dense.data() + m, dense.data() + 2 * m};
-      compressor.compress(channels, cull, culled[r]);
-      auto t2 = Clock::now();
-      seconds_rows[r] = std::chrono::duration<double>(t1 - t0).count();
-      seconds_compress[r] = std::chrono::duration<double>(t2 - t1).count();
+      auto traced = Clock::now();
+      for (int a = 0; a < count; ++a) {
+        double* row = dense.data() + std::size_t(a) * 3 * m;
+        const double* channels[3] = {row, row + m, row + 2 * m};
+        compressor.compress(channels, cull, culled[tile[std::size_t(a)] - begin]);
+      }
+      // Counters are per tile; attribute them to its first row (only totals are reported).
+      counters[tile[0] - begin] = tile_counters;
+      seconds_rows[t] = std::chrono::duration<double>(traced - start).count();
+      seconds_compress[t] = std::chrono::duration<double>(Clock::now() - traced).count();
+      progress.advance(std::uint64_t(count));
     }
-    progress.advance(r1 - r0);
   });
   progress.finish();
   out.row_offset.reserve(rows + 1);
@@ -110,8 +175,10 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
     }
     out.stats.rays += counters[r].rays;
     out.stats.visible += counters[r].visible;
-    out.stats.seconds_rows += seconds_rows[r];
-    out.stats.seconds_compress += seconds_compress[r];
+  }
+  for (std::size_t t = 0; t < tiles.size(); ++t) {
+    out.stats.seconds_rows += seconds_rows[t];
+    out.stats.seconds_compress += seconds_compress[t];
   }
   out.stats.pairs = std::uint64_t(rows) * m;
   return out;
