@@ -3,6 +3,7 @@
 
 #include <limits>
 
+#include "core/error.h"
 #include "core/parallel.h"
 
 namespace icheat {
@@ -22,6 +23,7 @@ ViewSet trace_view_samples(const SceneFrame& frame, const Camera& camera, int wi
       ViewSample v;
       v.pixel = std::uint32_t(p);
       v.surface = frame.surface(hit->triangle, hit->b1, hit->b2);
+      v.bary = {hit->b1, hit->b2};
       v.wo = -ray.direction;
       per_pixel[p] = v;
     }
@@ -33,6 +35,19 @@ ViewSet trace_view_samples(const SceneFrame& frame, const Camera& camera, int wi
     set.samples.push_back(*per_pixel[p]);
   }
   return set;
+}
+
+void restore_view_surfaces(ViewSet& views, const SceneFrame& frame, const std::string& file) {
+  for (std::size_t i = 0; i < views.samples.size(); ++i) {
+    ViewSample& v = views.samples[i];
+    if (v.surface.triangle >= frame.triangles.size())
+      throw InputError(file, "view sample " + std::to_string(i) + " names triangle " + std::to_string(v.surface.triangle) +
+                                 ", the scene has " + std::to_string(frame.triangles.size()));
+    glm::vec3 stored = v.surface.position;
+    v.surface = frame.surface(v.surface.triangle, v.bary.x, v.bary.y);
+    if (glm::length(v.surface.position - stored) > 1e-4f * frame.scene_scale)
+      throw InputError(file, "view sample " + std::to_string(i) + " does not lie on this scene at this frame");
+  }
 }
 
 }  // namespace icheat

@@ -232,6 +232,7 @@ void write_transport_file(const std::string& path, const ViewSet& views, const T
     const ViewSample& v = views.samples[i];
     pixel[i] = v.pixel;
     triangle[i] = v.surface.triangle;
+    bary[i] = v.bary;
     position[i] = v.surface.position;
     wo[i] = v.wo;
   }
@@ -245,6 +246,7 @@ void write_transport_file(const std::string& path, const ViewSet& views, const T
   ContainerWriter w("transport", std::move(header));
   w.add("view_pixel", pixel);
   w.add("view_triangle", triangle);
+  w.add("view_bary", std::vector<float>(as_floats(bary).begin(), as_floats(bary).end()), {n, 2});
   w.add("view_position", std::vector<float>(as_floats(position).begin(), as_floats(position).end()), {n, 3});
   w.add("view_wo", std::vector<float>(as_floats(wo).begin(), as_floats(wo).end()), {n, 3});
   w.add("row_offset", rows.row_offset);
@@ -263,9 +265,10 @@ TransportFile read_transport_file(const Container& f) {
   auto pixel = f.view<std::uint32_t>("view_pixel", 1);
   auto triangle = f.view<std::uint32_t>("view_triangle", 1);
   auto position = f.view<float>("view_position", 2);
+  auto bary = f.view<float>("view_bary", 2);
   auto wo = f.view<float>("view_wo", 2);
   std::size_t n = pixel.size();
-  if (triangle.size() != n || position.size() != 3 * n || wo.size() != 3 * n)
+  if (triangle.size() != n || position.size() != 3 * n || wo.size() != 3 * n || bary.size() != 2 * n)
     throw InputError(f.path(), "view sample sections disagree in length");
   std::size_t pixels = std::size_t(t.views.width) * std::size_t(t.views.height);
   t.views.pixel_sample.assign(pixels, -1);
@@ -275,6 +278,7 @@ TransportFile read_transport_file(const Container& f) {
     ViewSample& v = t.views.samples[i];
     v.pixel = pixel[i];
     v.surface.triangle = triangle[i];
+    v.bary = {bary[2 * i], bary[2 * i + 1]};
     v.surface.position = {position[3 * i], position[3 * i + 1], position[3 * i + 2]};
     v.wo = {wo[3 * i], wo[3 * i + 1], wo[3 * i + 2]};
     t.views.pixel_sample[pixel[i]] = std::int32_t(i);

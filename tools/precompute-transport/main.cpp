@@ -107,6 +107,8 @@ int main(int argc, char** argv) {
     // Without --rows and -o, so shards and a single run share one header (merge is exact).
     header["command_line"] = tool.command_line_without({"--rows", "-o", "--output"});
     header["camera"] = camera.name;
+    header["camera_to_world"] = std::vector<float>(&camera.camera_to_world[0][0], &camera.camera_to_world[0][0] + 16);
+    header["yfov"] = camera.yfov;
     header["frame"] = shot.frame;
     header["fps"] = shot.fps;
     header["keep"] = options.keep;

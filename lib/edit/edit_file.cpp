@@ -1,0 +1,120 @@
+// Edit file codec.
+#include "edit/edit_file.h"
+
+#include <cstring>
+
+#include "core/error.h"
+#include "io/container.h"
+
+namespace icheat {
+
+void SparseRgbRows::append_row(const std::vector<std::uint32_t>& idx, const std::vector<float>& rgb, glm::vec3 e) {
+  index.insert(index.end(), idx.begin(), idx.end());
+  value.insert(value.end(), rgb.begin(), rgb.end());
+  offset.push_back(index.size());
+  error.insert(error.end(), {e.x, e.y, e.z});
+}
+
+namespace {
+
+std::vector<float> flat(const std::vector<glm::vec3>& v) {
+  std::vector<float> out(3 * v.size());
+  if (!v.empty()) std::memcpy(out.data(), v.data(), out.size() * sizeof(float));
+  return out;
+}
+
+void add_rows(ContainerWriter& w, const std::string& prefix, const SparseRgbRows& r) {
+  w.add(prefix + "_offset", r.offset);
+  w.add(prefix + "_index", r.index);
+  w.add(prefix + "_value", r.value, {r.index.size(), 3});
+  w.add(prefix + "_error", r.error, {r.rows(), 3});
+}
+
+SparseRgbRows read_rows(const Container& f, const std::string& prefix, std::size_t rows, std::size_t index_limit) {
+  SparseRgbRows r;
+  auto offset = f.view<std::uint64_t>(prefix + "_offset", 1);
+  auto index = f.view<std::uint32_t>(prefix + "_index", 1);
+  auto value = f.view<float>(prefix + "_value", 2);
+  auto error = f.view<float>(prefix + "_error", 2);
+  if (offset.size() != rows + 1 || offset[0] != 0 || offset[rows] != index.size() || value.size() != 3 * index.size() ||
+      error.size() != 3 * rows)
+    throw InputError(f.path(), "sections '" + prefix + "_*' disagree with the " + std::to_string(rows) + " edited rows");
+  for (std::size_t k = 0; k < rows; ++k) {
+    if (offset[k + 1] < offset[k]) throw InputError(f.path(), prefix + "_offset decreases at row " + std::to_string(k));
+    for (std::uint64_t e = offset[k] + 1; e < offset[k + 1]; ++e)
+      if (index[e] <= index[e - 1])
+        throw InputError(f.path(), prefix + "_index is not ascending in row " + std::to_string(k));
+  }
+  for (auto ix : index)
+    if (ix >= index_limit) throw InputError(f.path(), prefix + "_index " + std::to_string(ix) + " is out of range");
+  for (float v : value)
+    if (!std::isfinite(v)) throw InputError(f.path(), prefix + "_value holds a non-finite value");
+  r.offset.assign(offset.begin(), offset.end());
+  r.index.assign(index.begin(), index.end());
+  r.value.assign(value.begin(), value.end());
+  r.error.assign(error.begin(), error.end());
+  return r;
+}
+
+std::vector<glm::vec3> read_vector(const Container& f, const std::string& name, std::size_t size) {
+  if (!f.find(name)) return {};
+  auto v = f.view<float>(name, 2);
+  if (v.size() != 3 * size) throw InputError(f.path(), "section '" + name + "' needs " + std::to_string(size) + " RGB entries");
+  std::vector<glm::vec3> out(size);
+  std::memcpy(out.data(), v.data(), v.size() * sizeof(float));
+  for (auto& x : out)
+    if (!std::isfinite(x.x + x.y + x.z)) throw InputError(f.path(), "section '" + name + "' holds a non-finite value");
+  return out;
+}
+
+}  // namespace
+
+void write_edit_file(const std::string& path, const EditData& e) {
+  nlohmann::json header = e.header;
+  header["view_count"] = e.view_count;
+  header["gather_count"] = e.gather_count;
+  header["haar_size"] = e.haar_size;
+  header["edited_rows"] = e.rows.size();
+  header["domain"] = e.wavelet ? "haar" : "sample";
+  ContainerWriter w(e.wavelet ? "cedit" : "edit", header);
+  w.add("rows", e.rows);
+  add_rows(w, "d", e.d);
+  add_rows(w, "o", e.o);
+  auto vec = [&](const char* name, const std::vector<glm::vec3>& v) {
+    if (!v.empty()) w.add(name, flat(v), {v.size(), 3});
+  };
+  vec("view_scale", e.view_scale);
+  vec("view_offset", e.view_offset);
+  vec("gather_scale", e.gather_scale);
+  vec("gather_offset", e.gather_offset);
+  w.write(path);
+}
+
+EditData read_edit_file(const Container& f, const std::string& expected_kind) {
+  if (f.kind() != "edit" && f.kind() != "cedit")
+    throw InputError(f.path(), "is a '" + f.kind() + "' file, expected an 'edit' or 'cedit' file");
+  if (!expected_kind.empty() && f.kind() != expected_kind)
+    throw InputError(f.path(), "is a '" + f.kind() + "' file, expected a '" + expected_kind + "' file");
+  EditData e;
+  e.header = f.header();
+  e.wavelet = f.kind() == "cedit";
+  e.view_count = f.header_field("view_count").get<std::size_t>();
+  e.gather_count = f.header_field("gather_count").get<std::size_t>();
+  e.haar_size = f.header_field("haar_size").get<std::size_t>();
+  auto rows = f.view<std::uint32_t>("rows", 1);
+  e.rows.assign(rows.begin(), rows.end());
+  for (std::size_t k = 0; k < e.rows.size(); ++k) {
+    if (e.rows[k] >= e.view_count) throw InputError(f.path(), "edited row " + std::to_string(e.rows[k]) + " is out of range");
+    if (k && e.rows[k] <= e.rows[k - 1]) throw InputError(f.path(), "edited rows are not ascending");
+  }
+  std::size_t limit = e.wavelet ? e.haar_size : e.gather_count;
+  e.d = read_rows(f, "d", e.rows.size(), limit);
+  e.o = read_rows(f, "o", e.rows.size(), limit);
+  e.view_scale = read_vector(f, "view_scale", e.view_count);
+  e.view_offset = read_vector(f, "view_offset", e.view_count);
+  e.gather_scale = read_vector(f, "gather_scale", e.gather_count);
+  e.gather_offset = read_vector(f, "gather_offset", e.gather_count);
+  return e;
+}
+
+}  // namespace icheat

@@ -1,0 +1,48 @@
+// Edit files (DESIGN §4, §6): an edit stored as the change from identity, D = S − 1 and
+// O, per channel, for the edited view-sample rows only, plus the gather and view vectors.
+// kind "edit": rows in the sample domain (index = gather sample j), exact, from apply-edit.
+// kind "cedit": rows in the gather set's Haar basis (index = coefficient k), culled, from
+// compress-edits or interp-keys. Both share this one structure and codec.
+#pragma once
+
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace icheat {
+
+class Container;
+
+// Sparse rows with RGB values: row r has entries [offset[r], offset[r+1]).
+struct SparseRgbRows {
+  std::vector<std::uint64_t> offset = {0};
+  std::vector<std::uint32_t> index;
+  std::vector<float> value;  // 3 per entry
+  std::vector<float> error;  // per row and channel: relative L2 error dropped (cedit), 0 for edit
+  std::size_t rows() const { return offset.size() - 1; }
+  void append_row(const std::vector<std::uint32_t>& idx, const std::vector<float>& rgb, glm::vec3 row_error = {});
+};
+
+struct EditData {
+  bool wavelet = false;          // false: kind "edit" (sample domain); true: "cedit"
+  std::size_t view_count = 0;    // n of the transport the edit was made for
+  std::size_t gather_count = 0;  // m
+  std::size_t haar_size = 0;     // M
+  std::vector<std::uint32_t> rows;  // edited view-sample indices, ascending
+  SparseRgbRows d, o;               // D = S − 1 and O for each edited row
+  // Vectors (eq. 5); empty when no edit touches them. Size n (view) or m (gather).
+  std::vector<glm::vec3> view_scale, view_offset, gather_scale, gather_offset;
+  nlohmann::json header;  // provenance, parameters, report
+
+  bool identity() const {
+    return rows.empty() && view_scale.empty() && view_offset.empty() && gather_scale.empty() && gather_offset.empty();
+  }
+};
+
+void write_edit_file(const std::string& path, const EditData& edit);
+// Reads and checks an "edit" or "cedit" file (expected_kind names which; empty = either).
+EditData read_edit_file(const Container& file, const std::string& expected_kind = "");
+
+}  // namespace icheat
