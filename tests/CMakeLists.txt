@@ -1,6 +1,11 @@
 # Unit tests (tests/*_test.cpp, one GoogleTest binary) and command-line contract tests.
 include(GoogleTest)
 file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+# A developer's switch to leave test files out of the binary (e.g. one under edit).
+set(ICHEAT_TEST_EXCLUDE "" CACHE STRING "regex of test sources to leave out")
+if(ICHEAT_TEST_EXCLUDE)
+  list(FILTER TEST_SOURCES EXCLUDE REGEX "${ICHEAT_TEST_EXCLUDE}")
+endif()
 add_executable(icheat_tests ${TEST_SOURCES} tool_runner.cpp)
 target_link_libraries(icheat_tests PRIVATE icheat GTest::gtest GTest::gtest_main)
 

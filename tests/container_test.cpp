@@ -68,7 +68,7 @@ TEST(Container, KindMismatchNamesBothKinds) {
     Container::from_bytes(w.serialize(), "f.gather", "transport");
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_EQ(e.describe(), "f.gather: is a 'gather' file, expected a 'transport' file");
+    EXPECT_EQ(e.describe(), "f.gather: is of kind 'gather', expected kind 'transport'");
   }
 }
 

@@ -22,7 +22,7 @@ const std::vector<BrokenFixture> kBroken = {
     {"bad_magic.gather", {}, "bad magic"},
     {"unknown_major.gather", {}, "unsupported format version: found 2.0, expected 1.x"},
     {"checksum_mismatch.gather", {}, "section 'irradiance': checksum mismatch"},
-    {"wrong_kind.transport", {"--kind", "transport"}, "expected a 'transport' file"},
+    {"wrong_kind.transport", {"--kind", "transport"}, "expected kind 'transport'"},
     {"section_out_of_bounds.gather", {}, "section 'ids': out of bounds"},
     {"not_a_container.txt", {}, "bad magic"},
 };

@@ -95,7 +95,7 @@ void Tool::emit_json(const nlohmann::json& summary) const {
   // Peak resident memory of the whole run, for benchmarks (DESIGN: time, error, size, memory).
   nlohmann::json out = summary;
   struct rusage usage {};
-  if (getrusage(RUSAGE_SELF, &usage) == 0) out["peak_memory_mib"] = double(usage.ru_maxrss) / 1024.0;
+  if (out.is_object() && getrusage(RUSAGE_SELF, &usage) == 0) out["peak_memory_mib"] = double(usage.ru_maxrss) / 1024.0;
   std::cout << out.dump(2) << std::endl;
 }
 

@@ -92,9 +92,9 @@ void write_edit_file(const std::string& path, const EditData& e) {
 
 EditData read_edit_file(const Container& f, const std::string& expected_kind) {
   if (f.kind() != "edit" && f.kind() != "cedit")
-    throw InputError(f.path(), "is a '" + f.kind() + "' file, expected an 'edit' or 'cedit' file");
+    throw InputError(f.path(), "is of kind '" + f.kind() + "', expected kind 'edit' or 'cedit'");
   if (!expected_kind.empty() && f.kind() != expected_kind)
-    throw InputError(f.path(), "is a '" + f.kind() + "' file, expected a '" + expected_kind + "' file");
+    throw InputError(f.path(), "is of kind '" + f.kind() + "', expected kind '" + expected_kind + "'");
   EditData e;
   e.header = f.header();
   e.wavelet = f.kind() == "cedit";

@@ -211,7 +211,7 @@ void Container::verify(std::string_view expected_kind) {
     fail(size_ < declared_size ? "truncated: " + std::to_string(size_) + " bytes of " + std::to_string(declared_size)
                                : "has " + std::to_string(size_ - declared_size) + " trailing bytes after the declared end");
   if (!expected_kind.empty() && kind_ != expected_kind)
-    fail("is a '" + kind_ + "' file, expected a '" + std::string(expected_kind) + "' file");
+    fail("is of kind '" + kind_ + "', expected kind '" + std::string(expected_kind) + "'");
 
   std::uint64_t json_offset = get_u64(data_ + kOffJsonOffset), json_size = get_u64(data_ + kOffJsonSize);
   if (json_offset > size_ || json_size > size_ - json_offset) fail("JSON header out of bounds");

@@ -135,8 +135,11 @@ class Container {
   std::span<const std::byte> bytes(const SectionInfo& section) const;
 
   // Typed view; the dtype must match and, if given, the number of dimensions.
+  // Views point into the mapping: calling them on a temporary would dangle.
   template <class T>
-  std::span<const T> view(std::string_view name, int ndim = -1) const {
+  std::span<const T> view(std::string_view name, int ndim = -1) const&& = delete;
+  template <class T>
+  std::span<const T> view(std::string_view name, int ndim = -1) const& {
     const SectionInfo& s = section(name);
     check_view(s, dtype_of<T>(), ndim);
     return {reinterpret_cast<const T*>(data_ + s.offset), static_cast<std::size_t>(s.count())};

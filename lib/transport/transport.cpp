@@ -24,8 +24,31 @@ struct RowCounters {
   std::uint64_t rays = 0, visible = 0;
 };
 
+}  // namespace
+
+bool unoccluded_pair_transport(const ShadingPoint& p, const GatherSet& g, std::size_t j, glm::dvec3& t, float& r,
+                               glm::vec3& wi) {
+  glm::vec3 d = g.position[j] - p.surface.position;
+  float r2 = glm::dot(d, d);
+  if (!(r2 > 0.0f)) return false;  // a gather sample exactly at the view sample: no direction
+  r = std::sqrt(r2);
+  wi = d / r;
+  float cos_i = glm::dot(p.n, wi);
+  if (cos_i <= 0.0f || glm::dot(p.ng, wi) <= 0.0f) return false;  // behind the receiver
+  float cos_j = -glm::dot(g.normal[j], wi);
+  if (cos_j <= 0.0f) return false;  // the gather sample faces away: B(g) leaves its front
+  glm::vec3 f = p.bsdf.eval(p.n, p.wo, wi);
+  if (f == glm::vec3(0.0f)) return false;
+  // The 1/r² singularity is bounded at r_min (about one gather spacing).
+  double r_min2 = g.r_min * g.r_min;
+  t = glm::dvec3(f) * (double(cos_i) * double(cos_j) * double(g.area[j]) / std::max(double(r2), r_min2));
+  return true;
+}
+
+namespace {
+
 // T_c(i, j) for up to 16 view samples (a tile of neighbouring pixels) against every
-// gather sample: the only place T is defined. Pairs that cannot contribute (either end
+// gather sample: T from unoccluded_pair_transport. Pairs that cannot contribute (either end
 // facing away, zero BRDF) are skipped before any ray; the rest of one gather sample's
 // column is traced as one coherent 16-ray packet (shared end point), DESIGN §9.
 template <class Sink>
@@ -33,7 +56,6 @@ void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int 
                    RowCounters& counters, const Sink& sink) {
   ShadingPoint p[16];
   for (int a = 0; a < count; ++a) p[a] = make_shading_point(frame, views[a]->surface, views[a]->wo);
-  double r_min2 = g.r_min * g.r_min;
   ShadowPacket16 packet;
   // Inactive lanes still hold finite data: Embree's packet path checks every lane.
   for (int a = 0; a < 16; ++a) {
@@ -48,18 +70,9 @@ void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int 
     for (int a = 0; a < 16; ++a) {
       packet.valid[a] = 0;
       if (a >= count) continue;
-      glm::vec3 x = p[a].surface.position;
-      glm::vec3 d = g.position[j] - x;
-      float r2 = glm::dot(d, d);
-      if (!(r2 > 0.0f)) continue;  // a gather sample exactly at the view sample: no direction
-      glm::vec3 wi = d / std::sqrt(r2);
-      float cos_i = glm::dot(p[a].n, wi);
-      if (cos_i <= 0.0f || glm::dot(p[a].ng, wi) <= 0.0f) continue;  // behind the receiver
-      float cos_j = -glm::dot(g.normal[j], wi);
-      if (cos_j <= 0.0f) continue;  // the gather sample faces away: B(g) leaves its front
-      glm::vec3 f = p[a].bsdf.eval(p[a].n, p[a].wo, wi);
-      if (f == glm::vec3(0.0f)) continue;
-      value[a] = glm::dvec3(f) * (double(cos_i) * double(cos_j) * double(g.area[j]) / std::max(double(r2), r_min2));
+      glm::vec3 x = p[a].surface.position, wi;
+      float r;
+      if (!unoccluded_pair_transport(p[a], g, j, value[a], r, wi)) continue;
       glm::vec3 origin, direction;
       float length;
       if (!frame.visibility_segment(x, p[a].ng, g.position[j], g.normal[j], origin, direction, length)) {

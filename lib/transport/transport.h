@@ -48,6 +48,14 @@ struct TransportRows {
   std::size_t rows() const { return row_offset.size() - 1; }
 };
 
+// The unoccluded transport of one pair (receiver p, gather sample j) — the single
+// definition of T (DESIGN §3) that every tool evaluates. Returns false when the pair
+// cannot contribute (either end faces away, zero BRDF, coincident points); otherwise
+// sets t (RGB), the distance r and the unit direction wi from receiver to source.
+struct ShadingPoint;
+bool unoccluded_pair_transport(const ShadingPoint& p, const GatherSet& g, std::size_t j, glm::dvec3& t, float& r,
+                               glm::vec3& wi);
+
 // Computes rows [row_begin, row_end) of the view set (clamped to its size).
 TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
                                 const TransportOptions& options);

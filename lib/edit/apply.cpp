@@ -1,0 +1,347 @@
+// Applying edit specifications: selections, per-pair operations, derivation of S and O
+// from an operation on transported light with the tiny-denominator rule, composition.
+#include "edit/apply.h"
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+
+#include "core/error.h"
+#include "core/parallel.h"
+#include "core/progress.h"
+#include "edit/selection.h"
+#include "render/lighting.h"
+#include "transport/transport.h"
+
+namespace icheat {
+namespace {
+
+// Relative thresholds (DESIGN §4: never an absolute 0 test): a channel of transported
+// light below 1e-6 of its row's largest, or a B below 1e-6 of the largest B, counts as 0.
+constexpr double kRelativeEpsilon = 1e-6;
+
+struct PairInfo {
+  glm::dvec3 t{0.0}, t_unoccluded{0.0};
+  float r = 0.0f;
+  glm::vec3 wi{0.0f};
+  int blocker_node = -1;
+  bool contributes = false;
+};
+
+// Per-edit state precomputed once.
+struct PreparedEdit {
+  const EditStep* step;
+  std::vector<float> wv, wg, occluder;  // occluder weight per node (remove_shadows)
+};
+
+std::string kind_name(Operation::Kind k) {
+  switch (k) {
+    case Operation::Kind::Scale: return "scale";
+    case Operation::Kind::AddUnoccluded: return "add_unoccluded";
+    case Operation::Kind::Hsv: return "hsv";
+    case Operation::Kind::Gamma: return "gamma";
+    case Operation::Kind::Falloff: return "falloff";
+    case Operation::Kind::RemoveShadows: return "remove_shadows";
+    case Operation::Kind::Directional: return "directional";
+    case Operation::Kind::GatherVector: return "gather_vector";
+    case Operation::Kind::ViewVector: return "view_vector";
+  }
+  return "?";
+}
+
+// The transport an operation wants, T' (for transport-level operations).
+glm::dvec3 transport_target(const Operation& op, const PairInfo& pair, const glm::dvec3& t, double r_min, float occluder) {
+  switch (op.kind) {
+    case Operation::Kind::Scale: return t * glm::dvec3(op.rgb);
+    case Operation::Kind::AddUnoccluded: return t + glm::dvec3(op.rgb) * pair.t_unoccluded;
+    case Operation::Kind::Falloff: {
+      // The geometric term's exponent 2 → k about the reference distance: T·(r/r_ref)^(2−k),
+      // with r clamped at r_min exactly as T's own 1/r² is, so units stay.
+      double r = std::max(double(pair.r), r_min);
+      return t * std::pow(r / double(op.reference_distance), 2.0 - double(op.exponent));
+    }
+    case Operation::Kind::RemoveShadows:
+      // Pairs blocked by a selected occluder get their unoccluded transport.
+      if (pair.blocker_node >= 0 && occluder > 0) return t + double(occluder) * (pair.t_unoccluded - t);
+      return t;
+    case Operation::Kind::Directional: {
+      double lobe = std::pow(std::max(0.0, double(glm::dot(pair.wi, op.direction))), double(op.exponent));
+      return t * (glm::dvec3(1.0) + (glm::dvec3(op.rgb) - 1.0) * lobe);
+    }
+    default: return t;
+  }
+}
+
+}  // namespace
+
+glm::dvec3 adjust_hsv(glm::dvec3 c, double hue_degrees, double saturation, double value) {
+  double mx = std::max({c.x, c.y, c.z}), mn = std::min({c.x, c.y, c.z});
+  double v = mx, d = mx - mn;
+  double s = mx > 0 ? d / mx : 0.0;
+  double h = 0.0;
+  if (d > 0) {
+    if (mx == c.x) h = std::fmod((c.y - c.z) / d, 6.0);
+    else if (mx == c.y) h = (c.z - c.x) / d + 2.0;
+    else h = (c.x - c.y) / d + 4.0;
+  }
+  h = std::fmod(h * 60.0 + hue_degrees, 360.0);
+  if (h < 0) h += 360.0;
+  s = std::min(1.0, s * saturation);
+  v *= value;
+  double chroma = v * s, hp = h / 60.0, x = chroma * (1.0 - std::abs(std::fmod(hp, 2.0) - 1.0));
+  glm::dvec3 rgb;
+  if (hp < 1) rgb = {chroma, x, 0};
+  else if (hp < 2) rgb = {x, chroma, 0};
+  else if (hp < 3) rgb = {0, chroma, x};
+  else if (hp < 4) rgb = {0, x, chroma};
+  else if (hp < 5) rgb = {x, 0, chroma};
+  else rgb = {chroma, 0, x};
+  return rgb + (v - chroma);
+}
+
+nlohmann::json ApplyReport::to_json() const {
+  return {{"edits", edits},
+          {"edited_pairs", edited_pairs},
+          {"unrepresentable_pairs", unrepresentable_pairs},
+          {"unrepresentable_light", unrepresentable_light},
+          {"unrepresentable_fraction", requested_light > 0 ? unrepresentable_light / requested_light : 0.0},
+          {"worst_pixels", worst_pixels}};
+}
+
+EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyReport& report) {
+  std::size_t n = in.views.samples.size(), m = in.gather.size();
+  SelectionContext context{in.asset, in.frame, in.camera, in.frame.time(), spec.path};
+  EditData out;
+  out.view_count = n;
+  out.gather_count = m;
+  std::vector<PreparedEdit> matrix_edits;
+  std::vector<glm::vec3> vs(n, glm::vec3(1.0f)), vo(n, glm::vec3(0.0f)), gs(m, glm::vec3(1.0f)), go(m, glm::vec3(0.0f));
+  bool any_view_vector = false, any_gather_vector = false, lighting_dependent = false;
+  for (const auto& step : spec.edits) {
+    nlohmann::json entry = {{"name", step.name}, {"operation", kind_name(step.op.kind)}};
+    if (step.op.is_identity()) {
+      entry["identity"] = true;
+      report.edits.push_back(entry);
+      continue;
+    }
+    PreparedEdit e{&step, {}, {}, {}};
+    // Vector edits use only their own selection (eq. 5): view vectors the view selection,
+    // gather vectors the gather selection.
+    if (step.op.kind != Operation::Kind::GatherVector) e.wv = view_weights(step.view, context, in.views);
+    if (step.op.kind != Operation::Kind::ViewVector) e.wg = gather_weights(step.gather, context, in.gather);
+    auto count = [](const std::vector<float>& w) { return std::count_if(w.begin(), w.end(), [](float x) { return x > 0; }); };
+    entry["view_samples_selected"] = e.wv.empty() ? 0 : count(e.wv);
+    entry["gather_samples_selected"] = e.wg.empty() ? 0 : count(e.wg);
+    if (step.op.kind == Operation::Kind::ViewVector) {
+      // Compose in order: s = s2·s1, o = s2·o1 + o2, with s2 = 1 + w(s − 1), o2 = w·o.
+      for (std::size_t i = 0; i < n; ++i) {
+        if (e.wv[i] <= 0) continue;
+        glm::vec3 s2 = 1.0f + e.wv[i] * (step.op.rgb - 1.0f), o2 = e.wv[i] * step.op.offset;
+        vo[i] = s2 * vo[i] + o2;
+        vs[i] = s2 * vs[i];
+        any_view_vector = true;
+      }
+    } else if (step.op.kind == Operation::Kind::GatherVector) {
+      for (std::size_t j = 0; j < m; ++j) {
+        if (e.wg[j] <= 0) continue;
+        glm::vec3 s2 = 1.0f + e.wg[j] * (step.op.rgb - 1.0f), o2 = e.wg[j] * step.op.offset;
+        go[j] = s2 * go[j] + o2;
+        gs[j] = s2 * gs[j];
+        any_gather_vector = true;
+      }
+    } else {
+      if (step.op.kind == Operation::Kind::RemoveShadows) e.occluder = node_weights(step.op.occluders, context);
+      lighting_dependent = lighting_dependent || step.op.lighting_dependent();
+      matrix_edits.push_back(std::move(e));
+    }
+    report.edits.push_back(entry);
+  }
+  if (any_view_vector) {
+    out.view_scale = vs;
+    out.view_offset = vo;
+  }
+  if (any_gather_vector) {
+    out.gather_scale = gs;
+    out.gather_offset = go;
+  }
+  out.header["lighting_dependent"] = lighting_dependent;
+
+  // Rows any matrix edit touches.
+  std::vector<std::uint32_t> rows;
+  for (std::size_t i = 0; i < n; ++i)
+    for (const auto& e : matrix_edits)
+      if (e.wv[i] > 0) {
+        rows.push_back(std::uint32_t(i));
+        break;
+      }
+  bool need_unoccluded = false;
+  for (const auto& e : matrix_edits) need_unoccluded = need_unoccluded || e.step->op.needs_unoccluded();
+  double b_max = 0;
+  for (auto& b : in.b) b_max = std::max({b_max, double(b.x), double(b.y), double(b.z)});
+  double b_eps = kRelativeEpsilon * b_max;
+
+  struct RowResult {
+    std::vector<std::uint32_t> index;
+    std::vector<float> d, o;
+    std::uint64_t pairs = 0, unrepresentable = 0;
+    double lost = 0, requested = 0;
+  };
+  std::vector<RowResult> results(rows.size());
+  Progress progress("edited rows", rows.size());
+  parallel_chunks(rows.size(), 4, [&](std::size_t r0, std::size_t r1) {
+    std::vector<PairInfo> pairs(m);
+    for (std::size_t r = r0; r < r1; ++r) {
+      std::size_t i = rows[r];
+      const ViewSample& v = in.views.samples[i];
+      ShadingPoint p = make_shading_point(in.frame, v.surface, v.wo);
+      double t_max = 0;
+      for (std::size_t j = 0; j < m; ++j) {
+        PairInfo& pair = pairs[j];
+        pair = PairInfo{};
+        bool any = false;
+        for (const auto& e : matrix_edits) any = any || e.wg[j] > 0;
+        if (!any) continue;
+        if (!unoccluded_pair_transport(p, in.gather, j, pair.t_unoccluded, pair.r, pair.wi)) continue;
+        pair.contributes = true;
+        glm::vec3 origin, direction;
+        float length;
+        bool open = true;
+        if (in.frame.visibility_segment(v.surface.position, p.ng, in.gather.position[j], in.gather.normal[j], origin,
+                                        direction, length)) {
+          if (need_unoccluded) {
+            auto hit = in.frame.intersect({origin, direction}, 0.0f, length);
+            if (hit) {
+              open = false;
+              pair.blocker_node = in.frame.surface(hit->triangle, hit->b1, hit->b2).node;
+            }
+          } else {
+            open = !in.frame.occluded(origin, direction, 0.0f, length);
+          }
+        }
+        pair.t = open ? pair.t_unoccluded : glm::dvec3(0.0);
+        t_max = std::max({t_max, pair.t.x, pair.t.y, pair.t.z, pair.t_unoccluded.x, pair.t_unoccluded.y, pair.t_unoccluded.z});
+      }
+      // Row-relative thresholds for transport and for transported light.
+      double t_eps = kRelativeEpsilon * t_max;
+      double tex_max = 0;
+      for (std::size_t j = 0; j < m; ++j)
+        if (pairs[j].contributes) {
+          glm::dvec3 tex = pairs[j].t * glm::dvec3(in.b[j]);
+          tex_max = std::max({tex_max, tex.x, tex.y, tex.z});
+        }
+      double tex_eps = kRelativeEpsilon * tex_max;
+      RowResult& res = results[r];
+      for (std::size_t j = 0; j < m; ++j) {
+        const PairInfo& pair = pairs[j];
+        if (!pair.contributes) continue;
+        glm::dvec3 s(1.0), o(0.0), t = pair.t;
+        bool touched = false;
+        for (const auto& e : matrix_edits) {
+          double w = double(e.wv[i]) * double(e.wg[j]);
+          if (w <= 0) continue;
+          touched = true;
+          const Operation& op = e.step->op;
+          glm::dvec3 sk(1.0), ok(0.0);
+          if (!op.lighting_dependent()) {
+            glm::dvec3 target = transport_target(op, pair, t, in.gather.r_min,
+                                                 e.occluder.empty() || pair.blocker_node < 0 ? 0.0f : e.occluder[std::size_t(pair.blocker_node)]);
+            for (int c = 0; c < 3; ++c) {
+              if (std::abs(t[c]) > t_eps) sk[c] = target[c] / t[c];
+              else if (std::abs(target[c] - t[c]) > t_eps) { sk[c] = 0.0; ok[c] = target[c]; }
+            }
+          } else {
+            // Paper §5.2: tex1 = T∘B, tex2 = op(tex1); S = tex2/tex1 where tex1 is not
+            // tiny, else S = 0 and O = tex2/B where B is not tiny, else unrepresentable.
+            glm::dvec3 bj(in.b[j]), tex1 = t * bj, tex2;
+            if (op.kind == Operation::Kind::Hsv) {
+              tex2 = adjust_hsv(tex1, op.hue_degrees, op.saturation, op.value);
+            } else {
+              double ref = std::max(tex_max, 1e-300);
+              tex2 = glm::dvec3(ref * std::pow(tex1.x / ref, double(op.gamma)), ref * std::pow(tex1.y / ref, double(op.gamma)),
+                                ref * std::pow(tex1.z / ref, double(op.gamma)));
+            }
+            for (int c = 0; c < 3; ++c) {
+              double wanted = tex2[c];
+              res.requested += w * std::abs(wanted - tex1[c]);
+              if (std::abs(tex1[c]) > tex_eps) {
+                sk[c] = wanted / tex1[c];
+              } else if (bj[c] > b_eps) {
+                sk[c] = 0.0;
+                ok[c] = wanted / bj[c];
+              } else if (std::abs(wanted - tex1[c]) > tex_eps) {
+                res.lost += w * std::abs(wanted - tex1[c]);  // a black source channel: left undone
+                ++res.unrepresentable;
+              }
+            }
+          }
+          // Blend with the weight, then compose with what came before.
+          glm::dvec3 sw = 1.0 + w * (sk - 1.0), ow = w * ok;
+          o = sw * o + ow;
+          s = sw * s;
+          t = sw * t + ow;
+        }
+        if (!touched) continue;
+        ++res.pairs;
+        glm::dvec3 d = s - 1.0;
+        if (d == glm::dvec3(0.0) && o == glm::dvec3(0.0)) continue;
+        res.index.push_back(std::uint32_t(j));
+        for (int c = 0; c < 3; ++c) {
+          res.d.push_back(float(d[c]));
+          res.o.push_back(float(o[c]));
+        }
+      }
+    }
+    progress.advance(r1 - r0);
+  });
+  progress.finish();
+  std::vector<std::pair<double, std::uint32_t>> worst;
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    const RowResult& res = results[r];
+    report.edited_pairs += res.pairs;
+    report.unrepresentable_pairs += res.unrepresentable;
+    report.unrepresentable_light += res.lost;
+    report.requested_light += res.requested;
+    if (res.lost > 0) worst.push_back({-res.lost, in.views.samples[rows[r]].pixel});
+    if (res.index.empty()) continue;  // touched, but identity everywhere: not stored
+    out.rows.push_back(rows[r]);
+    out.d.append_row(res.index, res.d);
+    out.o.append_row(res.index, res.o);
+  }
+  std::sort(worst.begin(), worst.end());
+  for (std::size_t k = 0; k < std::min<std::size_t>(10, worst.size()); ++k) report.worst_pixels.push_back(worst[k].second);
+  for (float x : out.d.value)
+    if (!std::isfinite(x)) throw RuntimeError(spec.path, "internal error: a non-finite scale was derived");
+  for (float x : out.o.value)
+    if (!std::isfinite(x)) throw RuntimeError(spec.path, "internal error: a non-finite offset was derived");
+  return out;
+}
+
+glm::dvec3 edited_indirect_reference(const EditData& e, std::size_t view_index, const std::vector<glm::dvec3>& row,
+                                     const std::vector<glm::vec3>& b) {
+  std::size_t m = row.size();
+  std::vector<glm::dvec3> bp(m);
+  for (std::size_t j = 0; j < m; ++j) {
+    glm::dvec3 s = e.gather_scale.empty() ? glm::dvec3(1.0) : glm::dvec3(e.gather_scale[j]);
+    glm::dvec3 o = e.gather_offset.empty() ? glm::dvec3(0.0) : glm::dvec3(e.gather_offset[j]);
+    bp[j] = s * glm::dvec3(b[j]) + o;
+  }
+  std::vector<glm::dvec3> t = row;
+  auto it = std::lower_bound(e.rows.begin(), e.rows.end(), std::uint32_t(view_index));
+  if (it != e.rows.end() && *it == view_index) {
+    std::size_t r = std::size_t(it - e.rows.begin());
+    if (e.wavelet) throw std::logic_error("edited_indirect_reference needs a sample-domain edit");
+    for (std::uint64_t k = e.d.offset[r]; k < e.d.offset[r + 1]; ++k) {
+      std::uint32_t j = e.d.index[k];
+      glm::dvec3 d(e.d.value[3 * k], e.d.value[3 * k + 1], e.d.value[3 * k + 2]);
+      glm::dvec3 o(e.o.value[3 * k], e.o.value[3 * k + 1], e.o.value[3 * k + 2]);
+      t[j] = row[j] + d * row[j] + o;
+    }
+  }
+  glm::dvec3 sum(0.0);
+  for (std::size_t j = 0; j < m; ++j) sum += t[j] * bp[j];
+  glm::dvec3 vs = e.view_scale.empty() ? glm::dvec3(1.0) : glm::dvec3(e.view_scale[view_index]);
+  glm::dvec3 vo = e.view_offset.empty() ? glm::dvec3(0.0) : glm::dvec3(e.view_offset[view_index]);
+  return vs * sum + vo;
+}
+
+}  // namespace icheat

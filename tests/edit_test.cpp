@@ -1,0 +1,318 @@
+// Edits: identity, algebra, operation definitions, stability, compression error and the
+// command-line failure modes of apply-edit and compress-edits.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "edit/apply.h"
+#include "edit/compress.h"
+#include "edit/spec.h"
+#include "sampling/gather.h"
+#include "sampling/view_samples.h"
+#include "scene/scene.h"
+#include "tool_runner.h"
+#include "transport/transport.h"
+
+using namespace icheat;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string scene_file(const std::string& name) {
+  return std::string(ICHEAT_SOURCE_DIR) + "/scenes/" + name + "/" + name + ".gltf";
+}
+
+struct Shot {
+  SceneAsset asset;
+  std::unique_ptr<SceneFrame> frame;
+  Camera camera;
+  GatherSet gather;
+  ViewSet views;
+  std::vector<glm::vec3> b;
+};
+
+Shot& cornell() {
+  static Shot* shot = [] {
+    auto* s = new Shot;
+    s->asset = SceneAsset::load(scene_file("cornell"));
+    s->frame = std::make_unique<SceneFrame>(s->asset, 0.0);
+    s->camera = *s->asset.camera("", 0.0);
+    s->gather = make_gather_set(*s->frame, 1024, 5);
+    s->views = trace_view_samples(*s->frame, s->camera, 32, 24);
+    s->b = gather_direct_radiance(*s->frame, s->gather, 16, 9);
+    return s;
+  }();
+  return *shot;
+}
+
+EditData apply_text(const std::string& json, ApplyReport* report_out = nullptr, std::vector<glm::vec3>* b = nullptr,
+                    const std::string& path = "test.json") {
+  Shot& s = cornell();
+  EditSpec spec = parse_edit_spec_text(json, path);
+  ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, b ? *b : s.b, path};
+  ApplyReport report;
+  EditData e = apply_edit_spec(spec, in, report);
+  if (report_out) *report_out = report;
+  return e;
+}
+
+std::string one_edit(const std::string& view, const std::string& gather, const std::string& op) {
+  return R"({"edits": [{"view": )" + view + R"(, "gather": )" + gather + R"(, "op": )" + op + "}]}";
+}
+
+// Edited indirect per view sample from dense transport rows: s^v∘Σ(T + D∘T + O)∘B' + o^v.
+std::vector<glm::dvec3> edited_image(const EditData& e) {
+  Shot& s = cornell();
+  std::vector<glm::dvec3> out(s.views.samples.size());
+  for (std::size_t i = 0; i < s.views.samples.size(); ++i)
+    out[i] = edited_indirect_reference(e, i, transport_row_dense(*s.frame, s.views.samples[i], s.gather), s.b);
+  return out;
+}
+
+double relative_l2(const std::vector<glm::dvec3>& a, const std::vector<glm::dvec3>& ref) {
+  double num = 0, den = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    glm::dvec3 d = a[i] - ref[i];
+    num += glm::dot(d, d);
+    den += glm::dot(ref[i], ref[i]);
+  }
+  return std::sqrt(num / den);
+}
+
+}  // namespace
+
+TEST(EditSpec, IdentityOperationsProduceNoRows) {
+  for (const char* op : {R"({"type": "scale", "rgb": 1})", R"({"type": "hsv", "hue": 0})", R"({"type": "falloff", "exponent": 2})",
+                         R"({"type": "add_unoccluded", "fraction": 0})", R"({"type": "gamma", "gamma": 1})",
+                         R"({"type": "directional", "direction": [0,1,0], "scale": 1})",
+                         R"({"type": "gather_vector", "albedo_scale": 1})", R"({"type": "view_vector", "offset": 0})"}) {
+    EditData e = apply_text(one_edit("\"all\"", "\"all\"", op));
+    EXPECT_TRUE(e.identity()) << op;
+  }
+}
+
+TEST(EditAlgebra, ScaleThenScaleIsTheProductAndWeightsBlend) {
+  EditData a = apply_text(one_edit(R"({"objects": ["box"]})", R"({"objects": ["blue_wall"]})", R"({"type": "scale", "rgb": 2})"));
+  std::string two = R"({"edits": [
+    {"view": {"objects": ["box"]}, "gather": {"objects": ["blue_wall"]}, "op": {"type": "scale", "rgb": 2}},
+    {"view": {"objects": ["box"]}, "gather": {"objects": ["blue_wall"]}, "op": {"type": "scale", "rgb": 3}}]})";
+  EditData ab = apply_text(two);
+  ASSERT_GT(a.d.index.size(), 100u);
+  ASSERT_EQ(a.d.index, ab.d.index);
+  for (std::size_t k = 0; k < a.d.value.size(); ++k) {
+    EXPECT_NEAR(a.d.value[k], 1.0f, 1e-6f);
+    EXPECT_NEAR(ab.d.value[k], 5.0f, 1e-5f);  // S = 3·2 = 6, D = S − 1
+  }
+  // The stored composition equals sequential application: hsv then scale 3 stores
+  // S = 3·S_hsv and O = 3·O_hsv on every pair.
+  std::string hsv = R"({"type": "hsv", "hue": 40, "saturation": 1.5})";
+  EditData h = apply_text(one_edit(R"({"objects": ["box"]})", R"({"objects": ["blue_wall"]})", hsv));
+  EditData h3 = apply_text(R"({"edits": [{"view": {"objects": ["box"]}, "gather": {"objects": ["blue_wall"]}, "op": )" + hsv +
+                           R"(}, {"view": {"objects": ["box"]}, "gather": {"objects": ["blue_wall"]}, "op": {"type": "scale", "rgb": 3}}]})");
+  ASSERT_EQ(h.d.index, h3.d.index);
+  for (std::size_t k = 0; k < h.d.value.size(); ++k) {
+    EXPECT_NEAR(h3.d.value[k] + 1.0f, 3.0f * (h.d.value[k] + 1.0f), 1e-4f * (1 + std::abs(h3.d.value[k])));
+    EXPECT_NEAR(h3.o.value[k], 3.0f * h.o.value[k], 1e-4f * (1 + std::abs(h3.o.value[k])));
+  }
+  // Weight 0 (a region far away) is the identity; weight 1 is the operation.
+  EditData far = apply_text(one_edit(R"({"sphere": {"center": [100, 100, 100], "radius": 1, "falloff": 1}})", "\"all\"",
+                                     R"({"type": "scale", "rgb": 2})"));
+  EXPECT_TRUE(far.identity());
+  // A soft region: D = w·(2 − 1) with w the smoothstep weight, strictly between 0 and 1 somewhere.
+  EditData soft = apply_text(one_edit(R"({"sphere": {"center": [0, 1, 0], "radius": 0.3, "falloff": 1.5}})", "\"all\"",
+                                      R"({"type": "scale", "rgb": 2})"));
+  bool partial = false;
+  for (float d : soft.d.value) {
+    EXPECT_GE(d, -1e-6f);
+    EXPECT_LE(d, 1.0f + 1e-6f);
+    partial = partial || (d > 0.01f && d < 0.99f);
+  }
+  EXPECT_TRUE(partial);
+}
+
+TEST(EditOperations, FalloffChangesTheDistanceExponent) {
+  Shot& s = cornell();
+  float k = 0.5f, r_ref = 0.3f;
+  EditData e = apply_text(one_edit(R"({"objects": ["cone", "box"]})", R"({"objects": ["sphere"]})",
+                                   R"({"type": "falloff", "exponent": 0.5, "reference_distance": 0.3})"));
+  ASSERT_FALSE(e.rows.empty());
+  int checked = 0;
+  for (std::size_t r = 0; r < e.rows.size(); ++r) {
+    glm::vec3 x = s.views.samples[e.rows[r]].surface.position;
+    for (std::uint64_t q = e.d.offset[r]; q < e.d.offset[r + 1]; ++q) {
+      std::uint32_t j = e.d.index[q];
+      double dist = glm::length(s.gather.position[j] - x);
+      if (dist < s.gather.r_min) continue;
+      double expected = std::pow(dist / r_ref, 2.0 - k);
+      EXPECT_NEAR(e.d.value[3 * q] + 1.0, expected, 1e-4 * expected);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 100);
+}
+
+TEST(EditOperations, HueEditMatchesTheOperationOnTransportedLight) {
+  // The edited transported light T'∘B of every representable pair equals hsv(T∘B).
+  Shot& s = cornell();
+  EditData e = apply_text(one_edit(R"({"objects": ["box"]})", R"({"objects": ["blue_wall"]})",
+                                   R"({"type": "hsv", "hue": -100, "saturation": 1.2, "value": 1.5})"));
+  ASSERT_FALSE(e.rows.empty());
+  int checked = 0;
+  for (std::size_t r = 0; r < e.rows.size(); r += 7) {
+    auto row = transport_row_dense(*s.frame, s.views.samples[e.rows[r]], s.gather);
+    for (std::uint64_t q = e.d.offset[r]; q < e.d.offset[r + 1]; ++q) {
+      std::uint32_t j = e.d.index[q];
+      glm::dvec3 bj(s.b[j]), tex1 = row[j] * bj, wanted = adjust_hsv(tex1, -100, 1.2, 1.5);
+      glm::dvec3 d(e.d.value[3 * q], e.d.value[3 * q + 1], e.d.value[3 * q + 2]);
+      glm::dvec3 o(e.o.value[3 * q], e.o.value[3 * q + 1], e.o.value[3 * q + 2]);
+      glm::dvec3 got = (row[j] * (1.0 + d) + o) * bj;
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(got[c], wanted[c], 1e-4 * (std::abs(wanted[c]) + 1e-3 * glm::length(tex1)));
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 50);
+}
+
+TEST(EditStability, TinyAndHugeLightBlackChannelsAndFullMasks) {
+  Shot& s = cornell();
+  std::string spec = one_edit(R"({"objects": ["box"]})", R"({"objects": ["blue_wall"]})", R"({"type": "hsv", "hue": 120})");
+  EditData base = apply_text(spec);
+  for (double level : {1e-30, 1e30}) {
+    std::vector<glm::vec3> b = s.b;
+    for (auto& x : b) x = glm::vec3(glm::dvec3(x) * level);
+    ApplyReport report;
+    EditData e = apply_text(spec, &report, &b);
+    for (float x : e.d.value) ASSERT_TRUE(std::isfinite(x)) << level;
+    for (float x : e.o.value) ASSERT_TRUE(std::isfinite(x)) << level;
+    // The derivation is relative, so the edit is the same at any light level, except for
+    // gather samples whose B falls below float range at 1e-30 (denormals): compare the
+    // pairs both edits store, and require nearly all of them to be shared.
+    ASSERT_EQ(e.rows, base.rows) << level;
+    std::size_t shared = 0;
+    for (std::size_t r = 0; r < e.rows.size(); ++r) {
+      std::uint64_t a = e.d.offset[r], b0 = base.d.offset[r];
+      while (a < e.d.offset[r + 1] && b0 < base.d.offset[r + 1]) {
+        if (e.d.index[a] < base.d.index[b0]) { ++a; continue; }
+        if (e.d.index[a] > base.d.index[b0]) { ++b0; continue; }
+        for (int c = 0; c < 3; ++c)
+          EXPECT_NEAR(e.d.value[3 * a + c], base.d.value[3 * b0 + c], 1e-3f * (1 + std::abs(base.d.value[3 * b0 + c])));
+        ++shared, ++a, ++b0;
+      }
+    }
+    EXPECT_GE(double(shared), 0.97 * double(base.d.index.size())) << level;
+  }
+  // A black source channel: light with no red cannot be turned red by any per-channel
+  // scale or offset; it is left undone and reported, never NaN.
+  std::vector<glm::vec3> blue_only = s.b;
+  for (auto& x : blue_only) x = glm::vec3(0.0f, 0.0f, x.z);
+  ApplyReport report;
+  EditData e = apply_text(spec, &report, &blue_only);
+  EXPECT_GT(report.unrepresentable_pairs, 0u);
+  EXPECT_GT(report.to_json()["unrepresentable_fraction"].get<double>(), 0.1);
+  EXPECT_FALSE(report.worst_pixels.empty());
+  for (float x : e.d.value) ASSERT_TRUE(std::isfinite(x));
+  for (float x : e.o.value) ASSERT_TRUE(std::isfinite(x));
+  // Masks of all 0 and all 1.
+  test::TempDir dir;
+  auto write_mask = [&](const std::string& name, unsigned char v) {
+    // A 32x24 8-bit grey PGM read by OpenImageIO.
+    std::ofstream f(dir / name, std::ios::binary);
+    f << "P5\n32 24\n255\n";
+    for (int k = 0; k < 32 * 24; ++k) f.put(char(v));
+    return dir / name;
+  };
+  std::string zero = write_mask("zero.pgm", 0), one = write_mask("one.pgm", 255);
+  EXPECT_TRUE(apply_text(one_edit(R"({"mask": ")" + zero + "\"}", "\"all\"", R"({"type": "scale", "rgb": 2})")).identity());
+  EditData all = apply_text(one_edit(R"({"mask": ")" + one + "\"}", "\"all\"", R"({"type": "scale", "rgb": 2})"));
+  // Every row with any transport is edited (rows that receive nothing have nothing to scale).
+  std::size_t receiving = 0;
+  for (const auto& v : s.views.samples) {
+    auto row = transport_row_dense(*s.frame, v, s.gather);
+    receiving += std::any_of(row.begin(), row.end(), [](const glm::dvec3& t) { return t != glm::dvec3(0.0); });
+  }
+  EXPECT_EQ(all.rows.size(), receiving);
+  // D = 1 (S = 2), or 0 on channels whose transport is below 1e-6 of the row's largest.
+  std::size_t ones = 0;
+  for (float d : all.d.value) {
+    EXPECT_TRUE(d == 1.0f || d == 0.0f) << d;
+    ones += d == 1.0f;
+  }
+  EXPECT_GE(double(ones), 0.95 * double(all.d.value.size()));
+}
+
+TEST(EditCompression, EditedIndirectWithinOnePercentAtK100) {
+  Shot& s = cornell();
+  for (const char* name : {"fig2b_hue", "fig2c_falloff", "fig2d_bleeding"}) {
+    std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/" + name + ".json";
+    EditSpec spec = parse_edit_spec(path);
+    if (std::string(name) == "fig2d_bleeding") continue;  // its mask is painted at 320x240, the test shot is 32x24
+    ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path};
+    ApplyReport report;
+    EditData raw = apply_edit_spec(spec, in, report);
+    ASSERT_FALSE(raw.rows.empty()) << name;
+    nlohmann::json creport;
+    EditCompressOptions options;
+    options.keep = 100;
+    EditData c = compress_edit(raw, options, creport);
+    EditData back = decompress_edit(c);
+    auto exact = edited_image(raw), compressed = edited_image(back);
+    double err = relative_l2(compressed, exact);
+    std::printf("%s: edited indirect relative L2 error at K=100: %.5f (%zu coefficients)\n", name, err,
+                creport["coefficients"].get<std::size_t>());
+    EXPECT_LE(err, 0.01) << name;
+  }
+}
+
+TEST(EditTools, BadInputsExitThreeWithFileAndLineAndWriteNothing) {
+  test::TempDir dir;
+  std::string scene = scene_file("cornell");
+  auto run = [](std::vector<std::string> args) { return test::run_tool(args[0], {args.begin() + 1, args.end()}); };
+  ASSERT_EQ(run({"precompute-transport", "--make-gather", scene, "--gather", "256", "-o", dir / "g.gather", "-q"}).exit_code, 0);
+  ASSERT_EQ(run({"precompute-transport", "--make-gather", scene, "--gather", "300", "-o", dir / "g2.gather", "-q"}).exit_code, 0);
+  ASSERT_EQ(run({"precompute-transport", scene, dir / "g.gather", "--res", "16x12", "-o", dir / "f.transport", "-q"}).exit_code, 0);
+  auto spec = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+    return dir / name;
+  };
+  struct Case {
+    std::string spec_text, fragment;
+  };
+  std::vector<Case> cases = {
+      {"{\"edits\": [\n  {\"op\": {\"type\": \"scale\"}\n  ,]}", ":3:"},  // malformed JSON: file:line:column
+      {"{\"edits\": [\n {\"view\": {\"objects\": [\"no_such_thing\"]},\n  \"op\": {\"type\": \"scale\", \"rgb\": 2}}]}",
+       "unknown object 'no_such_thing'"},
+      {"{\"edits\": [\n {\"view\": {\"materials\": [\"unobtainium\"]},\n  \"op\": {\"type\": \"scale\", \"rgb\": 2}}]}",
+       "unknown material 'unobtainium'"},
+      {"{\"edits\": [{\"op\": {\"type\": \"falloff\",\n \"exponent\": 99}}]}", "out of range"},
+      {"{\"edits\": [{\"op\": {\"type\": \"sharpen\"}}]}", "unknown operation 'sharpen'"},
+      {"{\"edits\": [{\"view\": {\"mask\": \"" + std::string(ICHEAT_SOURCE_DIR) +
+           "/scenes/cornell/edits/floor_mask.png\"}, \"op\": {\"type\": \"scale\", \"rgb\": 2}}]}",
+       "the shot's view samples are 16x12"},
+  };
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    std::string path = spec("bad" + std::to_string(k) + ".json", cases[k].spec_text);
+    auto r = run({"apply-edit", scene, dir / "g.gather", dir / "f.transport", path, "-o", dir / "out.edit"});
+    EXPECT_EQ(r.exit_code, 3) << cases[k].spec_text << "\n" << r.err;
+    EXPECT_NE(r.err.find("apply-edit: error: "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(cases[k].fragment), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir / "out.edit"));
+  }
+  // Line numbers point at the offending value.
+  auto r = run({"apply-edit", scene, dir / "g.gather", dir / "f.transport", dir / "bad1.json", "-o", dir / "out.edit"});
+  EXPECT_NE(r.err.find("bad1.json:2"), std::string::npos) << r.err;
+  // A transport from another gather set.
+  std::string ok = spec("ok.json", R"({"edits": [{"op": {"type": "scale", "rgb": 2}}]})");
+  r = run({"apply-edit", scene, dir / "g2.gather", dir / "f.transport", ok, "-o", dir / "out.edit"});
+  EXPECT_EQ(r.exit_code, 3);
+  EXPECT_NE(r.err.find("another gather set"), std::string::npos) << r.err;
+  // compress-edits refuses a transport as input, and a failed budget is exit 4.
+  ASSERT_EQ(run({"apply-edit", scene, dir / "g.gather", dir / "f.transport", ok, "-o", dir / "ok.edit", "-q"}).exit_code, 0);
+  r = run({"compress-edits", dir / "f.transport", "-o", dir / "x.cedit"});
+  EXPECT_EQ(r.exit_code, 3);
+  r = run({"compress-edits", dir / "ok.edit", "--keep", "1", "--error-budget", "0.0001", "-o", dir / "x.cedit"});
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "x.cedit"));
+  EXPECT_EQ(run({"compress-edits", dir / "ok.edit", "-o", dir / "ok.cedit", "-q"}).exit_code, 0);
+}

@@ -1,0 +1,60 @@
+// apply-edit: an edit specification applied to a keyframe's transport → raw edit file.
+#include "core/cli.h"
+#include "core/error.h"
+#include "core/hash.h"
+#include "edit/apply.h"
+#include "edit/shot_inputs.h"
+
+using namespace icheat;
+
+int main(int argc, char** argv) {
+  Tool tool("apply-edit",
+            "Apply an edit specification (JSON) to a keyframe: scene + gather set + transport -> raw edit "
+            "(D = S-1 and O per edited pair, plus view and gather vectors).");
+  std::vector<std::string> inputs;
+  std::string output;
+  int light_samples = 16;
+  auto& app = tool.app();
+  tool.add_inputs(inputs, "SCENE SHOT.gather FRAME.transport SPEC.json");
+  tool.add_output(output, "output raw edit file (.edit)");
+  app.add_option("--light-samples", light_samples, "shadow rays per gather sample for B(g) (lighting-dependent edits)")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
+  return tool.run(argc, argv, [&] {
+    if (inputs.size() != 4) throw UsageError("expected 4 inputs: SCENE SHOT.gather FRAME.transport SPEC.json");
+    EditSpec spec = parse_edit_spec(inputs[3]);
+    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2]);
+    ApplyInputs in{shot.asset, *shot.frame, shot.camera, shot.gather, shot.transport.views,
+                   gather_direct_radiance(*shot.frame, shot.gather, light_samples, tool.seed()), inputs[3]};
+    ApplyReport report;
+    EditData edit = apply_edit_spec(spec, in, report);
+    edit.header["tool"] = tool.name();
+    edit.header["version"] = toolchain_version();
+    edit.header["command_line"] = tool.command_line();
+    edit.header["scene"] = inputs[0];
+    edit.header["scene_hash"] = hex64(shot.asset.content_hash);
+    edit.header["gather_file_hash"] = shot.gather_hash;
+    edit.header["transport_file_hash"] = shot.transport_hash;
+    edit.header["spec"] = inputs[3];
+    edit.header["spec_hash"] = hex64(hash_file(inputs[3]));
+    edit.header["report"] = report.to_json();
+    if (edit.header["lighting_dependent"].get<bool>())
+      edit.header["lighting_hash"] = hex64(hash_bytes(in.b.data(), in.b.size() * sizeof(glm::vec3)));
+    edit.haar_size = shot.transport.rows.haar_size;
+    write_edit_file(output, edit);
+    auto summary = report.to_json();
+    tool.info("wrote " + output + ": " + std::to_string(edit.rows.size()) + " edited rows, " +
+              std::to_string(edit.d.index.size()) + " edited pairs" +
+              (report.unrepresentable_pairs ? ", " + std::to_string(report.unrepresentable_pairs) +
+                                                  " pair channels not representable (" +
+                                                  std::to_string(100 * summary["unrepresentable_fraction"].get<double>()) +
+                                                  "% of the requested change; black source channels)"
+                                            : ""));
+    if (report.unrepresentable_pairs)
+      warn("part of the edit cannot be expressed by any per-channel transport (black source channels): " +
+           std::to_string(report.unrepresentable_pairs) + " pair channels; worst pixels listed in the file's report");
+    summary["output"] = output;
+    summary["edited_rows"] = edit.rows.size();
+    tool.emit_json(summary);
+  });
+}
