@@ -33,6 +33,8 @@ set(ICHEAT_TOOLS "")
 add_tool(inspect)
 add_tool(render-final)
 add_tool(precompute-transport)
+add_tool(apply-edit)
+add_tool(compress-edits)
 set(ICHEAT_TOOLS ${ICHEAT_TOOLS} CACHE INTERNAL "all tools")
 
 add_subdirectory(tests)
