@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "io/container.h"
@@ -198,4 +199,18 @@ TEST(Inspect, StatsOfAnF16View) {
   EXPECT_EQ(stats.nan, 1u);
   EXPECT_EQ(stats.inf, 1u);
   EXPECT_EQ(stats.min, -2.0);
+}
+
+// Found by fuzz/container_fuzzer: [2^40, 0] holds no bytes, so it verifies, and CSV used to
+// write one empty line per first-axis index, forever.
+TEST(Inspect, EmptySectionWithHugeExtentIsQuick) {
+  icheat::ContainerWriter w("edit", {});
+  w.add_bytes("empty", icheat::DType::F32, {std::uint64_t(1) << 40, 0}, {});
+  auto c = icheat::Container::from_bytes(w.serialize(), "mem");
+  auto view = icheat::section_view(c, "empty");
+  std::ostringstream out;
+  icheat::write_csv(out, view);
+  icheat::print_values(out, view, 0);
+  EXPECT_EQ(out.str(), "");
+  EXPECT_EQ(icheat::compute_stats(view).count, 0u);
 }

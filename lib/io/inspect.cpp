@@ -289,8 +289,10 @@ nlohmann::json values_json(const ArrayView& view, std::uint64_t limit) {
 }
 
 void write_csv(std::ostream& out, const ArrayView& view) {
+  // No values, no lines: a verified file may declare [2^40, 0], which holds no bytes, and one
+  // empty line per first-axis index would never end (found by fuzz/container_fuzzer).
+  if (view.count() == 0) return;
   std::uint64_t rows = view.shape.empty() ? 1 : view.shape[0];
-  if (rows == 0) return;
   std::uint64_t per_row = view.count() / rows;
   for (std::uint64_t r = 0; r < rows; ++r) {
     std::string line;

@@ -61,7 +61,8 @@ void print_summary(std::ostream& out, const Container& container);
 void print_values(std::ostream& out, const ArrayView& view, std::uint64_t limit);
 // {"file", "section", "row"?, "dtype", "shape", "values": [flat, C order], "omitted"}.
 nlohmann::json values_json(const ArrayView& view, std::uint64_t limit);
-// CSV: one line per index of the first axis, the remaining axes flattened in C order.
+// CSV: one line per index of the first axis, the remaining axes flattened in C order;
+// nothing for a view without values.
 void write_csv(std::ostream& out, const ArrayView& view);
 
 }  // namespace icheat
