@@ -24,6 +24,19 @@ const std::map<std::string, ToolContract>& contracts() {
       {"inspect", {{}, fixture("not_a_container.txt"), "bad magic"}},
       {"precompute-transport", {{"--make-gather", "-o", "{out}/shot.gather"}, fixture("good.gather"), "not a glTF"}},
       {"render-final", {{"-o", "{out}/frame.exr"}, fixture("good.gather"), "not a glTF"}},
+      // The input under test is the fourth positional, the edit specification.
+      {"apply-edit",
+       {{"-o", "{out}/k.edit", std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/cornell.gltf", fixture("good.gather"),
+         fixture("good.gather")},
+        fixture("good.gather"),
+        "invalid JSON"}},
+      {"compress-edits", {{"-o", "{out}/k.cedit"}, fixture("good.gather"), "expected kind 'edit'"}},
+      // The input under test is the third positional, FRAME.transport; a gather set there is the wrong kind.
+      {"relight",
+       {{"-o", "{out}/preview.exr", std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/cornell.gltf",
+         fixture("good.gather")},
+        fixture("good.gather"),
+        "expected kind 'transport'"}},
   };
   return table;
 }
@@ -104,7 +117,8 @@ TEST_P(CliContract, MissingInputIsInvalidInputNamingTheFile) {
 TEST_P(CliContract, WrongKindOfInputIsInvalidInput) {
   RunResult r = run_tool(tool(), with_input(contract_.wrong_kind_input));
   EXPECT_EQ(r.exit_code, 3) << r.err;
-  EXPECT_TRUE(has_line_starting(r.err, tool() + ": error: " + contract_.wrong_kind_input + ": ")) << r.err;
+  // "file: fact", or "file:line:column: fact" for JSON inputs (DESIGN §7).
+  EXPECT_TRUE(has_line_starting(r.err, tool() + ": error: " + contract_.wrong_kind_input + ":")) << r.err;
   EXPECT_NE(r.err.find(contract_.wrong_kind_fact), std::string::npos) << r.err;
   EXPECT_TRUE(out_.entries().empty()) << "a failing tool left output behind";
 }
