@@ -38,3 +38,4 @@ add_tool(compress-edits)
 set(ICHEAT_TOOLS ${ICHEAT_TOOLS} CACHE INTERNAL "all tools")
 
 add_subdirectory(tests)
+add_subdirectory(bench)

@@ -1,3 +1,8 @@
 # Standalone micro-benchmarks: built with the project, never run by ctest (they time the machine, not correctness).
 add_executable(wavelet_bench wavelet_bench.cpp)
 target_link_libraries(wavelet_bench PRIVATE icheat)
+
+# The error measure of the benchmark scripts (bench/*.sh).
+add_executable(image-error image_error.cpp)
+target_link_libraries(image-error PRIVATE icheat)
+set_target_properties(image-error PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
