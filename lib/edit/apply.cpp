@@ -114,6 +114,8 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
   EditData out;
   out.view_count = n;
   out.gather_count = m;
+  out.width = in.views.width;
+  out.height = in.views.height;
   std::vector<PreparedEdit> matrix_edits;
   std::vector<glm::vec3> vs(n, glm::vec3(1.0f)), vo(n, glm::vec3(0.0f)), gs(m, glm::vec3(1.0f)), go(m, glm::vec3(0.0f));
   bool any_view_vector = false, any_gather_vector = false, lighting_dependent = false;
@@ -304,6 +306,7 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
     if (res.lost > 0) worst.push_back({-res.lost, in.views.samples[rows[r]].pixel});
     if (res.index.empty()) continue;  // touched, but identity everywhere: not stored
     out.rows.push_back(rows[r]);
+    out.pixels.push_back(in.views.samples[rows[r]].pixel);
     out.d.append_row(res.index, res.d);
     out.o.append_row(res.index, res.o);
   }

@@ -33,6 +33,8 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
   out.view_count = n;
   out.gather_count = m;
   out.haar_size = haar_size(m);
+  out.width = raw.width;
+  out.height = raw.height;
   out.header = raw.header;
   out.view_scale = raw.view_scale;
   out.view_offset = raw.view_offset;
@@ -80,6 +82,7 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
   std::size_t err_count = 0;
   for (std::size_t k = 0; k < kept_rows.size(); ++k) {
     out.rows.push_back(raw.rows[kept_rows[k]]);
+    out.pixels.push_back(raw.pixels[kept_rows[k]]);
     for (auto* pair : {&d_rows[k], &o_rows[k]}) {
       glm::vec3 e(float(pair->stored_error[0]), float(pair->stored_error[1]), float(pair->stored_error[2]));
       (pair == &d_rows[k] ? out.d : out.o).append_row(pair->index, pair->value, e);

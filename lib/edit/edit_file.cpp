@@ -76,8 +76,12 @@ void write_edit_file(const std::string& path, const EditData& e) {
   header["haar_size"] = e.haar_size;
   header["edited_rows"] = e.rows.size();
   header["domain"] = e.wavelet ? "haar" : "sample";
+  header["width"] = e.width;
+  header["height"] = e.height;
+  if (e.pixels.size() != e.rows.size()) throw std::logic_error("edit rows and pixels differ in count");
   ContainerWriter w(e.wavelet ? "cedit" : "edit", header);
   w.add("rows", e.rows);
+  w.add("pixels", e.pixels);
   add_rows(w, "d", e.d);
   add_rows(w, "o", e.o);
   auto vec = [&](const char* name, const std::vector<glm::vec3>& v) {
@@ -101,8 +105,16 @@ EditData read_edit_file(const Container& f, const std::string& expected_kind) {
   e.view_count = f.header_field("view_count").get<std::size_t>();
   e.gather_count = f.header_field("gather_count").get<std::size_t>();
   e.haar_size = f.header_field("haar_size").get<std::size_t>();
+  e.width = f.header_field("width").get<int>();
+  e.height = f.header_field("height").get<int>();
   auto rows = f.view<std::uint32_t>("rows", 1);
   e.rows.assign(rows.begin(), rows.end());
+  auto pixels = f.view<std::uint32_t>("pixels", 1);
+  if (pixels.size() != rows.size()) throw InputError(f.path(), "sections 'rows' and 'pixels' differ in length");
+  for (auto p : pixels)
+    if (std::uint64_t(p) >= std::uint64_t(e.width) * std::uint64_t(e.height))
+      throw InputError(f.path(), "an edited row's pixel lies outside the " + std::to_string(e.width) + "x" + std::to_string(e.height) + " image");
+  e.pixels.assign(pixels.begin(), pixels.end());
   for (std::size_t k = 0; k < e.rows.size(); ++k) {
     if (e.rows[k] >= e.view_count) throw InputError(f.path(), "edited row " + std::to_string(e.rows[k]) + " is out of range");
     if (k && e.rows[k] <= e.rows[k - 1]) throw InputError(f.path(), "edited rows are not ascending");

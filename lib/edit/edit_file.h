@@ -31,6 +31,8 @@ struct EditData {
   std::size_t gather_count = 0;  // m
   std::size_t haar_size = 0;     // M
   std::vector<std::uint32_t> rows;  // edited view-sample indices, ascending
+  std::vector<std::uint32_t> pixels;  // the pixel (y·width + x) of each edited row, for images
+  int width = 0, height = 0;          // the shot's image
   SparseRgbRows d, o;               // D = S − 1 and O for each edited row
   // Vectors (eq. 5); empty when no edit touches them. Size n (view) or m (gather).
   std::vector<glm::vec3> view_scale, view_offset, gather_scale, gather_offset;

@@ -8,6 +8,7 @@
 #include "core/atomic_file.h"
 #include "core/cli.h"
 #include "core/error.h"
+#include "edit/inspect_views.h"
 #include "io/container.h"
 #include "io/image.h"
 #include "io/inspect.h"
@@ -80,6 +81,15 @@ void run_per_file(const InspectOptions& options, Tool& tool) {
 }  // namespace
 
 void run_inspect(const InspectOptions& options, Tool& tool) {
+  if (!options.image.empty() || options.decode_row) {
+    if (options.files.size() != 1 || options.output.empty())
+      throw UsageError("--image and --decode-row take exactly one FILE and -o OUT");
+    Container container = Container::open(options.files[0], options.kind);
+    if (!options.image.empty()) write_quantity_image(container, options.image, options.output);
+    else write_decoded_row(container, *options.decode_row, options.output);
+    tool.emit_json({{"file", options.files[0]}, {"output", options.output}});
+    return;
+  }
   bool single = options.header || !options.section.empty();
   if (single && options.files.size() != 1)
     throw UsageError(std::string(options.header ? "--header" : "--section") + " takes exactly one FILE, got " +

@@ -20,6 +20,8 @@ struct InspectOptions {
   std::uint64_t limit = 1000;  // 0 = all
   std::string export_format;   // csv, npy, exr; empty = dump to stdout
   std::string output;
+  std::string image;                      // --image QUANTITY (transport, edit, cedit)
+  std::optional<std::uint64_t> decode_row;  // --decode-row I (transport, edit, cedit)
 };
 
 // Runs one inspect invocation. Summary and --verify modes report each bad file through

@@ -1,5 +1,6 @@
 // inspect: summarise, verify, dump and export any iCheat container file (DESIGN §6).
 #include "core/cli.h"
+#include "core/error.h"
 #include "io/inspect_command.h"
 
 int main(int argc, char** argv) {
@@ -34,9 +35,21 @@ int main(int argc, char** argv) {
                      ->type_name("FORMAT")
                      ->check(CLI::IsMember({"csv", "npy", "exr"}))
                      ->needs(section);
-  auto* output = tool.add_output(options.output, "the --export output file, written only if complete", false)
-                     ->type_name("OUT")
-                     ->needs(format);
+  auto* image = app.add_option("--image", options.image,
+                               "write a per-pixel EXR of a per-row quantity to -o OUT: transport row_error, "
+                               "row_energy, coefficients; edit/cedit d_magnitude, o_magnitude, coefficients, "
+                               "row_error (cedit)")
+                    ->type_name("QUANTITY");
+  std::uint64_t decode_row = 0;
+  auto* decode = app.add_option("--decode-row", decode_row,
+                                "write row I decoded to gather-sample values as CSV to -o OUT (transport: view "
+                                "sample I; edit/cedit: edited row I, D and O)")
+                     ->type_name("I");
+  auto* output = tool.add_output(options.output, "the output file of --export, --image or --decode-row, written only "
+                                 "if complete", false)
+                     ->type_name("OUT");
+  image->needs(output)->excludes(section)->excludes(decode);
+  decode->needs(output)->excludes(section);
   format->needs(output);
   app.add_option("--kind", options.kind,
                  "require every FILE to be of kind K (gather, transport, edit, cedit, ...); another kind is "
@@ -48,6 +61,9 @@ int main(int argc, char** argv) {
 
   return tool.run(argc, argv, [&] {
     if (row_option->count()) options.row = row;
+    if (decode->count()) options.decode_row = decode_row;
+    if (!options.output.empty() && options.export_format.empty() && options.image.empty() && !options.decode_row)
+      throw icheat::UsageError("-o needs --export, --image or --decode-row");
     icheat::run_inspect(options, tool);
   });
 }
