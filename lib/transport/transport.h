@@ -20,7 +20,9 @@ namespace icheat {
 class Container;
 
 struct TransportOptions {
-  std::size_t keep = 256;   // coefficients kept per row; 0 = every nonzero coefficient
+  // 1024 of 16384: at 256 the relit one-bounce image mean drops 3% (cornell) to 12% (room)
+  // against keeping all (bench/transport.sh); 1024 keeps it within 0.6% on cornell.
+  std::size_t keep = 1024;  // coefficients kept per row; 0 = every nonzero coefficient
   double max_error = -1.0;  // ≥ 0: keep as few as meet this relative L2 error per row instead
   std::size_t row_begin = 0, row_end = std::numeric_limits<std::size_t>::max();  // a shard of rows
 };
