@@ -135,3 +135,24 @@ TEST(Determinism, SameBytesForOneAndTwoThreads) {
   EXPECT_EQ(std::memcmp(one.beauty.data(), two.beauty.data(), one.beauty.size() * sizeof(glm::vec3)), 0);
   EXPECT_EQ(std::memcmp(one.indirect.data(), two.indirect.data(), one.indirect.size() * sizeof(glm::vec3)), 0);
 }
+
+TEST(PathTracer, NoNonFiniteSamplesOnAnyBundledScene) {
+  // Every bundled scene and the third-party Blender export render with zero guarded
+  // samples; the lit scenes are not black.
+  std::vector<std::string> files;
+  for (const char* name : {"cornell", "room", "stairs", "anim"})
+    files.push_back(std::string(ICHEAT_SOURCE_DIR) + "/scenes/" + name + "/" + name + ".gltf");
+  files.push_back(std::string(ICHEAT_SHARED_DIR) + "/scenes/vinc3r-cornell/cornellBox-2.80-Eevee-gltf.gltf");
+  for (const auto& file : files) {
+    SceneAsset a = SceneAsset::load(file);
+    SceneFrame f(a, 0.0);
+    auto cam = a.camera("", 0.0);
+    Camera c = cam ? *cam : look_at_camera({0, 1.5f, 5.9f}, {0, 1.5f, 0}, {0, 1, 0}, 0.8f);
+    RenderOptions o;
+    o.spp = 4;
+    RenderResult r = render(f, c, 32, 24, o);
+    EXPECT_EQ(r.nonfinite_samples, 0u) << file;
+    EXPECT_GT(mean_luminance(r.beauty), 1e-3) << file;
+    for (auto& p : r.beauty) ASSERT_TRUE(std::isfinite(p.x + p.y + p.z)) << file;
+  }
+}
