@@ -15,7 +15,8 @@ using namespace icheat;
 
 namespace {
 
-const std::size_t kSizes[] = {1, 2, 3, 7, 13, 64, 1000, 4096, 65536};
+// Primes, powers of two, and 5000: tiles of 2048 columns that are full, partly padding and all padding.
+const std::size_t kSizes[] = {1, 2, 3, 7, 13, 64, 1000, 4096, 5000, 65536};
 
 std::vector<double> random_row(std::size_t m, std::uint64_t seed, double lo = -1, double hi = 1) {
   Rng rng(seed, 17);
@@ -191,7 +192,7 @@ TEST(HaarTransform, RejectsBadLengths) {
 }
 
 TEST(WaveletCull, ReportedErrorMatchesReconstruction) {
-  for (std::size_t m : {7, 13, 1000, 4096, 16384}) {
+  for (std::size_t m : {7, 13, 1000, 4096, 5000, 16384}) {
     for (int channels = 1; channels <= 3; ++channels) {
       for (double max_error : {-1.0, 0.2, 0.02}) {
         SCOPED_TRACE(testing::Message() << "m " << m << " channels " << channels << " max_error " << max_error);
@@ -237,7 +238,7 @@ TEST(WaveletCull, ReportedErrorMatchesReconstruction) {
 }
 
 TEST(WaveletCull, TopKMatchesBruteForceSort) {
-  for (std::size_t m : {13, 1000, 65536}) {
+  for (std::size_t m : {13, 1000, 5000, 65536}) {
     for (int channels = 1; channels <= 3; ++channels) {
       for (std::size_t keep : {1, 5, 100}) {
         SCOPED_TRACE(testing::Message() << "m " << m << " channels " << channels << " keep " << keep);
@@ -252,12 +253,12 @@ TEST(WaveletCull, TopKMatchesBruteForceSort) {
           if (expected.size() < keep && e[k] > 0) expected.push_back(k);
         std::sort(expected.begin(), expected.end());
 
-        for (Selection selection : {Selection::kHeap, Selection::kNthElement}) {
+        for (CullMethod method : {CullMethod::kHeap, CullMethod::kNthElement}) {
           CullOptions options;
           options.keep = keep;
-          options.selection = selection;
+          options.method = method;
           CulledRow row = compress(rows, options);
-          EXPECT_EQ(row.index, expected) << (selection == Selection::kHeap ? "heap" : "nth_element");
+          EXPECT_EQ(row.index, expected) << (method == CullMethod::kHeap ? "heap" : "nth_element");
           std::vector<double> coefficients = forward(rows[0]);
           for (std::size_t i = 0; i < row.index.size(); ++i)
             EXPECT_EQ(row.value[i * channels], static_cast<float>(coefficients[row.index[i]]));
@@ -284,7 +285,7 @@ TEST(WaveletCull, KeepZeroKeepsEveryNonzeroCoefficient) {
 }
 
 TEST(WaveletCull, MaxErrorMeetsBoundAndIsMinimal) {
-  for (std::size_t m : {13, 1000, 4096}) {
+  for (std::size_t m : {13, 1000, 4096, 5000}) {
     for (int channels = 1; channels <= 3; ++channels) {
       for (double bound : {0.5, 0.1, 0.01, 1e-4}) {
         SCOPED_TRACE(testing::Message() << "m " << m << " channels " << channels << " bound " << bound);
@@ -302,7 +303,8 @@ TEST(WaveletCull, MaxErrorMeetsBoundAndIsMinimal) {
           EXPECT_LE(row.relative_error[c], bound);
           EXPECT_LE(errors[c], bound * (1 + 1e-12));
         }
-        // No single kept coefficient can be dropped: with it, some channel's dropped energy exceeds the bound.
+        // No single kept coefficient can be dropped: with it, some channel's error exceeds the bound (up to the
+        // rounding of sums taken in another order).
         std::vector<std::vector<double>> coefficients;
         std::vector<long double> total(channels, 0), dropped(channels, 0);
         for (int c = 0; c < channels; ++c) {
@@ -318,7 +320,7 @@ TEST(WaveletCull, MaxErrorMeetsBoundAndIsMinimal) {
           bool fits = true;
           for (int c = 0; c < channels; ++c) {
             long double e = static_cast<long double>(coefficients[c][k]) * coefficients[c][k];
-            fits = fits && std::sqrt((dropped[c] + e) / total[c]) <= bound;
+            fits = fits && std::sqrt((dropped[c] + e) / total[c]) <= bound * (1 - 1e-9);
           }
           droppable += fits;
         }
@@ -436,10 +438,10 @@ TEST(WaveletCull, TiesGoToLowerIndexDeterministically) {
   // Alternating ±1: every finest detail is √2, everything else 0 — 32 exact ties.
   std::vector<double> row(64);
   for (std::size_t i = 0; i < row.size(); ++i) row[i] = i % 2 ? -1.0 : 1.0;
-  for (Selection selection : {Selection::kHeap, Selection::kNthElement}) {
+  for (CullMethod method : {CullMethod::kHeap, CullMethod::kNthElement}) {
     CullOptions options;
     options.keep = 5;
-    options.selection = selection;
+    options.method = method;
     EXPECT_EQ(compress({row}, options).index, (std::vector<std::uint32_t>{32, 33, 34, 35, 36}));
   }
   CullOptions options;

@@ -27,6 +27,7 @@ bool all_zero(const SparseRgbRows& rows, std::size_t r) {
 
 EditData compress_edit(const EditData& raw, const EditCompressOptions& options, nlohmann::json& report) {
   if (raw.wavelet) throw std::logic_error("compress_edit takes a sample-domain edit");
+  if (raw.pixels.size() != raw.rows.size()) throw std::logic_error("compress_edit: every edited row needs its pixel");
   std::size_t m = raw.gather_count, n = raw.view_count;
   EditData out;
   out.wavelet = true;

@@ -15,9 +15,6 @@ namespace {
 
 constexpr double kInvSqrt2 = 0.70710678118654752440084436210484903928;
 
-// Keys of max-error mode are in (0, 3]; one bucket per binade (the biased IEEE exponent) covers every double.
-constexpr std::size_t kBuckets = 2048;
-
 void require(bool condition, const char* fact) {
   if (!condition) throw RuntimeError("", std::string("haar: ") + fact);
 }
@@ -32,6 +29,21 @@ void analyze_level(const double* __restrict in, std::size_t half, double* __rest
     double a = in[2 * i], b = in[2 * i + 1];
     average[i] = (a + b) * kInvSqrt2;
     detail[i] = (a - b) * kInvSqrt2;
+  }
+}
+
+// Two analysis levels in one pass: 4·quads inputs to 2·quads fine details, quads coarse details and quads averages.
+// The same operations on the same values as two analyze_level calls (so bit-identical), without writing and
+// re-reading the intermediate averages: ~15% faster.
+void analyze_two_levels(const double* __restrict in, std::size_t quads, double* __restrict average,
+                        double* __restrict fine, double* __restrict coarse) {
+  for (std::size_t i = 0; i < quads; ++i) {
+    double a0 = in[4 * i], a1 = in[4 * i + 1], a2 = in[4 * i + 2], a3 = in[4 * i + 3];
+    double s0 = (a0 + a1) * kInvSqrt2, s1 = (a2 + a3) * kInvSqrt2;
+    fine[2 * i] = (a0 - a1) * kInvSqrt2;
+    fine[2 * i + 1] = (a2 - a3) * kInvSqrt2;
+    average[i] = (s0 + s1) * kInvSqrt2;
+    coarse[i] = (s0 - s1) * kInvSqrt2;
   }
 }
 
@@ -58,10 +70,10 @@ void synthesize_level(const double* __restrict average, const double* __restrict
 }
 
 // The levels before the last: from coefficients[0] up to the M/2 averages the last level needs, ping-ponging
-// between `a` and `b` (M/2 each). Returns the buffer holding them; `end_in_a` forces it to be `a`.
-double* synthesize_to_last(const double* coefficients, std::size_t size, double* a, double* b, bool end_in_a) {
+// between `a` and `b` (M/2 each) so that they end in `a` (the in-place inverse needs `b` free for the last level).
+double* synthesize_to_last(const double* coefficients, std::size_t size, double* a, double* b) {
   int levels = std::countr_zero(size) - 1;  // synthesis steps from 1 average to size/2
-  double* cur = (levels % 2 == 0) == end_in_a ? a : b;
+  double* cur = levels % 2 == 0 ? a : b;
   double* other = cur == a ? b : a;
   cur[0] = coefficients[0];
   for (std::size_t n = 1; n < size / 2; n *= 2) {
@@ -71,18 +83,100 @@ double* synthesize_to_last(const double* coefficients, std::size_t size, double*
   return cur;
 }
 
-// Deterministic sum of squares: eight lanes in index order, combined pairwise. (Eight independent chains also make
-// it several times faster than one strict left-to-right sum, which the compiler may not reorder.)
-double sum_squares(const double* x, std::size_t n) {
-  double lane[8] = {};
-  std::size_t k = 0;
-  for (; k + 8 <= n; k += 8)
-    for (int j = 0; j < 8; ++j) lane[j] += x[k + j] * x[k + j];
-  for (int j = 0; k < n; ++k, ++j) lane[j] += x[k] * x[k];
-  return ((lane[0] + lane[1]) + (lane[2] + lane[3])) + ((lane[4] + lane[5]) + (lane[6] + lane[7]));
+// Columns per tile of the cache-blocked forward transform: a tile's samples and level buffers stay in L1 (16 + 12
+// KiB), so each sample is read once and each coefficient written once however long the row, instead of every level
+// streaming the row's averages through L2/L3 again.
+constexpr std::size_t kTile = 2048;
+
+// Columns [begin, begin + tile) of a zero-padded row of `size` columns (m real samples) through log2(tile) levels:
+// the details go to their final places in out, the tile's average is returned. scratch holds >= tile doubles.
+double forward_tile(const double* samples, std::size_t m, std::size_t size, std::size_t begin, std::size_t tile,
+                    double* out, double* scratch) {
+  std::size_t valid = m > begin ? std::min(m - begin, tile) : 0;
+  std::size_t half = tile / 2;
+  double* detail = out + size / 2 + begin / 2;
+  if (valid == 0) {  // all padding
+    for (std::size_t offset = size / 2, position = begin / 2, n = half; n >= 1; offset /= 2, position /= 2, n /= 2)
+      std::fill(out + offset + position, out + offset + position + n, 0.0);
+    return 0.0;
+  }
+  if (tile == 1) return samples[begin];
+  double* a = scratch;
+  double* b = scratch + half;
+  std::size_t n, offset, position;  // n averages in a, whose n/2 details go to out + offset + position
+  if (valid == tile && tile >= 4) {
+    analyze_two_levels(samples + begin, tile / 4, a, detail, out + size / 4 + begin / 4);
+    n = tile / 4;
+    offset = size / 8;
+    position = begin / 8;
+  } else {
+    std::size_t pairs = valid / 2, i = pairs;
+    analyze_level(samples + begin, pairs, a, detail);
+    if (valid % 2) {  // the last sample pairs with a zero column
+      a[i] = detail[i] = samples[begin + valid - 1] * kInvSqrt2;
+      ++i;
+    }
+    std::fill(a + i, a + half, 0.0);
+    std::fill(detail + i, detail + half, 0.0);
+    n = half;
+    offset = size / 4;
+    position = begin / 4;
+  }
+  for (; n >= 4; n /= 4, offset /= 4, position /= 4) {
+    analyze_two_levels(a, n / 4, b, out + offset + position, out + offset / 2 + position / 2);
+    std::swap(a, b);
+  }
+  if (n == 2) {
+    analyze_level(a, 1, b, out + offset + position);
+    std::swap(a, b);
+  }
+  return a[0];
 }
 
-// The same over the coefficients whose mask is 0.
+// The per-tile energy pass in two-double GCC/Clang vector extensions (SSE2, which is all the build may assume, or
+// NEON): the auto-vectorizer leaves max reductions scalar under IEEE semantics.
+using Double2 = double __attribute__((vector_size(16)));
+constexpr std::size_t kBlock = 16;
+
+Double2 load2(const double* p) {
+  Double2 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+// Coefficients [begin, begin + n) of C channels, whole blocks: adds their squares to the lanes and records each
+// block's largest energy sum_c coef_c², formed exactly as the heap forms it (so a block whose maximum falls short of
+// the bar holds nothing that could enter).
+template <int C>
+void block_energies(const double* const (&c)[3], std::size_t begin, std::size_t n, Double2 (&lanes)[3][4],
+                    double* block_max) {
+  Double2 l[3][4];  // in registers: the compiler cannot tell the stores to block_max do not alias `lanes`
+  std::memcpy(l, lanes, sizeof l);
+  for (std::size_t k = begin; k < begin + n; k += kBlock) {
+    Double2 most[2] = {};  // two chains: max has a latency of several cycles
+    for (std::size_t j = 0; j < kBlock; j += 2) {
+      Double2 x = load2(c[0] + k + j), e = x * x;
+      l[0][j / 2 % 4] += e;
+      if constexpr (C > 1) {
+        Double2 y = load2(c[1] + k + j), y2 = y * y;
+        l[1][j / 2 % 4] += y2;
+        e = e + y2;
+      }
+      if constexpr (C > 2) {
+        Double2 z = load2(c[2] + k + j), z2 = z * z;
+        l[2][j / 2 % 4] += z2;
+        e = e + z2;
+      }
+      most[j / 2 % 2] = e > most[j / 2 % 2] ? e : most[j / 2 % 2];
+    }
+    Double2 both = most[0] > most[1] ? most[0] : most[1];
+    block_max[k / kBlock] = std::max(both[0], both[1]);
+  }
+  std::memcpy(lanes, l, sizeof l);
+}
+
+// Deterministic sum of the squares of the coefficients whose mask is 0: eight lanes in index order, combined
+// pairwise (eight independent chains also vectorize, which one strict left-to-right sum may not).
 double sum_squares_unmasked(const double* x, const std::uint8_t* mask, std::size_t n) {
   double lane[8] = {};
   std::size_t k = 0;
@@ -103,10 +197,8 @@ double relative(double dropped, double total) { return total > 0 ? std::sqrt(dro
 // The one ranking of coefficients: larger key first, ties to the lower index (so results never depend on the
 // selection algorithm).
 bool ranks_above(double key_a, std::uint32_t a, double key_b, std::uint32_t b) {
-  return key_a > key_b || (key_a == key_b && a < b);
+  return (key_a > key_b) | ((key_a == key_b) & (a < b));  // branch-free: the outcome is unpredictable in partitions
 }
-
-std::size_t bucket_of(double key) { return static_cast<std::size_t>(std::bit_cast<std::uint64_t>(key) >> 52); }
 
 std::vector<double>& thread_scratch(std::size_t n) {
   thread_local std::vector<double> buffer;
@@ -138,7 +230,7 @@ void haar_inverse(std::span<double> v, std::span<double> scratch) {
   if (size == 1) return;
   std::size_t half = size / 2;
   // The last level writes all of v, so its details are first copied to the scratch half the averages are not in.
-  double* average = synthesize_to_last(v.data(), size, scratch.data(), scratch.data() + half, true);
+  double* average = synthesize_to_last(v.data(), size, scratch.data(), scratch.data() + half);
   std::memcpy(scratch.data() + half, v.data() + half, half * sizeof(double));
   synthesize_level(average, scratch.data() + half, half, v.data());
 }
@@ -150,22 +242,15 @@ void haar_forward_padded(std::span<const double> samples, std::span<double> coef
   std::size_t m = samples.size(), size = coefficients.size();
   require(size == haar_size(m), "haar_forward_padded: coefficients.size() must be haar_size(samples.size())");
   require(scratch.size() >= size, "haar_forward_padded: scratch is shorter than the padded row");
-  if (size == 1) {
-    coefficients[0] = m ? samples[0] : 0.0;
+  std::size_t tile = std::min(size, kTile), tiles = size / tile;
+  if (tiles == 1) {
+    coefficients[0] = forward_tile(samples.data(), m, size, 0, tile, coefficients.data(), scratch.data());
     return;
   }
-  std::size_t half = size / 2, pairs = m / 2;
-  double* average = scratch.data();
-  double* detail = coefficients.data() + half;
-  analyze_level(samples.data(), pairs, average, detail);
-  std::size_t i = pairs;
-  if (m % 2) {  // the last sample pairs with a zero column
-    average[i] = detail[i] = samples[m - 1] * kInvSqrt2;
-    ++i;
-  }
-  std::fill(average + i, average + half, 0.0);
-  std::fill(detail + i, detail + half, 0.0);
-  analyze_rest(average, scratch.data() + half, half, coefficients.data());
+  double* average = scratch.data() + tile;  // fits: tile + 1.5·tiles <= size once there are two tiles or more
+  for (std::size_t t = 0; t < tiles; ++t)
+    average[t] = forward_tile(samples.data(), m, size, t * tile, tile, coefficients.data(), scratch.data());
+  analyze_rest(average, average + tiles, tiles, coefficients.data());
 }
 
 void haar_inverse_truncated(std::span<const double> coefficients, std::span<double> samples,
@@ -180,7 +265,7 @@ void haar_inverse_truncated(std::span<const double> coefficients, std::span<doub
     return;
   }
   std::size_t half = size / 2;
-  const double* average = synthesize_to_last(coefficients.data(), size, scratch.data(), scratch.data() + half, true);
+  const double* average = synthesize_to_last(coefficients.data(), size, scratch.data(), scratch.data() + half);
   const double* detail = coefficients.data() + half;
   std::size_t pairs = m / 2;
   synthesize_level(average, detail, pairs, samples.data());
@@ -191,61 +276,136 @@ RowCompressor::RowCompressor(std::size_t m, int channels) : m_(m), size_(haar_si
   require(channels >= 1 && channels <= 3, "RowCompressor: channels must be 1, 2 or 3");
   require(size_ <= (std::size_t{1} << 32), "RowCompressor: rows beyond 2^32 columns do not fit 32-bit indices");
   coefficients_.resize(static_cast<std::size_t>(channels) * size_);
-  scratch_.resize(size_);
+  std::size_t tile = std::min(size_, kTile), tiles = size_ / tile;
+  scratch_.resize(std::max(size_, tile + 4 * tiles));  // see transform()
+  block_max_.resize(size_ / kBlock);
   kept_mask_.assign(size_, 0);
-  bucket_count_.assign(kBuckets, 0);
-  bucket_energy_.assign(kBuckets * 3, 0.0);
-  below_.resize(kBuckets + 1);
 }
 
 void RowCompressor::compress(const double* const* rows, const CullOptions& options, CulledRow& out) {
   require(!std::isnan(options.max_error), "compress: max_error is NaN");
-  for (int c = 0; c < channels_; ++c)
-    haar_forward_padded({rows[c], m_}, {coefficients(c), size_}, scratch_);
+  bool heap =
+      options.max_error < 0 && options.method == CullMethod::kHeap && options.keep > 0 && options.keep < size_;
+  std::size_t heap_keep = heap ? options.keep : 0;
+  kept_.clear();
+  entries_.clear();
   std::array<double, 3> total{};
-  for (int c = 0; c < channels_; ++c) {
-    total[c] = sum_squares(coefficients(c), size_);
+  switch (channels_) {
+    case 1: total = transform<1>(rows, heap_keep); break;
+    case 2: total = transform<2>(rows, heap_keep); break;
+    default: total = transform<3>(rows, heap_keep); break;
+  }
+  for (int c = 0; c < channels_; ++c)
     if (!std::isfinite(total[c]))
       throw RuntimeError("", "compress: channel " + std::to_string(c) +
                                  " has non-finite energy (NaN or Inf values, or magnitudes beyond ~1e150)");
-  }
 
-  kept_.clear();
   if (options.max_error >= 0) {
-    select_max_error(options.max_error, total);
+    // The report takes the selection's own sums of the dropped energy, so it meets the bound the selection checked.
+    std::array<double, 3> dropped{};
+    switch (channels_) {
+      case 1: dropped = select_max_error<1>(options.max_error, total); break;
+      case 2: dropped = select_max_error<2>(options.max_error, total); break;
+      default: dropped = select_max_error<3>(options.max_error, total); break;
+    }
+    sort_kept();
+    emit(total, &dropped, out);
+    return;
+  }
+  if (heap) {
+    for (const Entry& entry : entries_) kept_.push_back(entry.index);
   } else if (options.keep == 0 || options.keep >= size_) {
     select_all_nonzero();
-  } else if (options.selection == Selection::kNthElement) {
-    select_top_nth_element(options.keep);
   } else {
-    switch (channels_) {
-      case 1: select_top_heap<1>(options.keep); break;
-      case 2: select_top_heap<2>(options.keep); break;
-      default: select_top_heap<3>(options.keep); break;
-    }
+    select_top_nth_element(options.keep);
   }
-  std::sort(kept_.begin(), kept_.end());
-  emit(total, out);
+  sort_kept();
+  emit(total, nullptr, out);
+}
 
-  // The selection decided on its own partial sums; the report sums in another order. Should rounding put a channel
-  // a hair over the bound, keep the next coefficient in rank order, so the reported error always meets it.
-  if (options.max_error < 0) return;
-  for (;;) {
-    bool met = true;
-    for (int c = 0; c < channels_; ++c) met = met && out.relative_error[c] <= options.max_error;
-    if (met) return;
-    Entry best{0.0, 0};
-    for (std::uint32_t k = 0; k < size_; ++k) {
-      if (std::binary_search(kept_.begin(), kept_.end(), k)) continue;
-      double key = 0;
-      for (int c = 0; c < channels_; ++c)
-        if (total[c] > 0) key += coefficients(c)[k] * coefficients(c)[k] / total[c];
-      if (key > best.key) best = {key, k};
+// The forward transform of every channel, tile by tile (see forward_tile), returning each channel's energy. While a
+// tile is in L1, its details' energies are summed and the largest energy of each block of kBlock coefficients is
+// noted, so the top-K heap (heap_keep > 0) afterwards reads back only the few blocks that can hold a candidate.
+template <int C>
+std::array<double, 3> RowCompressor::transform(const double* const* rows, std::size_t heap_keep) {
+  std::size_t tile = std::min(size_, kTile), tiles = size_ / tile;
+  double* level = scratch_.data();     // tile
+  double* average = level + tile;      // 3 × tiles: each channel's tile averages
+  double* rest = average + 3 * tiles;  // tiles / 2: analyze_rest's second buffer
+  const double* c[3] = {coefficients(0), coefficients(C > 1 ? 1 : 0), coefficients(C > 2 ? 2 : 0)};
+  Double2 lanes[3][4] = {};  // energy sums: fixed lanes in a fixed order, so they are deterministic
+  double tail[3] = {};
+  auto add_tail = [&](std::size_t begin, std::size_t n) {
+    for (int ch = 0; ch < C; ++ch)
+      for (std::size_t k = begin; k < begin + n; ++k) tail[ch] += c[ch][k] * c[ch][k];
+  };
+  for (std::size_t t = 0; t < tiles; ++t) {
+    std::size_t begin = t * tile;
+    for (int ch = 0; ch < C; ++ch)
+      average[ch * tiles + t] = forward_tile(rows[ch], m_, size_, begin, tile, coefficients(ch), level);
+    // Level j of the tile is [size/2^j + begin/2^j, + tile/2^j): whole blocks while tile/2^j >= kBlock.
+    for (std::size_t n = tile / 2, offset = size_ / 2, position = begin / 2; n >= 1;
+         n /= 2, offset /= 2, position /= 2) {
+      if (n >= kBlock) {
+        block_energies<C>(c, offset + position, n, lanes, block_max_.data());
+      } else {
+        add_tail(offset + position, n);
+      }
     }
-    if (best.key == 0) return;  // nothing left to add
-    kept_.insert(std::upper_bound(kept_.begin(), kept_.end(), best.index), best.index);
-    emit(total, out);
   }
+  for (int ch = 0; ch < C; ++ch) analyze_rest(average + ch * tiles, rest, tiles, coefficients(ch));
+  add_tail(0, tiles);
+
+  if (heap_keep > 0) {
+    // Index order is coarse to fine: the large coarse details come first, the bar rises at once, and few of the many
+    // fine ones ever get in. Below `coarse` the levels have fewer than kBlock details per tile (no block maxima).
+    Entry bar{0.0, 0};  // a coefficient must rank above it to enter; {0, 0} admits every nonzero one
+    std::size_t coarse = std::min(size_, kBlock * tiles);
+    for (std::size_t k = 0; k < coarse; ++k) offer<C>(k, heap_keep, bar);
+    for (std::size_t b = coarse / kBlock; b < size_ / kBlock; ++b) {
+      if (block_max_[b] < bar.key || block_max_[b] == 0) continue;  // nothing in the block can enter
+      for (std::size_t k = b * kBlock; k < (b + 1) * kBlock; ++k) offer<C>(k, heap_keep, bar);
+    }
+  }
+
+  std::array<double, 3> total{};
+  for (int ch = 0; ch < C; ++ch) {
+    Double2 sum = (lanes[ch][0] + lanes[ch][1]) + (lanes[ch][2] + lanes[ch][3]);
+    total[ch] = (sum[0] + sum[1]) + tail[ch];
+  }
+  return total;
+}
+
+// Offers coefficient k to the bounded heap of the `keep` best (entries_, lowest-ranked on top; `bar` is that top
+// once the heap is full). Coefficients come coarse to fine, not in rank order: ties are settled by ranks_above.
+template <int C>
+void RowCompressor::offer(std::size_t k, std::size_t keep, Entry& bar) {
+  auto above = [](const Entry& a, const Entry& b) { return ranks_above(a.key, a.index, b.key, b.index); };
+  double e = coefficients(0)[k] * coefficients(0)[k];
+  if constexpr (C > 1) e += coefficients(1)[k] * coefficients(1)[k];
+  if constexpr (C > 2) e += coefficients(2)[k] * coefficients(2)[k];
+  auto index = static_cast<std::uint32_t>(k);
+  if (!(e > 0) || !ranks_above(e, index, bar.key, bar.index)) return;  // zeros never enter
+  if (entries_.size() < keep) {  // filling: heap order is only needed once there is a bar
+    entries_.push_back({e, index});
+    if (entries_.size() == keep) {
+      std::make_heap(entries_.begin(), entries_.end(), above);
+      bar = entries_.front();
+    }
+    return;
+  }
+  // Replace the top and sift it down: one pass, where pop_heap + push_heap would take two.
+  std::size_t n = entries_.size(), hole = 0;
+  for (;;) {
+    std::size_t child = 2 * hole + 1;
+    if (child >= n) break;
+    if (child + 1 < n && above(entries_[child], entries_[child + 1])) ++child;  // the lower-ranked child
+    if (!ranks_above(e, index, entries_[child].key, entries_[child].index)) break;
+    entries_[hole] = entries_[child];
+    hole = child;
+  }
+  entries_[hole] = {e, index};
+  bar = entries_.front();
 }
 
 void RowCompressor::select_all_nonzero() {
@@ -254,53 +414,6 @@ void RowCompressor::select_all_nonzero() {
     for (int c = 0; c < channels_; ++c) nonzero = nonzero || coefficients(c)[k] * coefficients(c)[k] > 0;
     if (nonzero) kept_.push_back(k);
   }
-}
-
-template <int C>
-void RowCompressor::select_top_heap(std::size_t keep) {
-  auto above = [](const Entry& a, const Entry& b) { return ranks_above(a.key, a.index, b.key, b.index); };
-  const double* c0 = coefficients(0);
-  const double* c1 = coefficients(C > 1 ? 1 : 0);
-  const double* c2 = coefficients(C > 2 ? 2 : 0);
-  auto energy = [&](std::size_t k) {
-    double e = c0[k] * c0[k];
-    if constexpr (C > 1) e += c1[k] * c1[k];
-    if constexpr (C > 2) e += c2[k] * c2[k];
-    return e;
-  };
-  entries_.clear();
-  // A candidate must beat the lowest-ranked kept entry; scanning in index order, a tie never does. Below `keep`
-  // entries the bar is 0, which also keeps zeros out.
-  double bar = 0;
-  auto offer = [&](double e, std::uint32_t k) {
-    if (entries_.size() < keep) {
-      entries_.push_back({e, k});
-      std::push_heap(entries_.begin(), entries_.end(), above);
-    } else {
-      std::pop_heap(entries_.begin(), entries_.end(), above);
-      entries_.back() = {e, k};
-      std::push_heap(entries_.begin(), entries_.end(), above);
-    }
-    if (entries_.size() == keep) bar = entries_.front().key;
-  };
-  // Blocks of 16: energies and the "does any beat the bar" test vectorize, and after the first few thousand
-  // columns almost every block is skipped whole (~keep·ln(M/keep) entries ever enter).
-  constexpr std::size_t kBlock = 16;
-  std::size_t k0 = 0;
-  for (; k0 + kBlock <= size_; k0 += kBlock) {
-    double e[kBlock];
-    for (std::size_t j = 0; j < kBlock; ++j) e[j] = energy(k0 + j);
-    bool any = false;
-    for (std::size_t j = 0; j < kBlock; ++j) any |= e[j] > bar;
-    if (!any) continue;
-    for (std::size_t j = 0; j < kBlock; ++j)
-      if (e[j] > bar) offer(e[j], static_cast<std::uint32_t>(k0 + j));
-  }
-  for (; k0 < size_; ++k0) {
-    double e = energy(k0);
-    if (e > bar) offer(e, static_cast<std::uint32_t>(k0));
-  }
-  for (const Entry& entry : entries_) kept_.push_back(entry.index);
 }
 
 void RowCompressor::select_top_nth_element(std::size_t keep) {
@@ -318,71 +431,128 @@ void RowCompressor::select_top_nth_element(std::size_t keep) {
   for (const Entry& entry : entries_) kept_.push_back(entry.index);
 }
 
-// Coefficients rank by their energy relative to each channel's total, sum_c coef_c² / total_c: the bound is relative
-// per channel, so a dim channel is not starved by a bright one. Keeping a prefix of that order, the dropped energy of
-// every channel only falls, so the shortest feasible prefix is found by walking binades of the key from the top
-// (whole binades are summed in one O(M) pass) and sorting only the binade where the bound is crossed.
-void RowCompressor::select_max_error(double max_error, const std::array<double, 3>& total) {
-  auto feasible = [&](const double* dropped) {
-    for (int c = 0; c < channels_; ++c)
+// Max-error mode ranks coefficients by their energy relative to each channel's total, sum_c coef_c² · weight_c with
+// weight_c = 1 / total_c: the bound is relative per channel, so a dim channel is not starved by a bright one. (The
+// weight is capped so a subnormal total cannot make 0 · Inf.)
+std::array<double, 3> RowCompressor::weights(const std::array<double, 3>& total) const {
+  std::array<double, 3> weight{};
+  for (int c = 0; c < channels_; ++c)
+    weight[c] = total[c] > 0 ? std::min(1 / total[c], std::numeric_limits<double>::max()) : 0.0;
+  return weight;
+}
+
+// Keeping a prefix of that order, every channel's dropped energy only falls as the prefix grows, so the shortest
+// feasible prefix is found by a quickselect that carries the energy of what it has dropped. Coefficients whose key is
+// below max_error² / (2M) are dropped up front: all of them together hold less than max_error² of every channel.
+template <int C>
+std::array<double, 3> RowCompressor::select_max_error(double max_error, const std::array<double, 3>& total) {
+  auto feasible = [&](const std::array<double, 3>& dropped) {
+    for (int c = 0; c < C; ++c)
       if (relative(dropped[c], total[c]) > max_error) return false;
     return true;
   };
   auto energy = [&](int c, std::size_t k) { return coefficients(c)[k] * coefficients(c)[k]; };
-  double* key = scratch_.data();  // the transform is done with the scratch
-  std::size_t low = kBuckets, high = 0;
-  for (std::size_t k = 0; k < size_; ++k) {
-    double sum = 0;
-    for (int c = 0; c < channels_; ++c)
-      if (total[c] > 0) sum += energy(c, k) / total[c];
-    key[k] = sum;
-    if (sum <= 0) continue;
-    std::size_t b = bucket_of(sum);
-    low = std::min(low, b);
-    high = std::max(high, b);
-    ++bucket_count_[b];
-    for (int c = 0; c < channels_; ++c) bucket_energy_[b * 3 + c] += energy(c, k);
-  }
-  if (low > high) return;  // all zero
+  auto above = [](const Entry& a, const Entry& b) { return ranks_above(a.key, a.index, b.key, b.index); };
+  if (max_error >= 1) return total;  // dropping everything has relative error exactly 1
+  const std::array<double, 3> weight = weights(total);
+  const double* co[3] = {coefficients(0), coefficients(C > 1 ? 1 : 0), coefficients(C > 2 ? 2 : 0)};
 
-  // below[b − low] = the energy of the binades under b: what is dropped when binades >= b are kept whole.
-  std::vector<std::array<double, 3>>& below = below_;
-  below[0] = {};
-  for (std::size_t b = low; b <= high; ++b)
-    for (int c = 0; c < channels_; ++c) below[b - low + 1][c] = below[b - low][c] + bucket_energy_[b * 3 + c];
-  auto clear_buckets = [&] {
-    std::fill(bucket_count_.begin() + low, bucket_count_.begin() + high + 1, 0u);
-    std::fill(bucket_energy_.begin() + low * 3, bucket_energy_.begin() + (high + 1) * 3, 0.0);
+  // One vectorized pass: candidates (key >= floor) into candidates_, the energy of the rest into `dropped`. A pair
+  // with a candidate is written branch-free (in noisy rows whether an entry is one is a coin toss).
+  std::array<double, 3> dropped{};
+  if (candidates_.size() < 2 * size_) candidates_.resize(2 * size_);  // once (resizing would zero them every row)
+  Entry* entry = candidates_.data();
+  Entry* spare = entry + size_;
+  std::size_t candidates = 0;
+  for (double floor = max_error * max_error / (2.0 * double(size_));; floor = 0) {
+    candidates = 0;
+    Double2 lanes[3] = {}, limit = {floor, floor}, zero = {0, 0};
+    auto key_of = [&](std::size_t k) {  // the scalar twin of the vector key below, bit-identical to it
+      double key = energy(0, k) * weight[0];
+      if constexpr (C > 1) key += energy(1, k) * weight[1];
+      if constexpr (C > 2) key += energy(2, k) * weight[2];
+      return key;
+    };
+    std::size_t k = 0;
+    for (; k + 2 <= size_; k += 2) {
+      Double2 e[3], key = zero;
+      for (int c = 0; c < C; ++c) {
+        Double2 x = load2(co[c] + k);
+        e[c] = x * x;
+        key = c == 0 ? e[c] * weight[c] : key + e[c] * weight[c];
+      }
+      auto drop = (key < limit) | (key <= zero);
+      for (int c = 0; c < C; ++c) lanes[c] += drop ? e[c] : zero;
+      if (drop[0] & drop[1]) continue;  // the common case in smooth rows
+      for (int j = 0; j < 2; ++j) {
+        entry[candidates] = {key[j], static_cast<std::uint32_t>(k + j)};
+        candidates += !drop[j];
+      }
+    }
+    for (; k < size_; ++k) {  // size_ == 1
+      double key = key_of(k);
+      if (key < floor || !(key > 0)) {
+        for (int c = 0; c < C; ++c) lanes[c][0] += energy(c, k);
+      } else {
+        entry[candidates++] = {key, static_cast<std::uint32_t>(k)};
+      }
+    }
+    for (int c = 0; c < C; ++c) dropped[c] = lanes[c][0] + lanes[c][1];
+    if (feasible(dropped) || floor == 0) break;  // else rounding beat the bound's margin: no shortcut
+  }
+
+  // Quickselect: [0, lo) is kept, [hi, n) dropped (its energy in `dropped`), [lo, hi) undecided.
+  std::size_t lo = 0, hi = candidates, rounds = 0;
+  auto entry_energy = [&](std::size_t i, std::array<double, 3>& sum) {
+    for (int c = 0; c < C; ++c) sum[c] += energy(c, entry[i].index);
   };
-  if (feasible(below[high - low + 1].data())) {  // dropping everything meets the bound
-    clear_buckets();
-    return;
+  while (lo < hi) {
+    if (hi - lo <= 16 || ++rounds > 64) {  // small, or unlucky pivots: finish by sorting
+      std::sort(entry + lo, entry + hi, above);
+      while (hi > lo) {
+        std::array<double, 3> more = dropped;
+        entry_energy(hi - 1, more);
+        if (!feasible(more)) break;
+        dropped = more;
+        --hi;
+      }
+      break;
+    }
+    // Median of three by rank, then [lo, mid) ranks above the pivot, the pivot at mid, (mid, hi) below it.
+    Entry a = entry[lo], b = entry[lo + (hi - lo) / 2], c = entry[hi - 1];
+    Entry pivot = above(a, b) ? (above(b, c) ? b : above(a, c) ? c : a) : (above(a, c) ? a : above(b, c) ? c : b);
+    // Partition through the spare half, branch-free: each entry is written to the next free slot at both ends and
+    // only one end advances (an in-place swap loop would stall on its own stores).
+    std::size_t top = lo, bottom = hi;
+    for (std::size_t i = lo; i < hi; ++i) {
+      Entry x = entry[i];
+      bool up = above(x, pivot);
+      spare[top] = x;
+      spare[bottom - 1] = x;
+      top += up;
+      bottom -= !up;
+    }
+    std::copy(spare + lo, spare + hi, entry + lo);
+    std::size_t mid = top;
+    std::iter_swap(entry + mid,
+                   std::find_if(entry + mid, entry + hi, [&](const Entry& x) { return x.index == pivot.index; }));
+    std::array<double, 3> below = dropped;
+    for (std::size_t i = mid + 1; i < hi; ++i) entry_energy(i, below);
+    std::array<double, 3> with_pivot = below;
+    entry_energy(mid, with_pivot);
+    if (feasible(with_pivot)) {  // the pivot and all below it go; the answer lies above
+      dropped = with_pivot;
+      hi = mid;
+    } else if (feasible(below)) {  // all below go, the pivot stays: found
+      dropped = below;
+      lo = hi = mid + 1;
+    } else {  // the pivot and all above it stay
+      lo = mid + 1;
+    }
   }
-  std::size_t cross = high;  // the highest binade whose keeping whole, with all above it, meets the bound
-  while (!feasible(below[cross - low].data())) --cross;
-  std::array<double, 3> dropped = below[cross - low];
-  clear_buckets();
-
-  entries_.clear();
-  for (std::uint32_t k = 0; k < size_; ++k) {
-    if (key[k] <= 0) continue;
-    std::size_t b = bucket_of(key[k]);
-    if (b > cross) kept_.push_back(k);
-    else if (b == cross) entries_.push_back({key[k], k});
-  }
-  std::sort(entries_.begin(), entries_.end(),
-            [](const Entry& a, const Entry& b) { return ranks_above(a.key, a.index, b.key, b.index); });
-  // Drop the crossing binade's entries from its lowest-ranked up while the bound still holds.
-  std::size_t keep = entries_.size();
-  while (keep > 0) {
-    std::array<double, 3> more = dropped;
-    for (int c = 0; c < channels_; ++c) more[c] += energy(c, entries_[keep - 1].index);
-    if (!feasible(more.data())) break;
-    dropped = more;
-    --keep;
-  }
-  for (std::size_t i = 0; i < keep; ++i) kept_.push_back(entries_[i].index);
-  if (channels_ > 1) prune(max_error, total, dropped);
+  for (std::size_t i = 0; i < hi; ++i) kept_.push_back(entry[i].index);
+  if (C > 1) prune(max_error, total, dropped);
+  return dropped;
 }
 
 // With several channels the shortest prefix may hold coefficients some other channel's budget could absorb: try
@@ -395,13 +565,14 @@ void RowCompressor::prune(double max_error, const std::array<double, 3>& total, 
   for (int c = 0; c < channels_; ++c)
     room[c] = total[c] > 0 ? max_error * max_error * total[c] * (1 + 1e-9) - dropped[c]
                            : std::numeric_limits<double>::infinity();
+  const std::array<double, 3> weight = weights(total);
   entries_.clear();
   for (std::uint32_t k : kept_) {
     bool fits = true;
     double key = 0;
     for (int c = 0; c < channels_; ++c) {
       fits = fits && energy(c, k) <= room[c];
-      if (total[c] > 0) key += energy(c, k) / total[c];
+      key = c == 0 ? energy(c, k) * weight[c] : key + energy(c, k) * weight[c];
     }
     if (fits) entries_.push_back({key, k});
   }
@@ -433,8 +604,24 @@ void RowCompressor::prune(double max_error, const std::array<double, 3>& total, 
   kept_.resize(write);
 }
 
-// Writes the kept coefficients (kept_ ascending) and the per-channel report.
-void RowCompressor::emit(const std::array<double, 3>& total, CulledRow& out) {
+// Puts kept_ in ascending order: a sort for a few, a pass over a bitmap of all M for many.
+void RowCompressor::sort_kept() {
+  if (kept_.size() < size_ / 64) {
+    std::sort(kept_.begin(), kept_.end());
+    return;
+  }
+  for (std::uint32_t k : kept_) kept_mask_[k] = 1;
+  std::size_t n = 0;
+  for (std::uint32_t k = 0; k < size_; ++k) {
+    if (!kept_mask_[k]) continue;
+    kept_[n++] = k;
+    kept_mask_[k] = 0;
+  }
+}
+
+// Writes the kept coefficients (kept_ ascending) and the per-channel report, with the dropped energy given or found.
+void RowCompressor::emit(const std::array<double, 3>& total, const std::array<double, 3>* dropped_energy,
+                         CulledRow& out) {
   std::size_t n = kept_.size();
   out.index.assign(kept_.begin(), kept_.end());
   out.value.resize(n * static_cast<std::size_t>(channels_));
@@ -442,7 +629,6 @@ void RowCompressor::emit(const std::array<double, 3>& total, CulledRow& out) {
   std::array<double, 3> rounding{};
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t k = kept_[i];
-    kept_mask_[k] = 1;
     for (int c = 0; c < channels_; ++c) {
       double x = coefficients(c)[k];
       float stored = static_cast<float>(x);
@@ -452,25 +638,36 @@ void RowCompressor::emit(const std::array<double, 3>& total, CulledRow& out) {
       rounding[c] += r * r;
     }
   }
+  bool masked = false;
   for (int c = 0; c < channels_; ++c) {
-    double dropped = sum_squares_unmasked(coefficients(c), kept_mask_.data(), size_);
+    // total − kept is off by the summation error, <~1e-13·total; trusted only far above it, else the dropped
+    // coefficients are summed themselves: a lossless row must report exactly 0.
+    double dropped = total[c] - out.kept_energy[c];
+    if (dropped_energy) {
+      dropped = (*dropped_energy)[c];
+    } else if (!(dropped > 1e-6 * total[c])) {
+      if (!masked)
+        for (std::uint32_t k : kept_) kept_mask_[k] = 1;
+      masked = true;
+      dropped = sum_squares_unmasked(coefficients(c), kept_mask_.data(), size_);
+    }
     out.total_energy[c] = total[c];
     out.relative_error[c] = relative(dropped, total[c]);
     out.stored_error[c] = relative(dropped + rounding[c], total[c]);
   }
-  for (std::uint32_t k : kept_) kept_mask_[k] = 0;
+  if (masked)
+    for (std::uint32_t k : kept_) kept_mask_[k] = 0;
 }
 
 double sparse_dot(const CulledRow& row, int channels, int c, std::span<const double> dense_coefficients) {
   require(channels >= 1 && channels <= 3 && c >= 0 && c < channels, "sparse_dot: bad channel");
   require(row.value.size() == row.index.size() * static_cast<std::size_t>(channels),
           "sparse_dot: value count does not match index count × channels");
+  require(row.index.empty() || row.index.back() < dense_coefficients.size(),  // indices ascend
+          "sparse_dot: coefficient index beyond the dense vector");
   double sum = 0;
-  for (std::size_t i = 0; i < row.index.size(); ++i) {
-    std::uint32_t k = row.index[i];
-    require(k < dense_coefficients.size(), "sparse_dot: coefficient index beyond the dense vector");
-    sum += static_cast<double>(row.value[i * channels + c]) * dense_coefficients[k];
-  }
+  for (std::size_t i = 0; i < row.index.size(); ++i)
+    sum += static_cast<double>(row.value[i * channels + c]) * dense_coefficients[row.index[i]];
   return sum;
 }
 

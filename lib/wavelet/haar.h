@@ -32,33 +32,36 @@ void haar_inverse(std::span<double> v);
 // coefficients, and back: the first samples.size() <= coefficients.size() values of the inverse. scratch.size() >=
 // coefficients.size(); no buffer may overlap another.
 void haar_forward_padded(std::span<const double> samples, std::span<double> coefficients, std::span<double> scratch);
-void haar_inverse_truncated(std::span<const double> coefficients, std::span<double> samples,
-                            std::span<double> scratch);
+void haar_inverse_truncated(std::span<const double> coefficients, std::span<double> samples, std::span<double> scratch);
 
 // A row of C channels culled to one shared set of Haar coefficients.
 struct CulledRow {
   std::vector<std::uint32_t> index;  // ascending coefficient indices
   std::vector<float> value;          // index.size() * channels, interleaved: value[i * channels + c]
-  // Per channel, in double. relative_error = sqrt(dropped) / sqrt(total), with the dropped energy summed directly
-  // over the dropped coefficients (equal to total − kept without its cancellation); 0 when total is 0. By Parseval
-  // it is the relative L2 error of the row rebuilt from the kept coefficients in double, over all M padded columns;
-  // over the m real columns (all a zero-padded light vector sees) the error is at most that. stored_error adds the
-  // rounding of the kept values to float: the same error for reconstruct() on this row.
+  // Per channel, in double. relative_error = sqrt(dropped) / sqrt(total), 0 when total is 0. The dropped energy is
+  // total − kept where that is far above its rounding (> 1e-6·total), else (and always in max-error mode) summed
+  // over the dropped coefficients themselves, so a lossless row reports exactly 0. By Parseval relative_error is the
+  // relative L2 error of the row rebuilt from the kept coefficients in double, over all M padded columns; over the m
+  // real columns (all a zero-padded light vector sees) the error is at most that. stored_error adds the rounding of
+  // the kept values to float: the same error for reconstruct() on this row.
   std::array<double, 3> total_energy{}, kept_energy{}, relative_error{}, stored_error{};
 };
 
-// Both give the same result; nth_element is kept as the measured baseline (DESIGN §9).
-enum class Selection { kHeap, kNthElement };
+// Both give the same result. kHeap selects with a bounded heap as the transform runs, reading back only the blocks
+// of coefficients that can beat its K-th entry; kNthElement runs std::nth_element over all coefficients afterwards,
+// the measured baseline (DESIGN §9).
+enum class CullMethod { kHeap, kNthElement };
 
 struct CullOptions {
   // The `keep` coefficients of largest combined energy sum_c coef_c², ties to the lower index; 0 keeps every nonzero
   // coefficient.
   std::size_t keep = 100;
   // >= 0: instead of `keep`, as few coefficients as give relative_error <= max_error in every channel (channels with
-  // total 0 satisfy it trivially). Exactly the smallest set for one channel; for several, a set from which no single
-  // coefficient can be dropped (the exact minimum is a covering problem).
+  // total 0 satisfy it trivially). Exactly the smallest set for one channel; for several, the shortest prefix in
+  // order of sum_c coef_c² / total_c, then pruned so that no single coefficient can be dropped (the exact minimum is
+  // a covering problem). Ties go to the lower index.
   double max_error = -1;
-  Selection selection = Selection::kHeap;  // for `keep` only
+  CullMethod method = CullMethod::kHeap;  // for `keep` only
 };
 
 // Transforms and culls rows of m samples per channel. Reusable, one per thread: it owns every buffer, so compress()
@@ -81,32 +84,36 @@ class RowCompressor {
     std::uint32_t index;
   };
   double* coefficients(int c) { return coefficients_.data() + static_cast<std::size_t>(c) * size_; }
-  void select_all_nonzero();
   template <int C>
-  void select_top_heap(std::size_t keep);
+  std::array<double, 3> transform(const double* const* rows, std::size_t heap_keep);
+  template <int C>
+  void offer(std::size_t k, std::size_t keep, Entry& bar);
+  void select_all_nonzero();
   void select_top_nth_element(std::size_t keep);
-  void select_max_error(double max_error, const std::array<double, 3>& total);
+  std::array<double, 3> weights(const std::array<double, 3>& total) const;
+  template <int C>
+  std::array<double, 3> select_max_error(double max_error, const std::array<double, 3>& total);
   void prune(double max_error, const std::array<double, 3>& total, std::array<double, 3>& dropped);
-  void emit(const std::array<double, 3>& total, CulledRow& out);
+  void sort_kept();
+  void emit(const std::array<double, 3>& total, const std::array<double, 3>* dropped, CulledRow& out);
 
   std::size_t m_, size_;
   int channels_;
-  std::vector<double> coefficients_;    // channels × size_
-  std::vector<double> scratch_;         // transform scratch; per-coefficient keys in max-error mode
-  std::vector<std::uint8_t> kept_mask_;  // 1 at kept indices while emitting, otherwise all 0
+  std::vector<double> coefficients_;     // channels × size_
+  std::vector<double> scratch_;          // transform levels and tile averages
+  std::vector<double> block_max_;        // the largest energy of each block of 16 coefficients
+  std::vector<std::uint8_t> kept_mask_;  // all 0 between uses
   std::vector<std::uint32_t> kept_;
-  std::vector<Entry> entries_;
-  std::vector<std::uint32_t> bucket_count_;  // max-error mode: per binade of the key, all 0 between calls
-  std::vector<double> bucket_energy_;        // ... and its per-channel energy, 3 per bucket
-  std::vector<std::array<double, 3>> below_;  // max-error mode: energy of the binades under each one
-  std::vector<std::uint32_t> removed_;        // max-error mode: pruned indices
+  std::vector<Entry> entries_;          // the top-K heap; nth_element's entries; prune candidates
+  std::vector<Entry> candidates_;       // max-error mode: 2M entries (candidates, partition space), on first use
+  std::vector<std::uint32_t> removed_;  // max-error mode: pruned indices
 };
 
 // The dot product of channel c of a culled row with a dense vector of M = haar_size(m) wavelet coefficients (by
 // Parseval, the row times the sample-domain vector).
 double sparse_dot(const CulledRow& row, int channels, int c, std::span<const double> dense_coefficients);
 
-// Channel c of a culled row rebuilt into out.size() = m sample-domain values.
+// Channel c of a culled row rebuilt into the first m sample-domain values of out (out.size() >= m).
 void reconstruct(const CulledRow& row, int channels, int c, std::size_t m, std::span<double> out);
 
 }  // namespace icheat
