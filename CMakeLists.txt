@@ -35,6 +35,7 @@ add_tool(render-final)
 add_tool(precompute-transport)
 add_tool(apply-edit)
 add_tool(compress-edits)
+add_tool(relight)
 set(ICHEAT_TOOLS ${ICHEAT_TOOLS} CACHE INTERNAL "all tools")
 
 add_subdirectory(tests)

@@ -1,0 +1,574 @@
+// relight against independent computations: dense transport rows, the path tracer's one-bounce indirect, the
+// sample-domain edit formula of DESIGN §4 (exact and compressed), the furnace's multi-bounce limit, and the tool.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/hash.h"
+#include "core/rng.h"
+#include "edit/compress.h"
+#include "edit/edit_file.h"
+#include "io/container.h"
+#include "io/image_compare.h"
+#include "relight/relight.h"
+#include "render/render.h"
+#include "tool_runner.h"
+
+using namespace icheat;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string scene_file(const std::string& name) {
+  return std::string(ICHEAT_SOURCE_DIR) + "/scenes/" + name + "/" + name + ".gltf";
+}
+std::string test_scene_file(const std::string& name) {
+  return std::string(ICHEAT_SOURCE_DIR) + "/tests/scenes/" + name + "/" + name + ".gltf";
+}
+
+struct Pipeline {
+  SceneAsset asset;
+  std::unique_ptr<SceneFrame> frame;
+  GatherSet gather;
+  ViewSet views;
+  TransportRows rows;
+};
+
+// keep = 0: no culling.
+std::unique_ptr<Pipeline> build(const std::string& file, std::size_t m, int w, int h, std::size_t keep) {
+  auto p = std::make_unique<Pipeline>();
+  p->asset = SceneAsset::load(file);
+  p->frame = std::make_unique<SceneFrame>(p->asset, 0.0);
+  p->gather = make_gather_set(*p->frame, m, 7);
+  p->views = trace_view_samples(*p->frame, *p->asset.camera("", 0.0), w, h);
+  TransportOptions o;
+  o.keep = keep;
+  p->rows = compute_transport(*p->frame, p->views, p->gather, o);
+  return p;
+}
+
+double mean3(const std::vector<glm::vec3>& v) {
+  double s = 0;
+  for (auto& x : v) s += double(x.x) + double(x.y) + double(x.z);
+  return s / (3.0 * double(v.size()));
+}
+
+// A smooth field over the scene (a few low-frequency waves in world space): edits are low-frequency (DESIGN §4).
+double smooth(glm::vec3 x, double phase) {
+  return 0.5 + 0.5 * std::sin(1.7 * x.x + phase) * std::cos(1.3 * x.y - 0.5 * phase) * std::cos(0.9 * x.z + phase);
+}
+
+// A raw edit (kind "edit") on every third view sample: dense smooth D in [-0.6, 0.6] and O ≥ 0 on the scale of
+// T, random gather and view vectors.
+EditData synthetic_edit(const Pipeline& p) {
+  EditData e;
+  e.wavelet = false;
+  e.view_count = p.views.samples.size();
+  e.gather_count = p.gather.size();
+  e.haar_size = haar_size(p.gather.size());
+  e.width = p.views.width;
+  e.height = p.views.height;
+  std::size_t m = p.gather.size();
+  double o_scale = 0.5 * p.gather.area[0];  // T ≈ f·cos·cos·ΔA/r², f ≈ ρ/π, r ≈ 1
+  std::vector<std::uint32_t> all(m);
+  for (std::size_t j = 0; j < m; ++j) all[j] = std::uint32_t(j);
+  for (std::size_t i = 0; i < e.view_count; i += 3) {
+    e.rows.push_back(std::uint32_t(i));
+    e.pixels.push_back(p.views.samples[i].pixel);
+    std::vector<float> d(3 * m), o(3 * m);
+    double phase = 0.37 * double(i);
+    for (std::size_t j = 0; j < m; ++j)
+      for (int c = 0; c < 3; ++c) {
+        d[3 * j + std::size_t(c)] = float(1.2 * smooth(p.gather.position[j], phase + c) - 0.6);
+        o[3 * j + std::size_t(c)] = float(o_scale * smooth(p.gather.position[j], 2.0 * phase - c));
+      }
+    e.d.append_row(all, d);
+    e.o.append_row(all, o);
+  }
+  Rng rng(11, 0);
+  auto random_vec = [&](float lo, float hi) {
+    return glm::vec3(lo + (hi - lo) * rng.next_float(), lo + (hi - lo) * rng.next_float(),
+                     lo + (hi - lo) * rng.next_float());
+  };
+  for (std::size_t j = 0; j < m; ++j) {
+    e.gather_scale.push_back(random_vec(0.5f, 1.5f));
+    e.gather_offset.push_back(random_vec(0.0f, 0.05f));
+  }
+  for (std::size_t i = 0; i < e.view_count; ++i) {
+    e.view_scale.push_back(random_vec(0.5f, 1.5f));
+    e.view_offset.push_back(random_vec(0.0f, 0.01f));
+  }
+  return e;
+}
+
+}  // namespace
+
+TEST(Relight, SparseSynthesisAndProductMatchTheWaveletModule) {
+  // The matrix update's row synthesis against reconstruct(), the hot product against multiply_rows(), on random
+  // sparse rows, with and without padding (m = 1000 pads to M = 1024).
+  for (std::size_t m : {1000u, 1024u}) {
+    std::size_t M = haar_size(m);
+    Rng rng(5, m);
+    TransportRows rows;
+    rows.gather_count = m;
+    rows.haar_size = M;
+    SparseHaarSynthesizer synthesizer(m);
+    std::vector<double> fast(3 * m), slow(m);
+    for (int r = 0; r < 40; ++r) {
+      CulledRow row;
+      for (std::uint32_t k = 0; k < M; ++k)
+        if (rng.next_float() < (r % 4 == 0 ? 1.0f : 0.05f)) {  // some dense rows, most sparse
+          row.index.push_back(k);
+          for (int c = 0; c < 3; ++c) row.value.push_back(2.0f * rng.next_float() - 1.0f);
+        }
+      synthesizer.synthesize(row.index.data(), row.value.data(), row.index.size(), fast.data());
+      for (int c = 0; c < 3; ++c) {
+        reconstruct(row, 3, c, m, slow);
+        for (std::size_t j = 0; j < m; ++j) ASSERT_NEAR(fast[std::size_t(c) * m + j], slow[j], 1e-9) << m << " " << j;
+      }
+      // The matrix update's fused form: E = D∘T + O with this row as T, the previous as D and O (sparse, dense).
+      if (r > 0) {
+        CulledRow prev;
+        auto first = std::ptrdiff_t(rows.row_offset[std::size_t(r) - 1]), last = std::ptrdiff_t(rows.index.size());
+        prev.index.assign(rows.index.begin() + first, rows.index.begin() + last);
+        prev.value.assign(rows.value.begin() + 3 * first, rows.value.begin() + 3 * last);
+        std::vector<double> fused(3 * m), t(m), d(m);
+        SparseHaarSynthesizer::Row t_row{row.index.data(), row.value.data(), row.index.size()};
+        SparseHaarSynthesizer::Row p_row{prev.index.data(), prev.value.data(), prev.index.size()};
+        synthesizer.synthesize_update(t_row, p_row, p_row, fused.data());
+        for (int c = 0; c < 3; ++c) {
+          reconstruct(row, 3, c, m, t);
+          reconstruct(prev, 3, c, m, d);
+          for (std::size_t j = 0; j < m; ++j)
+            ASSERT_NEAR(fused[std::size_t(c) * m + j], d[j] * t[j] + d[j], 1e-9) << m << " " << j;
+        }
+      }
+      rows.index.insert(rows.index.end(), row.index.begin(), row.index.end());
+      rows.value.insert(rows.value.end(), row.value.begin(), row.value.end());
+      rows.row_offset.push_back(rows.index.size());
+    }
+    std::vector<glm::vec3> b(m);
+    for (auto& x : b) x = glm::vec3(rng.next_float(), rng.next_float(), rng.next_float());
+    auto w = gather_vector_coefficients(b, M);
+    auto reference = multiply_rows(rows, w);
+    auto product = sparse_product(rows, pack_coefficients(w));
+    for (std::size_t r = 0; r < reference.size(); ++r)
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(product[r][c], reference[r][c], 1e-5f * (1 + std::abs(reference[r][c])));
+    // Compact rows (half floats scaled per row): within the measured rounding error, by Cauchy–Schwarz
+    // |Δ_r,c| ≤ ε_r,c·||row_r,c||·||B_c||; half precision bounds ε by about 2^-11.
+    CompactRows compact = compact_rows(rows);
+    auto approx = sparse_product(compact, pack_coefficients(w));
+    glm::dvec3 b_norm2(0.0);
+    for (auto& x : b) b_norm2 += glm::dvec3(x) * glm::dvec3(x);
+    for (std::size_t r = 0; r < reference.size(); ++r)
+      for (int c = 0; c < 3; ++c) {
+        double row_norm2 = 0;
+        for (auto k = rows.row_offset[r]; k < rows.row_offset[r + 1]; ++k)
+          row_norm2 += double(rows.value[3 * k + std::size_t(c)]) * rows.value[3 * k + std::size_t(c)];
+        double eps = compact.row_error[3 * r + std::size_t(c)];
+        EXPECT_LE(eps, 1e-3);
+        EXPECT_GT(eps, 0.0);  // random values are not all representable
+        EXPECT_LE(std::abs(approx[r][c] - reference[r][c]),
+                  eps * std::sqrt(row_norm2 * b_norm2[c]) * 1.01 + 1e-5 * (1 + std::abs(reference[r][c])));
+      }
+  }
+  // Values a half float holds exactly (normal and subnormal relative to the row's scale) round-trip exactly.
+  TransportRows exact;
+  exact.gather_count = exact.haar_size = 8;
+  exact.index = {0, 3, 7};
+  exact.value = {1.0f, -0.5f, 0.25f, 0.125f, 0x1p-20f, -0x1p-16f, 4.0f, 0.0f, -2.0f};
+  exact.row_offset = {0, 3};
+  CompactRows c = compact_rows(exact);
+  EXPECT_EQ(c.row_scale[0], 4.0f);  // a power of two: value / scale stays exact
+  EXPECT_EQ(c.row_error[0] + c.row_error[1] + c.row_error[2], 0.0f);
+  std::vector<PackedCoefficient> unit(8, PackedCoefficient{{1.0f, 1.0f, 1.0f}, 0.0f});
+  EXPECT_EQ(sparse_product(c, unit)[0], glm::vec3(1.0f + 0.125f + 4.0f, -0.5f + 0x1p-20f, 0.25f - 0x1p-16f - 2.0f));
+  TransportRows wide;
+  wide.gather_count = wide.haar_size = 131072;
+  EXPECT_THROW(compact_rows(wide), std::invalid_argument);
+}
+
+TEST(Relight, UneditedEqualsDenseTransportTimesGatherRadiance) {
+  auto p = build(scene_file("cornell"), 1024, 16, 12, 0);
+  RelightOptions o;
+  o.gather_samples = 4;
+  o.view_samples = 4;
+  Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+  RelightImage img = relighter.relight();
+  // B(g) is gather_direct_radiance, the radiance every estimator shares.
+  auto b = gather_direct_radiance(*p->frame, p->gather, o.gather_samples, o.seed);
+  ASSERT_EQ(img.gather_radiance.size(), b.size());
+  for (std::size_t j = 0; j < b.size(); ++j) ASSERT_EQ(img.gather_radiance[j], b[j]) << j;
+  double worst = 0;
+  for (std::size_t i = 0; i < p->views.samples.size(); ++i) {
+    auto row = transport_row_dense(*p->frame, p->views.samples[i], p->gather);
+    glm::dvec3 sum(0.0), scale(0.0);
+    for (std::size_t j = 0; j < row.size(); ++j) {
+      sum += row[j] * glm::dvec3(b[j]);
+      scale += glm::abs(row[j] * glm::dvec3(b[j]));
+    }
+    for (int c = 0; c < 3; ++c) {
+      double err = std::abs(double(img.indirect[i][c]) - sum[c]);
+      worst = std::max(worst, err / std::max(scale[c], 1e-12));
+      ASSERT_LE(err, 1e-5 * scale[c] + 1e-9) << "row " << i << " channel " << c;
+    }
+    ASSERT_EQ(img.edited_indirect[i], img.indirect[i]);  // no edit
+  }
+  std::printf("unedited relight vs dense T·B: worst relative error %.2e\n", worst);
+  EXPECT_GT(mean3(img.indirect), 0.0);
+  // Compact rows: within their measured rounding error (|Δ| ≤ ε·||T_i||·||B||), and they were used.
+  o.compact = true;
+  Relighter compact(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+  ASSERT_NE(compact.compact_transport(), nullptr);
+  EXPECT_EQ(compact.coefficient_bytes(), 8.0);
+  RelightImage cimg = compact.relight();
+  glm::dvec3 b_norm2(0.0);
+  for (auto& x : b) b_norm2 += glm::dvec3(x) * glm::dvec3(x);
+  for (std::size_t i = 0; i < p->views.samples.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      double eps = compact.compact_transport()->row_error[3 * i + std::size_t(c)];
+      double bound = eps * std::sqrt(double(p->rows.row_energy[3 * i + std::size_t(c)]) * b_norm2[c]);
+      EXPECT_LE(std::abs(cimg.indirect[i][c] - img.indirect[i][c]), 1.01 * bound + 1e-5 * std::abs(img.indirect[i][c]))
+          << "row " << i;
+    }
+}
+
+TEST(Relight, UneditedMatchesPathTracerOneBounceIndirect) {
+  const int w = 40, h = 30;
+  // keep 1024 of 16384 (precompute-transport's default): culled rows, as relight reads them. The culling biases the
+  // image mean, inside the rows' reported error: keep 256 gives about -3% here, and on room +26% (256) and +12%
+  // (1024) against +1.6% with every coefficient (measured at 40x30): a property of the rows, not of relight.
+  auto p = build(scene_file("cornell"), 16384, w, h, 1024);
+  RelightOptions o;
+  Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+  RelightImage img = relighter.relight();
+  RenderOptions ro;
+  ro.spp = 512;
+  ro.max_bounces = 1;
+  RenderResult ref = render(*p->frame, *p->asset.camera("", 0.0), w, h, ro);
+  double relit = 0, path = 0, relit_direct = 0, path_direct = 0;
+  for (std::size_t i = 0; i < p->views.samples.size(); ++i) {
+    std::uint32_t pix = p->views.samples[i].pixel;
+    relit += img.indirect[i].x + img.indirect[i].y + img.indirect[i].z;
+    path += ref.indirect[pix].x + ref.indirect[pix].y + ref.indirect[pix].z;
+    relit_direct += img.direct[i].x + img.direct[i].y + img.direct[i].z;
+    path_direct += ref.direct[pix].x + ref.direct[pix].y + ref.direct[pix].z;
+  }
+  double relative = (relit - path) / path;
+  std::printf("cornell 40x30 m=16384 keep 1024: indirect mean %.5f (relight) vs %.5f (path, 1 bounce) %+.2f%%; "
+              "direct %+.2f%%\n",
+              relit / (3.0 * double(p->views.samples.size())), path / (3.0 * double(p->views.samples.size())),
+              100 * relative, 100 * (relit_direct - path_direct) / path_direct);
+  EXPECT_LT(std::abs(relative), 0.02);
+}
+
+TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
+  auto p = build(scene_file("cornell"), 1024, 16, 12, 0);
+  std::size_t n = p->views.samples.size(), m = p->gather.size();
+  EditData raw = synthetic_edit(*p);
+  RelightOptions o;
+  o.gather_samples = 4;
+  o.view_samples = 4;
+  o.edit_keep = 0;  // E uncut: only float rounding separates relight from the formula
+  Relighter exact(*p->frame, p->gather, p->views, p->rows, &raw, o);
+  RelightImage img = exact.relight();
+  ASSERT_NE(exact.edit_update(), nullptr);
+  EXPECT_EQ(exact.edit_update()->view_rows.size(), raw.rows.size());
+
+  // DESIGN §4 in the sample domain, in double, from dense rows: s^v∘Σ_j (T + D∘T + O)∘(s^g∘B + o^g) + o^v.
+  const auto& b = img.gather_radiance;
+  std::vector<glm::dvec3> b_prime(m);
+  glm::dvec3 b_prime_norm2(0.0);
+  for (std::size_t j = 0; j < m; ++j) {
+    b_prime[j] = glm::dvec3(b[j]) * glm::dvec3(raw.gather_scale[j]) + glm::dvec3(raw.gather_offset[j]);
+    b_prime_norm2 += b_prime[j] * b_prime[j];
+  }
+  std::vector<std::vector<glm::dvec3>> dense_t(n);
+  std::vector<int> edited_row(n, -1);
+  for (std::size_t r = 0; r < raw.rows.size(); ++r) edited_row[raw.rows[r]] = int(r);
+  std::vector<glm::dvec3> reference(n);
+  double worst = 0, edit_effect = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    dense_t[i] = transport_row_dense(*p->frame, p->views.samples[i], p->gather);
+    glm::dvec3 sum(0.0), scale(0.0);
+    for (std::size_t j = 0; j < m; ++j) {
+      glm::dvec3 t = dense_t[i][j];
+      if (int r = edited_row[i]; r >= 0) {
+        std::size_t k = raw.d.offset[std::size_t(r)] + j;  // dense rows: entry j is gather sample j
+        glm::dvec3 d(raw.d.value[3 * k], raw.d.value[3 * k + 1], raw.d.value[3 * k + 2]);
+        glm::dvec3 off(raw.o.value[3 * k], raw.o.value[3 * k + 1], raw.o.value[3 * k + 2]);
+        t = t + d * t + off;
+      }
+      sum += t * b_prime[j];
+      scale += glm::abs(t * b_prime[j]);
+    }
+    reference[i] = glm::dvec3(raw.view_scale[i]) * sum + glm::dvec3(raw.view_offset[i]);
+    glm::dvec3 unedited(0.0);
+    for (std::size_t j = 0; j < m; ++j) unedited += dense_t[i][j] * glm::dvec3(b[j]);
+    for (int c = 0; c < 3; ++c) {
+      double tolerance = 1e-5 * (double(raw.view_scale[i][c]) * scale[c] + double(raw.view_offset[i][c])) + 1e-9;
+      double err = std::abs(double(img.edited_indirect[i][c]) - reference[i][c]);
+      worst = std::max(worst, err / tolerance * 1e-5);
+      ASSERT_LE(err, tolerance) << "row " << i << " channel " << c;
+      edit_effect = std::max(edit_effect, std::abs(reference[i][c] - unedited[c]));
+    }
+  }
+  std::printf("edited relight vs the sample-domain formula: worst relative error %.2e\n", worst);
+  EXPECT_GT(edit_effect, 1e-3);  // the edit changes the image: the comparison can fail
+
+  // E culled to fewer coefficients: the change per row is bounded by the reported cull error (Cauchy–Schwarz,
+  // Parseval): |ΔB_i,c| ≤ s^v_i,c · ε_E,c·||E_i,c|| · ||B'_c||.
+  {
+    RelightOptions culled = o;
+    culled.edit_keep = 64;
+    Relighter cut(*p->frame, p->gather, p->views, p->rows, &raw, culled);
+    RelightImage cimg = cut.relight();
+    const TransportRows& e = cut.edit_update()->e;
+    double largest = 0;
+    for (std::size_t r = 0; r < raw.rows.size(); ++r) {
+      std::size_t i = raw.rows[r];
+      EXPECT_LE(e.row_offset[r + 1] - e.row_offset[r], 64u);
+      for (int c = 0; c < 3; ++c) {
+        double bound = double(raw.view_scale[i][c]) * double(e.row_error[3 * r + std::size_t(c)]) *
+                       std::sqrt(double(e.row_energy[3 * r + std::size_t(c)])) * std::sqrt(b_prime_norm2[c]);
+        double diff = std::abs(double(cimg.edited_indirect[i][c]) - double(img.edited_indirect[i][c]));
+        largest = std::max(largest, diff);
+        EXPECT_LE(diff, bound * 1.001 + 1e-5 * std::abs(reference[i][c]) + 1e-9) << "row " << i << " channel " << c;
+      }
+    }
+    EXPECT_GT(largest, 0.0);
+  }
+
+  // The edit in the Haar basis without culling (a cedit keeping every coefficient) takes the matrix update's other
+  // path (all three rows synthesized from coefficients): the same image to float tolerance.
+  {
+    nlohmann::json unused;
+    EditCompressOptions all;
+    all.keep = 0;
+    EditData lossless = compress_edit(raw, all, unused);
+    Relighter haar(*p->frame, p->gather, p->views, p->rows, &lossless, o);
+    RelightImage himg = haar.relight();
+    for (std::size_t i = 0; i < n; ++i)
+      for (int c = 0; c < 3; ++c)
+        ASSERT_NEAR(himg.edited_indirect[i][c], reference[i][c], 2e-5 * std::abs(reference[i][c]) + 1e-7)
+            << "row " << i << " channel " << c;
+  }
+
+  // The same edit compressed to Haar (K = 100 of M = 1024): per row, ΔE = δD∘T + δO with ||δD|| = ε_D·||D||
+  // (the cedit's reported error), so |ΔB_i,c| ≤ s^v_i,c · (ε_D·||D||·max|T| + ε_O·||O||) · ||B'||.
+  nlohmann::json report;
+  EditCompressOptions k100;
+  k100.keep = 100;
+  EditData cedit = compress_edit(raw, k100, report);
+  ASSERT_TRUE(cedit.wavelet);
+  ASSERT_EQ(cedit.rows, raw.rows);  // no row is constant: none became a vector
+  Relighter compressed(*p->frame, p->gather, p->views, p->rows, &cedit, o);
+  RelightImage cimg = compressed.relight();
+  double largest = 0, largest_bound = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    int r = edited_row[i];
+    for (int c = 0; c < 3; ++c) {
+      double diff = std::abs(double(cimg.edited_indirect[i][c]) - double(img.edited_indirect[i][c]));
+      double bound = 0;
+      if (r >= 0) {
+        double d_norm2 = 0, o_norm2 = 0, t_max = 0;
+        for (std::size_t j = 0; j < m; ++j) {
+          std::size_t k = raw.d.offset[std::size_t(r)] + j;
+          d_norm2 += double(raw.d.value[3 * k + std::size_t(c)]) * raw.d.value[3 * k + std::size_t(c)];
+          o_norm2 += double(raw.o.value[3 * k + std::size_t(c)]) * raw.o.value[3 * k + std::size_t(c)];
+          t_max = std::max(t_max, std::abs(dense_t[i][j][c]));
+        }
+        double eps_d = cedit.d.error[3 * std::size_t(r) + std::size_t(c)];
+        double eps_o = cedit.o.error[3 * std::size_t(r) + std::size_t(c)];
+        bound = double(raw.view_scale[i][c]) * (eps_d * std::sqrt(d_norm2) * t_max + eps_o * std::sqrt(o_norm2)) *
+                std::sqrt(b_prime_norm2[c]);
+      }
+      // Rows without an edit differ only by float rounding.
+      EXPECT_LE(diff, bound + 2e-5 * std::abs(reference[i][c]) + 1e-9) << "row " << i << " channel " << c;
+      largest = std::max(largest, diff);
+      largest_bound = std::max(largest_bound, bound);
+    }
+  }
+  std::printf("cedit K=100: largest |ΔB| %.3e, largest bound %.3e, edit effect %.3e, %s\n", largest, largest_bound,
+              edit_effect, report.dump().c_str());
+  EXPECT_GT(largest, 0.0);  // K = 100 of 1024 loses something
+}
+
+TEST(Relight, FurnaceMultiBounceConvergesToLeOverOneMinusRho) {
+  // ρ = 0.5, Le = 1: B(g) → ρ·Le/(1 − ρ) = 1 (own emission excluded) and the view radiance Le + ρ·Le + ρ·B → 2.0;
+  // with T's one indirect bounce alone (bounces 0) it is Le·(1 + ρ + ρ²) = 1.75 (DESIGN §10).
+  auto p = build(test_scene_file("furnace"), 2048, 16, 16, 256);
+  for (auto [bounces, expected] : {std::pair{0, 1.75}, {6, 2.0}}) {
+    RelightOptions o;
+    o.bounces = bounces;
+    Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+    RelightImage img = relighter.relight();
+    double beauty = mean3(img.emitted) + mean3(img.direct) + mean3(img.edited_indirect);
+    double b = mean3(img.gather_radiance);
+    std::printf("furnace m=2048, bounces %d: beauty mean %.4f (expected %.4f), B(g) mean %.4f\n", bounces, beauty,
+                expected, b);
+    EXPECT_NEAR(beauty, expected, 0.02 * expected) << "bounces " << bounces;
+    if (bounces > 0) {
+      EXPECT_NEAR(b, 1.0, 0.02);
+    }
+  }
+}
+
+TEST(Relight, SweptLightMatchesFullRelightAndOverridesAreChecked) {
+  auto p = build(scene_file("room"), 1024, 16, 12, 128);
+  RelightOptions o;
+  o.gather_samples = 2;
+  o.view_samples = 2;
+  Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+  ASSERT_GE(p->frame->lights.size(), 2u);
+  std::size_t fill = find_light(p->frame->lights, "fill_light", "room");
+  // Scale mode over 20 frames passes through exactly 1× at frame 9: the cached-plus-swept decomposition must give
+  // the full relight's image there.
+  RelightImage full = relighter.relight();
+  float intensity = p->frame->lights[fill].intensity;
+  RelightImage at_one;
+  SweepStats s = run_sweep(relighter, fill, SweepMode::Scale, 20, [&](int f, const RelightImage& img) {
+    if (f == 9) {
+      at_one = img;
+    }
+  });
+  EXPECT_EQ(s.frames, 20);
+  EXPECT_GT(s.frames_per_second(), 0.0);
+  EXPECT_EQ(p->frame->lights[fill].intensity, intensity);  // restored after the sweep
+  ASSERT_EQ(at_one.edited_indirect.size(), full.edited_indirect.size());
+  for (std::size_t i = 0; i < full.edited_indirect.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(at_one.direct[i][c], full.direct[i][c], 1e-5f * (1 + full.direct[i][c])) << i;
+      EXPECT_NEAR(at_one.edited_indirect[i][c], full.edited_indirect[i][c], 1e-5f * (1 + full.edited_indirect[i][c]));
+    }
+  // Rotation keeps the light's height and distance from the vertical axis through the centre.
+  PunctualLight base = p->frame->lights[fill];
+  glm::vec3 centre(1.0f, 2.0f, 3.0f);
+  PunctualLight quarter = swept_light(base, centre, SweepMode::Rotate, 1, 4);
+  EXPECT_FLOAT_EQ(quarter.position.y, base.position.y);
+  glm::vec2 a(base.position.x - centre.x, base.position.z - centre.z), b(quarter.position.x - centre.x,
+                                                                          quarter.position.z - centre.z);
+  EXPECT_NEAR(glm::length(a), glm::length(b), 1e-4f);
+  EXPECT_NEAR(glm::dot(a, b), 0.0f, 1e-4f * glm::dot(a, a) + 1e-6f);
+
+  // Overrides: syntax is a usage error, an unknown light an input error listing the known ones.
+  auto o1 = parse_light_override("sun:color=1,0.5,0.25");
+  EXPECT_EQ(o1.light, "sun");
+  EXPECT_EQ(o1.value, glm::vec3(1.0f, 0.5f, 0.25f));
+  for (const char* bad : {"sun", "sun:intensity", ":intensity=1", "sun:intensity=-1", "sun:color=1,2",
+                          "sun:glow=1", "sun:position=1,2,x", "sun:direction=0,0,0"})
+    EXPECT_THROW(parse_light_override(bad), UsageError) << bad;
+  std::vector<PunctualLight> lights = p->frame->lights;
+  try {
+    apply_light_overrides(lights, {parse_light_override("moon:intensity=1")}, "room.gltf");
+    FAIL() << "an unknown light was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.fact()).find("sun"), std::string::npos) << e.fact();
+    EXPECT_NE(std::string(e.fact()).find("fill_light"), std::string::npos) << e.fact();
+  }
+  EXPECT_THROW(apply_light_overrides(lights, {parse_light_override("sun:position=0,1,0")}, "room.gltf"), InputError);
+  apply_light_overrides(lights, {parse_light_override("fill_light:intensity=0")}, "room.gltf");
+  EXPECT_EQ(lights[fill].intensity, 0.0f);
+}
+
+TEST(RelightTool, WritesThePreviewAndRefusesMismatchedInputs) {
+  test::TempDir dir;
+  std::string scene = scene_file("room");
+  auto ok = [](const test::RunResult& r) { return r.exit_code == 0 ? std::string() : r.err; };
+  ASSERT_EQ(ok(test::run_tool("precompute-transport",
+                              {"--make-gather", scene, "--gather", "512", "-o", dir / "shot.gather", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "512", "--seed", "2", "-o",
+                                                       dir / "other.gather", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {scene, dir / "shot.gather", "--res", "24x18", "--keep", "64",
+                                                       "-o", dir / "f0000.transport", "--quiet"})),
+            "");
+  std::vector<std::string> inputs = {scene, dir / "shot.gather", dir / "f0000.transport"};
+  auto with = [&](std::vector<std::string> extra, std::vector<std::string> in = {}) {
+    auto args = in.empty() ? inputs : in;
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
+  };
+  auto r = test::run_tool("relight", with({"-o", dir / "p.exr", "--png", dir / "p.png", "--json", "--quiet",
+                                           "--light", "sun:intensity=4", "--sweep", "3", "--sweep-out", dir / "sweep"}));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "p.exr"));
+  EXPECT_TRUE(fs::exists(dir / "p.png"));
+  for (const char* f : {"f0000.exr", "f0001.exr", "f0002.exr"}) EXPECT_TRUE(fs::exists(dir / "sweep/" + f)) << f;
+  auto summary = nlohmann::json::parse(r.out);
+  EXPECT_GT(summary["coefficients_per_row"].get<double>(), 0.0);
+  EXPECT_GT(summary["product"]["bytes_per_second"].get<double>(), 0.0);
+  EXPECT_GT(summary["sweep"]["frames_per_second"].get<double>(), 0.0);
+  EXPECT_EQ(summary["sweep"]["light"], "sun");
+  // Every layer is there; without an edit the edited layer is the unedited one.
+  RgbImage beauty = read_exr_rgb(dir / "p.exr"), indirect = read_exr_rgb(dir / "p.exr", "indirect"),
+           edited = read_exr_rgb(dir / "p.exr", "edited_indirect"), direct = read_exr_rgb(dir / "p.exr", "direct");
+  EXPECT_EQ(beauty.width, 24);
+  EXPECT_EQ(indirect.pixels, edited.pixels);
+  double mean_beauty = 0;
+  for (auto& v : beauty.pixels) mean_beauty += v.x;
+  EXPECT_GT(mean_beauty, 0.0);
+
+  // The same bytes for any thread count (DESIGN §7): the same command line, so the same metadata, twice.
+  {
+    auto one = test::run_tool("relight", with({"-o", dir / "t.exr", "--threads", "1", "--quiet"}));
+    ASSERT_EQ(one.exit_code, 0) << one.err;
+    std::string bytes = test::read_text(dir / "t.exr");
+    auto two = test::run_tool("relight", with({"-o", dir / "t.exr", "--threads", "2", "--quiet"}));
+    ASSERT_EQ(two.exit_code, 0) << two.err;
+    EXPECT_FALSE(bytes.empty());
+    EXPECT_EQ(bytes, test::read_text(dir / "t.exr"));
+  }
+
+  // An edit for this transport applies; one whose header names another transport is refused.
+  {
+    auto t = Container::open(dir / "f0000.transport", "transport");
+    EditData e;
+    e.view_count = t.header_field("view_count").get<std::size_t>();
+    e.gather_count = 512;
+    e.haar_size = 512;
+    e.width = 24;
+    e.height = 18;
+    e.view_scale.assign(e.view_count, glm::vec3(2.0f));
+    e.header["transport_file_hash"] = hex64(hash_file(dir / "f0000.transport"));
+    e.header["gather_file_hash"] = hex64(hash_file(dir / "shot.gather"));
+    write_edit_file(dir / "double.edit", e);
+    e.header["transport_file_hash"] = "0123456789abcdef";
+    write_edit_file(dir / "stale.edit", e);
+  }
+  auto edited_run = test::run_tool("relight", with({"--edit", dir / "double.edit", "-o", dir / "e.exr", "--quiet"}));
+  ASSERT_EQ(edited_run.exit_code, 0) << edited_run.err;
+  RgbImage doubled = read_exr_rgb(dir / "e.exr", "edited_indirect"), base = read_exr_rgb(dir / "e.exr", "indirect");
+  for (std::size_t k = 0; k < base.pixels.size(); ++k)
+    EXPECT_NEAR(doubled.pixels[k].x, 2.0f * base.pixels[k].x, 1e-6f + 1e-6f * base.pixels[k].x);
+
+  // Mismatches: exit 3, the file and the fact named, nothing written.
+  test::TempDir empty;
+  struct Case {
+    std::vector<std::string> args;
+    int code;
+    std::string fact;
+  };
+  std::vector<Case> cases = {
+      {with({"-o", empty / "x.exr"}, {scene, dir / "other.gather", dir / "f0000.transport"}), 3,
+       dir / "f0000.transport" + ": was made with another gather set"},
+      {with({"-o", empty / "x.exr"}, {scene_file("cornell"), dir / "shot.gather", dir / "f0000.transport"}), 3,
+       dir / "shot.gather" + ": was made from another scene"},
+      {with({"--edit", dir / "stale.edit", "-o", empty / "x.exr"}), 3,
+       dir / "stale.edit" + ": was made for another transport"},
+      {with({"--light", "moon:intensity=2", "-o", empty / "x.exr"}), 3, "no punctual light 'moon' (its lights: sun"},
+      {with({"--light", "sun:intensity=bright", "-o", empty / "x.exr"}), 2, "--light 'sun:intensity=bright'"},
+      {with({"--sweep", "2", "--sweep-light", "moon", "--sweep-out", empty / "s"}), 3, "no punctual light 'moon'"},
+  };
+  for (const auto& c : cases) {
+    auto run = test::run_tool("relight", c.args);
+    EXPECT_EQ(run.exit_code, c.code) << run.err;
+    EXPECT_EQ(run.err.rfind("relight: error: ", 0), 0u) << run.err;
+    EXPECT_NE(run.err.find(c.fact), std::string::npos) << run.err;
+    EXPECT_TRUE(empty.entries().empty()) << "a failing relight left output behind: " << run.err;
+  }
+}

@@ -1,0 +1,224 @@
+// relight: the fast preview of a frame, direct light times the sparse wavelet transport with an edit applied.
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <map>
+
+#include "core/cli.h"
+#include "core/error.h"
+#include "core/hash.h"
+#include "relight/relight.h"
+
+using namespace icheat;
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+nlohmann::json bandwidth_json(std::uint64_t coefficients, double bytes, double seconds) {
+  double rate = seconds > 0 ? bytes / seconds : 0.0;
+  return {{"coefficients_read", coefficients},
+          {"bytes_read", bytes},
+          {"seconds", seconds},
+          {"bytes_per_second", rate},
+          {"stream_bytes_per_second", kStreamBytesPerSecond},
+          {"fraction_of_stream", rate / kStreamBytesPerSecond}};
+}
+
+nlohmann::json timings_json(const RelightTimings& t) {
+  return {{"direct", t.direct}, {"gather_radiance", t.gather}, {"bounces", t.bounces}, {"transform", t.transform},
+          {"product", t.product}, {"edit_product", t.edit_product}, {"total", t.total()}};
+}
+
+double mean_error(const std::vector<float>& e) {
+  double s = 0;
+  for (float x : e) s += x;
+  return e.empty() ? 0.0 : s / double(e.size());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Tool tool("relight",
+            "Preview a frame from its transport: direct light at view and gather samples, optional gather-to-gather "
+            "bounces, the sparse wavelet product with the transport rows and an edit's rows and vectors (DESIGN §4).");
+  std::vector<std::string> inputs, light_texts;
+  std::string output, png, edit_path, sweep_light, sweep_out;
+  float exposure = 0.0f;
+  RelightOptions options;
+  int sweep = 0;
+  SweepMode sweep_mode = SweepMode::Rotate;
+  std::map<std::string, SweepMode> modes = {{"rotate", SweepMode::Rotate}, {"scale", SweepMode::Scale}};
+  std::map<std::string, bool> formats = {{"compact", true}, {"float", false}};
+  options.compact = true;
+  auto& app = tool.app();
+  tool.add_inputs(inputs, "SCENE SHOT.gather FRAME.transport");
+  tool.add_output(output, "output EXR: beauty as R,G,B plus direct, indirect (unedited) and edited_indirect layers",
+                  false);
+  app.add_option("--edit", edit_path, "an edit to apply: EDIT.cedit (Haar rows) or EDIT.edit (sample-domain rows)");
+  app.add_option("--png", png, "also write a tone-mapped sRGB PNG of the beauty layer");
+  app.add_option("--exposure", exposure, "PNG exposure in stops")->capture_default_str();
+  app.add_option("--light", light_texts,
+                 "override a punctual light (world space): NAME:intensity=X, NAME:color=R,G,B, NAME:position=X,Y,Z, "
+                 "NAME:direction=X,Y,Z; repeatable, later ones win");
+  app.add_option("--bounces", options.bounces,
+                 "gather-to-gather bounces on top of the transport's one indirect bounce (0: B(g) is direct light)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
+  app.add_option("--gather-samples", options.gather_samples, "shadow rays to area lights per gather sample for B(g)")
+      ->check(CLI::Range(0, 1 << 16))
+      ->capture_default_str();
+  app.add_option("--view-samples", options.view_samples, "shadow rays to area lights per view sample (direct layer)")
+      ->check(CLI::Range(0, 1 << 16))
+      ->capture_default_str();
+  app.add_option("--edit-keep", options.edit_keep,
+                 "wavelet coefficients kept per edit row E = D∘T + O (0 = every nonzero)")
+      ->capture_default_str();
+  app.add_option("--bounce-keep", options.bounce_keep,
+                 "wavelet coefficients kept per row of the gather-to-gather transfer (0 = every nonzero)")
+      ->capture_default_str();
+  app.add_option("--row-format", options.compact,
+                 "rows as the products stream them: compact (half-float values, 16-bit indices, 8 bytes per "
+                 "coefficient, rounding error measured and reported; M <= 65536) or float (16 bytes, as stored)")
+      ->transform(CLI::CheckedTransformer(formats, CLI::ignore_case))
+      ->default_str("compact");
+  app.add_option("--sweep", sweep, "animate one light over N frames and report frames per second")
+      ->check(CLI::Range(0, 1 << 20));
+  app.add_option("--sweep-light", sweep_light, "the punctual light to animate (default: the first)");
+  app.add_option("--sweep-mode", sweep_mode, "rotate: its position about the vertical axis; scale: 0.1x to 2x")
+      ->transform(CLI::CheckedTransformer(modes, CLI::ignore_case))
+      ->default_str("rotate");
+  app.add_option("--sweep-out", sweep_out, "write the sweep's frames as DIR/fNNNN.exr (default: only time them)");
+  return tool.run(argc, argv, [&] {
+    if (inputs.size() != 3) throw UsageError("needs three inputs: SCENE SHOT.gather FRAME.transport");
+    if (output.empty() && sweep == 0) throw UsageError("-o/--output is required (unless --sweep)");
+    if (!png.empty() && output.empty()) throw UsageError("--png needs -o/--output");
+    if (sweep == 0 && (!sweep_out.empty() || !sweep_light.empty()))
+      throw UsageError("--sweep-out and --sweep-light need --sweep N");
+    options.seed = tool.seed();
+    std::vector<LightOverride> overrides;
+    for (const auto& text : light_texts) overrides.push_back(parse_light_override(text));
+
+    auto start = std::chrono::steady_clock::now();
+    RelightInputs in = load_relight_inputs(inputs[0], inputs[1], inputs[2], edit_path);
+    SceneFrame frame(in.asset, in.time);
+    apply_light_overrides(frame.lights, overrides, in.scene_path);
+    std::size_t swept = 0;
+    if (sweep > 0) {
+      if (!sweep_light.empty()) swept = find_light(frame.lights, sweep_light, in.scene_path);
+      else if (frame.lights.empty()) throw InputError(in.scene_path, "has no punctual light to sweep");
+    }
+    evaluate_gather_set(in.gather, frame);
+    restore_view_surfaces(in.transport.views, frame, in.transport_path);
+    double load_seconds = seconds_since(start);
+
+    Relighter relighter(frame, in.gather, in.transport.views, in.transport.rows, in.edit ? &*in.edit : nullptr,
+                        options);
+    RelightImage image = relighter.relight();
+    const ViewSet& views = in.transport.views;
+    const TransportRows& rows = in.transport.rows;
+    nlohmann::json metadata = {{"icheat:tool", tool.name()},
+                               {"icheat:version", toolchain_version()},
+                               {"icheat:command_line", tool.command_line()},
+                               {"icheat:scene", in.scene_path},
+                               {"icheat:scene_hash", in.scene_hash},
+                               {"icheat:gather_file_hash", in.gather_hash},
+                               {"icheat:transport_file_hash", in.transport_hash},
+                               {"icheat:frame", in.frame},
+                               {"icheat:bounces", options.bounces},
+                               {"icheat:seed", std::to_string(options.seed)}};
+    if (in.edit) {
+      metadata["icheat:edit"] = edit_path;
+      metadata["icheat:edit_file_hash"] = hex64(hash_file(edit_path));
+    }
+    if (!output.empty()) {
+      write_relight_exr(output, views, image, metadata);
+      if (!png.empty()) write_relight_png(png, views, image, exposure);
+    }
+
+    std::size_t n = views.samples.size();
+    double per_row = n ? double(rows.index.size()) / double(n) : 0.0;
+    nlohmann::json summary = {{"output", output},
+                              {"png", png},
+                              {"width", views.width},
+                              {"height", views.height},
+                              {"view_samples", n},
+                              {"gather_count", rows.gather_count},
+                              {"haar_size", rows.haar_size},
+                              {"coefficients_per_row", per_row},
+                              {"mean_row_error", mean_error(rows.row_error)},
+                              {"bounces", options.bounces},
+                              {"load_seconds", load_seconds},
+                              {"timings", timings_json(image.timings)},
+                              {"product", bandwidth_json(image.coefficients_read, image.bytes_read(), image.product_seconds())},
+                              {"means", relight_image_means(image)}};
+    std::string line = "relit " + std::to_string(n) + " view samples x " + std::to_string(rows.gather_count) +
+                       " gather samples (" + std::to_string(per_row).substr(0, 6) + " coefficients per row) in " +
+                       std::to_string(image.timings.total() * 1e3).substr(0, 6) + " ms";
+    // The once-per-input costs beside the per-lighting ones, in one place.
+    summary["timings"]["matrix_update"] = relighter.edit_update() ? relighter.edit_update()->seconds : 0.0;
+    summary["timings"]["gather_transfer"] = relighter.transfer_seconds();
+    summary["row_format"] = relighter.compact_transport() ? "compact" : "float";
+    if (const CompactRows* c = relighter.compact_transport())
+      summary["compact_row_error"] = {{"mean", mean_error(c->row_error)},
+                                      {"max", c->row_error.empty() ? 0.0f : *std::max_element(c->row_error.begin(), c->row_error.end())}};
+    if (const EditUpdate* u = relighter.edit_update()) {
+      double e_per_row = u->view_rows.empty() ? 0.0 : double(u->e.index.size()) / double(u->view_rows.size());
+      summary["edit"] = {{"file", edit_path},
+                         {"kind", in.edit->wavelet ? "cedit" : "edit"},
+                         {"rows", u->view_rows.size()},
+                         {"keep", options.edit_keep},
+                         {"coefficients_per_row", e_per_row},
+                         {"mean_row_error", mean_error(u->e.row_error)},
+                         {"matrix_update_seconds", u->seconds},
+                         {"matrix_update_rows_per_second", u->rows_per_second()}};
+      line += "; matrix update of " + std::to_string(u->view_rows.size()) + " edited rows in " +
+              std::to_string(u->seconds).substr(0, 6) + " s (" + std::to_string(u->rows_per_second()).substr(0, 8) +
+              " rows/s)";
+    } else if (in.edit) {
+      summary["edit"] = {{"file", edit_path}, {"kind", in.edit->wavelet ? "cedit" : "edit"}, {"rows", 0}};
+    }
+    if (const TransportRows* f = relighter.gather_transfer())
+      summary["gather_transfer"] = {{"seconds", relighter.transfer_seconds()},
+                                    {"keep", options.bounce_keep},
+                                    {"coefficients_per_row", double(f->index.size()) / double(std::max<std::size_t>(1, f->rows()))},
+                                    {"mean_row_error", mean_error(f->row_error)}};
+    if (!output.empty()) tool.info("wrote " + output + (png.empty() ? "" : " and " + png));
+    tool.info(line);
+
+    if (sweep > 0) {
+      if (!sweep_out.empty()) {
+        std::error_code ec;
+        std::filesystem::create_directories(sweep_out, ec);
+        if (ec) throw RuntimeError(sweep_out, "cannot create the directory: " + ec.message());
+      }
+      double write_seconds = 0;
+      auto on_frame = [&](int f, const RelightImage& img) {
+        if (sweep_out.empty()) return;
+        auto t = std::chrono::steady_clock::now();
+        char name[32];
+        std::snprintf(name, sizeof name, "/f%04d.exr", f);
+        nlohmann::json m = metadata;
+        m["icheat:sweep_frame"] = f;
+        write_relight_exr(sweep_out + name, views, img, m);
+        write_seconds += seconds_since(t);
+      };
+      SweepStats s = run_sweep(relighter, swept, sweep_mode, sweep, on_frame);
+      summary["sweep"] = {{"frames", s.frames},
+                          {"light", frame.lights[swept].name},
+                          {"mode", sweep_mode == SweepMode::Rotate ? "rotate" : "scale"},
+                          {"seconds", s.seconds},
+                          {"frames_per_second", s.frames_per_second()},
+                          {"write_seconds", write_seconds},
+                          {"product", bandwidth_json(s.coefficients_read, s.bytes_read, s.product_seconds)}};
+      tool.info("sweep of '" + frame.lights[swept].name + "' over " + std::to_string(s.frames) + " frames: " +
+                std::to_string(s.frames_per_second()).substr(0, 7) + " frames/s, sparse product at " +
+                std::to_string(s.bandwidth() / 1e9).substr(0, 5) + " GB/s (" +
+                std::to_string(100 * s.bandwidth() / kStreamBytesPerSecond).substr(0, 4) + "% of STREAM)" +
+                (sweep_out.empty() ? "" : ", frames in " + sweep_out));
+    }
+    tool.emit_json(summary);
+  });
+}
