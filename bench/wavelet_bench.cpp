@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <vector>
 
 #include "core/parallel.h"
@@ -40,7 +41,15 @@ struct Config {
 // row that was just produced.
 constexpr int kPool = 4;
 
-double rows_per_second(const Config& config, const std::vector<std::vector<double>>& pool) {
+// Rows per wall second and per CPU second (all threads): the machine is shared, so the second says what the code
+// costs when the wall clock also counts other people's work.
+struct Rate {
+  double wall, cpu;
+};
+
+double cpu_seconds() { return double(std::clock()) / CLOCKS_PER_SEC; }
+
+Rate rows_per_second(const Config& config, const std::vector<std::vector<double>>& pool) {
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, config.threads);
   struct Worker {
     RowCompressor compressor;
@@ -61,35 +70,34 @@ double rows_per_second(const Config& config, const std::vector<std::vector<doubl
   };
   batch(16 * config.threads);  // warm up: thread-local buffers grown, caches filled
   using Clock = std::chrono::steady_clock;
-  std::size_t rows = 0, step = 32;
+  std::size_t rows = 0, step = 16;
   auto start = Clock::now();
-  double seconds = 0;
+  double cpu_start = cpu_seconds(), seconds = 0;
   while (seconds < 0.8) {
     batch(step);
     rows += step;
-    step = std::min<std::size_t>(step * 2, 4096);
+    step = std::min<std::size_t>(step * 2, 1024);
     seconds = std::chrono::duration<double>(Clock::now() - start).count();
   }
+  double cpu = cpu_seconds() - cpu_start;
   std::size_t kept = 0;
   for (const Worker& worker : workers) kept += worker.kept;
   if (kept == 0) std::printf("(nothing kept?)\n");
-  return double(rows) / seconds;
+  return {double(rows) / seconds, double(rows) / cpu};
 }
 
-// The transform alone, for the breakdown: forward transforms per second on one thread.
-double transforms_per_second(const std::vector<std::vector<double>>& pool) {
+// The transform alone, for the breakdown: forward transforms per CPU-second on one thread.
+double transforms_per_cpu_second(const std::vector<std::vector<double>>& pool) {
   std::size_t m = pool[0].size();
   std::vector<double> coefficients(haar_size(m)), scratch(haar_size(m));
-  using Clock = std::chrono::steady_clock;
   std::size_t n = 0;
-  auto start = Clock::now();
-  double seconds = 0, sink = 0;
+  double start = cpu_seconds(), seconds = 0, sink = 0;
   while (seconds < 0.5) {
     for (int i = 0; i < 64; ++i, ++n) {
       haar_forward_padded(pool[n % pool.size()], coefficients, scratch);
       sink += coefficients[1];
     }
-    seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    seconds = cpu_seconds() - start;
   }
   if (sink == 12345.678) std::printf(" ");
   return double(n) / seconds;
@@ -98,25 +106,26 @@ double transforms_per_second(const std::vector<std::vector<double>>& pool) {
 }  // namespace
 
 int main() {
-  std::printf("Haar + cull, K = 100, double transform; rows/s (one row = all its channels)\n");
-  std::printf("%7s %3s %3s %12s %12s %7s %12s %12s\n", "M", "C", "thr", "heap", "nth_element", "ratio",
-              "E=0.05", "us/row heap");
+  std::printf(
+      "RowCompressor::compress, K = 100 unless noted, double transform. rows/s (a row = all its channels);\n"
+      "in parentheses rows per CPU-second, summed over threads (the machine is shared).\n");
+  std::printf("%6s %2s %3s %22s %22s %6s %22s\n", "M", "C", "thr", "heap", "nth_element", "ratio", "max_error 0.05");
   for (std::size_t m : {std::size_t{16384}, std::size_t{65536}}) {
     std::vector<std::vector<double>> pool;
     for (int i = 0; i < kPool; ++i) pool.push_back(transport_row(m, 1000 + i));
-    std::printf("  transform only, 1 thread, M = %zu: %.0f channel-rows/s\n", m, transforms_per_second(pool));
+    std::printf("  transform alone, M = %zu: %.0f channel-rows per CPU-second\n", m, transforms_per_cpu_second(pool));
     for (int channels : {1, 3}) {
       for (int threads : {1, 2}) {
         Config config{m, channels, threads, {}};
         config.options.keep = 100;
-        config.options.selection = Selection::kHeap;
-        double heap = rows_per_second(config, pool);
-        config.options.selection = Selection::kNthElement;
-        double nth = rows_per_second(config, pool);
+        config.options.method = CullMethod::kHeap;
+        Rate heap = rows_per_second(config, pool);
+        config.options.method = CullMethod::kNthElement;
+        Rate nth = rows_per_second(config, pool);
         config.options.max_error = 0.05;
-        double bounded = rows_per_second(config, pool);
-        std::printf("%7zu %3d %3d %12.0f %12.0f %6.2fx %12.0f %12.1f\n", m, channels, threads, heap, nth, heap / nth,
-                    bounded, 1e6 * threads / heap);
+        Rate bounded = rows_per_second(config, pool);
+        std::printf("%6zu %2d %3d %10.0f (%9.0f) %10.0f (%9.0f) %5.1fx %10.0f (%9.0f)\n", m, channels, threads,
+                    heap.wall, heap.cpu, nth.wall, nth.cpu, heap.cpu / nth.cpu, bounded.wall, bounded.cpu);
         std::fflush(stdout);
       }
     }
