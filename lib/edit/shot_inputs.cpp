@@ -9,14 +9,22 @@ namespace icheat {
 ShotInputs load_shot_inputs(const std::string& scene, const std::string& gather, const std::string& transport) {
   ShotInputs s;
   s.asset = SceneAsset::load(scene);
+  // Kinds first, so a wrong file gets "expected kind", not a hash mismatch.
   Container g = Container::open(gather, "gather");
-  if (g.header_field("scene_hash").get<std::string>() != hex64(s.asset.content_hash))
-    throw InputError(gather, "was made from another scene than " + scene);
   Container t = Container::open(transport, "transport");
+  if (g.header_field("scene_hash").get<std::string>() != hex64(s.asset.content_hash))
+    throw InputError(gather, "was made from another scene than " + scene + " (scene hash " +
+                                 g.header_field("scene_hash").get<std::string>() + ", the scene has " +
+                                 hex64(s.asset.content_hash) + ")");
   s.gather_hash = hex64(hash_file(gather));
   s.transport_hash = hex64(hash_file(transport));
   if (t.header_field("gather_file_hash").get<std::string>() != s.gather_hash)
-    throw InputError(transport, "was computed from another gather set than " + gather);
+    throw InputError(transport, "was computed from another gather set than " + gather + " (gather hash " +
+                                    t.header_field("gather_file_hash").get<std::string>() + ", the file has " +
+                                    s.gather_hash + ")");
+  auto rows = t.header_field("rows").get<std::vector<std::size_t>>();
+  if (rows.size() != 2 || rows[0] != 0 || rows[1] != t.header_field("view_count").get<std::size_t>())
+    throw InputError(transport, "is a shard (rows " + t.header_field("rows").dump() + "); merge the shards first");
   s.gather = read_gather_set(g);
   s.transport = read_transport_file(t);
   double fps = t.header_field("fps").get<double>();

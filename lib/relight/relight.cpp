@@ -410,11 +410,6 @@ TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& 
     RowCompressor compressor(m, 3);
     std::vector<double> dense(16 * 3 * m);
     ShadowPacket16 packet;
-    for (int a = 0; a < 16; ++a) {  // inactive lanes still hold finite data
-      packet.ox[a] = packet.oy[a] = packet.oz[a] = packet.dx[a] = packet.dy[a] = 0.0f;
-      packet.dz[a] = 1.0f;
-      packet.tmax[a] = 0.0f;
-    }
     glm::dvec3 value[16];
     for (std::size_t t = t0; t < t1; ++t) {
       std::size_t first = 16 * t;
@@ -449,14 +444,7 @@ TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& 
             store(a, l, value[a]);
             continue;
           }
-          packet.ox[a] = origin.x;
-          packet.oy[a] = origin.y;
-          packet.oz[a] = origin.z;
-          packet.dx[a] = direction.x;
-          packet.dy[a] = direction.y;
-          packet.dz[a] = direction.z;
-          packet.tmax[a] = length;
-          packet.valid[a] = -1;
+          packet.set(a, origin, direction, length);
           ++active;
         }
         if (!active) continue;

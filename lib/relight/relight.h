@@ -66,7 +66,7 @@ void apply_light_overrides(std::vector<PunctualLight>& lights, const std::vector
 // Sparse RGB rows in the Haar basis of haar.h rebuilt into m sample-domain values per channel. Each coefficient is a
 // step function on its support (+c/√w on the left half, −c/√w on the right), so a difference array and one prefix
 // sum over m rebuild all three channels in one pass: O(K + m) per row instead of a level-by-level inverse per
-// channel. Equal to reconstruct() up to double rounding. Reusable, one per thread.
+// channel. Equal to reconstruct() up to double rounding. Reusable, one per thread; discard it after an exception.
 class SparseHaarSynthesizer {
  public:
   explicit SparseHaarSynthesizer(std::size_t m);

@@ -158,6 +158,25 @@ struct ShadowPacket16 {
   float ox[16], oy[16], oz[16], dx[16], dy[16], dz[16], tmax[16];
   int valid[16];      // -1 active, 0 inactive (Embree's convention)
   bool occluded[16];  // output
+  // Every lane inactive but holding finite data: Embree's packet path checks all lanes.
+  ShadowPacket16() {
+    for (int a = 0; a < 16; ++a) {
+      ox[a] = oy[a] = oz[a] = dx[a] = dy[a] = tmax[a] = 0.0f;
+      dz[a] = 1.0f;
+      valid[a] = 0;
+      occluded[a] = false;
+    }
+  }
+  void set(int lane, glm::vec3 origin, glm::vec3 direction, float length) {
+    ox[lane] = origin.x;
+    oy[lane] = origin.y;
+    oz[lane] = origin.z;
+    dx[lane] = direction.x;
+    dy[lane] = direction.y;
+    dz[lane] = direction.z;
+    tmax[lane] = length;
+    valid[lane] = -1;
+  }
 };
 
 struct SurfacePoint {

@@ -57,13 +57,6 @@ void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int 
   ShadingPoint p[16];
   for (int a = 0; a < count; ++a) p[a] = make_shading_point(frame, views[a]->surface, views[a]->wo);
   ShadowPacket16 packet;
-  // Inactive lanes still hold finite data: Embree's packet path checks every lane.
-  for (int a = 0; a < 16; ++a) {
-    packet.ox[a] = packet.oy[a] = packet.oz[a] = 0.0f;
-    packet.dx[a] = packet.dy[a] = 0.0f;
-    packet.dz[a] = 1.0f;
-    packet.tmax[a] = 0.0f;
-  }
   glm::dvec3 value[16];
   for (std::size_t j = 0; j < g.size(); ++j) {
     int active = 0;
@@ -79,14 +72,7 @@ void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int 
         sink(a, j, value[a]);  // touching: nothing can occlude
         continue;
       }
-      packet.ox[a] = origin.x;
-      packet.oy[a] = origin.y;
-      packet.oz[a] = origin.z;
-      packet.dx[a] = direction.x;
-      packet.dy[a] = direction.y;
-      packet.dz[a] = direction.z;
-      packet.tmax[a] = length;
-      packet.valid[a] = -1;
+      packet.set(a, origin, direction, length);
       ++active;
     }
     if (!active) continue;

@@ -64,7 +64,8 @@ int main(int argc, char** argv) {
                  "override a punctual light (world space): NAME:intensity=X, NAME:color=R,G,B, NAME:position=X,Y,Z, "
                  "NAME:direction=X,Y,Z; repeatable, later ones win");
   app.add_option("--bounces", options.bounces,
-                 "gather-to-gather bounces on top of the transport's one indirect bounce (0: B(g) is direct light)")
+                 "gather-to-gather bounces on top of the transport's one indirect bounce (0: B(g) is direct light; "
+                 "N matches render-final --max-bounces N+1)")
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
   app.add_option("--gather-samples", options.gather_samples, "shadow rays to area lights per gather sample for B(g)")
@@ -110,6 +111,10 @@ int main(int argc, char** argv) {
       if (!sweep_light.empty()) swept = find_light(frame.lights, sweep_light, in.scene_path);
       else if (frame.lights.empty()) throw InputError(in.scene_path, "has no punctual light to sweep");
     }
+    // DESIGN §4: lighting-dependent operations are recomputed when lighting changes; relight cannot, it can say so.
+    if (in.edit && in.edit->header.value("lighting_dependent", false) && (!overrides.empty() || sweep > 0))
+      warn(edit_path + ": has lighting-dependent operations derived under the scene's own lights; with --light or "
+           "--sweep they are not recomputed (re-run apply-edit under the new lighting for the exact edit)");
     evaluate_gather_set(in.gather, frame);
     restore_view_surfaces(in.transport.views, frame, in.transport_path);
     double load_seconds = seconds_since(start);
