@@ -1,7 +1,6 @@
 // Selection weights.
 #include "edit/selection.h"
 
-#include <OpenImageIO/imageio.h>
 
 #include <algorithm>
 #include <cmath>
@@ -9,6 +8,7 @@
 #include <limits>
 
 #include "core/error.h"
+#include "io/image_compare.h"
 
 namespace icheat {
 namespace {
@@ -28,20 +28,16 @@ struct Mask {
 };
 
 Mask load_mask(const std::string& path, const std::string& spec) {
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) throw InputError(path, "mask image cannot be read (named by " + spec + "): " + OIIO::geterror());
-  const auto& sp = in->spec();
-  std::vector<float> px(std::size_t(sp.width) * sp.height * sp.nchannels);
-  if (!in->read_image(0, 0, 0, sp.nchannels, OIIO::TypeDesc::FLOAT, px.data()))
-    throw InputError(path, "mask pixels cannot be read: " + in->geterror());
+  FloatImage img = read_image(path, spec);
   Mask m;
-  m.width = sp.width;
-  m.height = sp.height;
-  m.value.resize(std::size_t(sp.width) * sp.height);
+  m.width = img.width;
+  m.height = img.height;
+  m.value.resize(std::size_t(img.width) * img.height);
+  std::size_t k = std::size_t(img.channels);
   for (std::size_t p = 0; p < m.value.size(); ++p) {
     // Grey level: the first channel, or Rec.709 luminance of RGB (painted masks).
-    float v = sp.nchannels >= 3 ? 0.2126f * px[p * sp.nchannels] + 0.7152f * px[p * sp.nchannels + 1] + 0.0722f * px[p * sp.nchannels + 2]
-                                : px[p * sp.nchannels];
+    const float* px = &img.pixels[p * k];
+    float v = k >= 3 ? 0.2126f * px[0] + 0.7152f * px[1] + 0.0722f * px[2] : px[0];
     if (!std::isfinite(v)) throw InputError(path, "mask holds a non-finite value at pixel " + std::to_string(p));
     m.value[p] = std::clamp(v, 0.0f, 1.0f);
   }

@@ -3,32 +3,45 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.h"
 
 namespace icheat {
 
-RgbImage read_exr_rgb(const std::string& path, const std::string& layer) {
+FloatImage read_image(const std::string& path, const std::string& context) {
+  std::string named_by = context.empty() ? "" : " (named by " + context + ")";
   auto input = OIIO::ImageInput::open(path);
-  if (!input) throw InputError(path, "cannot be read as an image: " + OIIO::geterror());
+  if (!input) throw InputError(path, "cannot be read as an image" + named_by + ": " + OIIO::geterror());
   const OIIO::ImageSpec& spec = input->spec();
+  FloatImage img;
+  img.width = spec.width;
+  img.height = spec.height;
+  img.channels = spec.nchannels;
+  img.channel_names = spec.channelnames;
+  img.pixels.resize(std::size_t(spec.width) * spec.height * spec.nchannels);
+  if (!input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, img.pixels.data()))
+    throw InputError(path, "cannot read pixels" + named_by + ": " + input->geterror());
+  return img;
+}
+
+RgbImage read_exr_rgb(const std::string& path, const std::string& layer) {
+  FloatImage all = read_image(path);
   std::string prefix = layer.empty() ? "" : layer + ".";
   int index[3];
   const char* names[3] = {"R", "G", "B"};
   for (int c = 0; c < 3; ++c) {
-    index[c] = spec.channelindex(prefix + names[c]);
-    if (index[c] < 0) throw InputError(path, "has no channel '" + prefix + names[c] + "'");
+    auto it = std::find(all.channel_names.begin(), all.channel_names.end(), prefix + names[c]);
+    if (it == all.channel_names.end()) throw InputError(path, "has no channel '" + prefix + names[c] + "'");
+    index[c] = int(it - all.channel_names.begin());
   }
-  std::vector<float> all(std::size_t(spec.width) * spec.height * spec.nchannels);
-  if (!input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data()))
-    throw InputError(path, "cannot read pixels: " + input->geterror());
   RgbImage img;
-  img.width = spec.width;
-  img.height = spec.height;
-  img.pixels.resize(std::size_t(spec.width) * spec.height);
+  img.width = all.width;
+  img.height = all.height;
+  img.pixels.resize(std::size_t(all.width) * all.height);
   for (std::size_t p = 0; p < img.pixels.size(); ++p)
-    for (int c = 0; c < 3; ++c) img.pixels[p][c] = all[p * spec.nchannels + index[c]];
+    for (int c = 0; c < 3; ++c) img.pixels[p][c] = all.pixels[p * std::size_t(all.channels) + std::size_t(index[c])];
   return img;
 }
 
