@@ -65,7 +65,9 @@ TEST(DirectLighting, DirectionalLightGivesRhoOverPiTimesECosTheta) {
 TEST(PathTracer, WhiteFurnaceMatchesGeometricSeriesPerBounceCount) {
   auto ref = analytic("furnace");
   std::string file = scene_dir("furnace") + "/furnace.gltf";
-  for (auto [bounces, expected] : {std::pair{0, 1.5}, {1, 1.75}, {-1, 2.0}}) {
+  const auto& by_bounces = ref["radiance_by_max_bounces"];
+  for (auto [bounces, expected] : {std::pair{0, by_bounces["0"].get<double>()}, {1, by_bounces["1"].get<double>()},
+                                   {-1, ref["radiance_infinite_bounces"].get<double>()}}) {
     RenderOptions o;
     o.spp = 32;
     o.max_bounces = bounces;
@@ -74,7 +76,6 @@ TEST(PathTracer, WhiteFurnaceMatchesGeometricSeriesPerBounceCount) {
     EXPECT_NEAR(mean, expected, 0.005 * expected) << "max_bounces " << bounces;
     EXPECT_EQ(r.nonfinite_samples, 0u);
   }
-  EXPECT_DOUBLE_EQ(ref["radiance_infinite_bounces"].get<double>(), 2.0);
 }
 
 TEST(PathTracer, ReceiverUnderEmittingDiskMatchesLambertFormula) {

@@ -41,7 +41,6 @@ PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_refl
   PathRadiance out;
   glm::vec3 throughput(1.0f);
   float previous_bsdf_pdf = 0.0f;  // 0 after the camera: emission is seen without MIS
-  glm::vec3 previous_ng(0.0f);
   for (int depth = 0;; ++depth) {
     auto hit = frame.intersect(ray, 0.0f, kInf);
     if (!hit) break;
@@ -98,7 +97,6 @@ PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_refl
     }
     if (!finite3(throughput) || throughput == glm::vec3(0.0f)) break;
     previous_bsdf_pdf = bs.pdf;
-    previous_ng = p.ng;
     ray.origin = x + p.ng * (1e-5f * frame.scene_scale);
     ray.direction = bs.wi;
   }

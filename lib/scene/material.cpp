@@ -29,11 +29,6 @@ float srgb_to_linear(float v) {
   return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
 }
 
-float linear_to_srgb(float v) {
-  v = std::clamp(v, 0.0f, 1.0f);
-  return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
-}
-
 Bsdf resolve_bsdf(const Material& m, glm::vec3 texel) {
   Bsdf b;
   glm::vec3 base = m.base_color * texel;
@@ -104,12 +99,6 @@ glm::vec3 AlbedoTable::hemispherical() const {
     sum += a[k] * w0 + a[k + 1] * w1;
   }
   return 2.0f * sum;
-}
-
-glm::vec3 Bsdf::diffuse_albedo() const {
-  // Cosine-weighted hemispherical mean of (1 − μ)^5 is 1/21.
-  glm::vec3 mean_f = f0_dielectric + (glm::vec3(1.0f) - f0_dielectric) * (1.0f / 21.0f);
-  return diffuse_color * (glm::vec3(1.0f) - specular_weight * mean_f);
 }
 
 }  // namespace icheat

@@ -47,9 +47,6 @@ struct Bsdf {
   // f_r(wo, wi) for unit vectors in the local frame where n = (0,0,1) is NOT assumed:
   // the normal is passed explicitly. Zero when either direction is below the surface.
   glm::vec3 eval(glm::vec3 n, glm::vec3 wo, glm::vec3 wi) const;
-  // Diffuse albedo of a gather sample (B(g) is treated as diffuse, DESIGN §3):
-  // diffuse colour weighted by the hemispherical mean of (1 − specularFactor·F).
-  glm::vec3 diffuse_albedo() const;
 };
 
 // Directional albedo a(μ) = ∫ f_r(ω, ω_i) cosθ_i dω_i for a direction ω at cosθ = μ (by
@@ -72,6 +69,5 @@ glm::vec3 schlick_fresnel(glm::vec3 f0, float v_dot_h);
 
 inline float luminance(glm::vec3 c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
 float srgb_to_linear(float v);
-float linear_to_srgb(float v);
 
 }  // namespace icheat

@@ -159,7 +159,6 @@ std::optional<Camera> SceneAsset::camera(const std::string& selector, double tim
   glm::vec3 z = glm::cross(x, y);
   c.camera_to_world = glm::mat4(glm::vec4(x, 0), glm::vec4(y, 0), glm::vec4(z, 0), m[3]);
   c.yfov = def.yfov;
-  c.aspect_ratio = def.aspect_ratio;
   return c;
 }
 
@@ -251,7 +250,6 @@ SceneFrame::SceneFrame(const SceneAsset& asset, double time)
     total += double(luminance(mat.emission)) * area * (mat.double_sided ? 2 : 1);
     emitter_cdf.push_back(float(total));
   }
-  emitter_power = float(total * 3.14159265358979);
   for (auto& c : emitter_cdf) c = float(c / total);
   if (!emitter_cdf.empty()) emitter_cdf.back() = 1.0f;
 

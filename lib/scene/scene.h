@@ -24,7 +24,6 @@ struct Camera {
   std::string name;
   glm::mat4 camera_to_world{1.0f};
   float yfov = 0.7f;          // radians, vertical
-  float aspect_ratio = 0.0f;  // 0: take it from the image resolution
   // A ray through image position (px, py) in pixels, (0,0) the top-left corner.
   Ray generate_ray(float px, float py, int width, int height) const;
   glm::vec3 position() const { return glm::vec3(camera_to_world[3]); }
@@ -221,7 +220,6 @@ class SceneFrame {
   std::vector<PunctualLight> lights;
   std::vector<EmissiveTriangle> emitters;
   std::vector<float> emitter_cdf;  // by emitted power, last = 1
-  float emitter_power = 0.0f;       // Σ luminance(L)·area·π (one face)
   glm::vec3 bounds_min{0.0f}, bounds_max{0.0f};
   float scene_scale = 1.0f;  // bounding-box diagonal; epsilons are relative to it
 

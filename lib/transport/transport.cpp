@@ -124,8 +124,8 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
   out.haar_size = haar_size(m);
   out.row_begin = begin;
   std::vector<CulledRow> culled(rows);
-  std::vector<RowCounters> counters(rows);
   auto tiles = make_tiles(views, begin, end);
+  std::vector<RowCounters> counters(tiles.size());
   std::vector<double> seconds_rows(tiles.size()), seconds_compress(tiles.size());
   CullOptions cull;
   cull.keep = o.keep;
@@ -141,8 +141,7 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
       std::fill(dense.begin(), dense.begin() + std::ptrdiff_t(std::size_t(count) * 3 * m), 0.0);
       const ViewSample* members[16];
       for (int a = 0; a < count; ++a) members[a] = &views.samples[tile[std::size_t(a)]];
-      RowCounters tile_counters;
-      evaluate_tile(frame, members, count, g, tile_counters, [&](int a, std::size_t j, glm::dvec3 v) {
+      evaluate_tile(frame, members, count, g, counters[t], [&](int a, std::size_t j, glm::dvec3 v) {
         double* row = dense.data() + std::size_t(a) * 3 * m;
         row[j] = v.x;
         row[m + j] = v.y;
@@ -154,8 +153,6 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
         const double* channels[3] = {row, row + m, row + 2 * m};
         compressor.compress(channels, cull, culled[tile[std::size_t(a)] - begin]);
       }
-      // Counters are per tile; attribute them to its first row (only totals are reported).
-      counters[tile[0] - begin] = tile_counters;
       seconds_rows[t] = std::chrono::duration<double>(traced - start).count();
       seconds_compress[t] = std::chrono::duration<double>(Clock::now() - traced).count();
       progress.advance(std::uint64_t(count));
@@ -172,10 +169,10 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
       out.row_error.push_back(float(c.relative_error[ch]));
       out.row_energy.push_back(float(c.total_energy[ch]));
     }
-    out.stats.rays += counters[r].rays;
-    out.stats.visible += counters[r].visible;
   }
   for (std::size_t t = 0; t < tiles.size(); ++t) {
+    out.stats.rays += counters[t].rays;
+    out.stats.visible += counters[t].visible;
     out.stats.seconds_rows += seconds_rows[t];
     out.stats.seconds_compress += seconds_compress[t];
   }
