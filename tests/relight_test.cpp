@@ -236,12 +236,15 @@ TEST(Relight, UneditedEqualsDenseTransportTimesGatherRadiance) {
     }
 }
 
-TEST(Relight, UneditedMatchesPathTracerOneBounceIndirect) {
+class RelightAgainstPathTracer : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(RelightAgainstPathTracer, UneditedMatchesOneBounceIndirectAtDefaultCulling) {
   const int w = 40, h = 30;
-  // keep 1024 of 16384 (precompute-transport's default): culled rows, as relight reads them. The culling biases the
-  // image mean, inside the rows' reported error: keep 256 gives about -3% here, and on room +26% (256) and +12%
-  // (1024) against +1.6% with every coefficient (measured at 40x30): a property of the rows, not of relight.
-  auto p = build(scene_file("cornell"), 16384, w, h, 1024);
+  // keep 1024 of 16384 (precompute-transport's default): culled rows, as relight reads them. With a purely spatial
+  // cluster tree, culling biased room by +12% (sun patch on the floor beside the walls); the orientation-aware tree
+  // brings it to about -0.3% of the unculled rows (see kDefaultClusterNormalWeight).
+  const std::string scene = GetParam();
+  auto p = build(scene_file(scene), 16384, w, h, 1024);
   RelightOptions o;
   Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
   RelightImage img = relighter.relight();
@@ -258,12 +261,14 @@ TEST(Relight, UneditedMatchesPathTracerOneBounceIndirect) {
     path_direct += ref.direct[pix].x + ref.direct[pix].y + ref.direct[pix].z;
   }
   double relative = (relit - path) / path;
-  std::printf("cornell 40x30 m=16384 keep 1024: indirect mean %.5f (relight) vs %.5f (path, 1 bounce) %+.2f%%; "
+  std::printf("%s 40x30 m=16384 keep 1024: indirect mean %.5f (relight) vs %.5f (path, 1 bounce) %+.2f%%; "
               "direct %+.2f%%\n",
-              relit / (3.0 * double(p->views.samples.size())), path / (3.0 * double(p->views.samples.size())),
+              scene.c_str(), relit / (3.0 * double(p->views.samples.size())), path / (3.0 * double(p->views.samples.size())),
               100 * relative, 100 * (relit_direct - path_direct) / path_direct);
   EXPECT_LT(std::abs(relative), 0.02);
 }
+
+INSTANTIATE_TEST_SUITE_P(BundledScenes, RelightAgainstPathTracer, ::testing::Values("cornell", "room"));
 
 TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
   auto p = build(scene_file("cornell"), 1024, 16, 12, 0);

@@ -53,7 +53,7 @@ ShadingPoint evaluate_sample(GatherSet& s, std::size_t j, const SceneFrame& f) {
 
 }  // namespace
 
-GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t seed) {
+GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t seed, double cluster_normal_weight) {
   std::vector<std::optional<AlbedoTable>> per_material(frame.asset().materials.size() + 1);
   std::mutex per_material_mutex;
   auto untextured_reflectance = [&](int material, const Bsdf& bsdf) {
@@ -76,6 +76,9 @@ GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t 
   s.total_area = total;
   s.r_min = std::sqrt(total / double(m));
   s.seed = seed;
+  if (!(cluster_normal_weight >= 0 && std::isfinite(cluster_normal_weight)))
+    throw UsageError("the cluster normal weight must be a finite number >= 0");
+  s.cluster_normal_weight = cluster_normal_weight;
   parallel_chunks(m, 4096, [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k) {
       Rng rng(seed ^ 0x6761746865727365ull, k);  // "gatherse": its own stream family
@@ -119,25 +122,38 @@ void order_by_cluster_tree(GatherSet& s) {
   std::size_t m = s.size();
   std::vector<std::uint32_t> order(m);
   std::iota(order.begin(), order.end(), 0u);
-  // Iterative median split on the longest axis; ties by original index keep it deterministic.
+  glm::vec3 all_lo(INFINITY), all_hi(-INFINITY);
+  for (const auto& p : s.position) { all_lo = glm::min(all_lo, p); all_hi = glm::max(all_hi, p); }
+  float normal_weight = float(s.cluster_normal_weight) * glm::length(all_hi - all_lo);
+  auto key = [&](std::uint32_t j, int axis) {
+    return axis < 3 ? s.position[j][axis] : normal_weight * s.normal[j][axis - 3];
+  };
   struct Range { std::size_t lo, hi; };
   std::vector<Range> stack = {{0, m}};
   while (!stack.empty()) {
     Range r = stack.back();
     stack.pop_back();
     if (r.hi - r.lo <= 1) continue;
-    glm::vec3 lo(INFINITY), hi(-INFINITY);
-    for (std::size_t k = r.lo; k < r.hi; ++k) {
-      lo = glm::min(lo, s.position[order[k]]);
-      hi = glm::max(hi, s.position[order[k]]);
-    }
-    glm::vec3 ext = hi - lo;
-    int axis = ext.x >= ext.y && ext.x >= ext.z ? 0 : (ext.y >= ext.z ? 1 : 2);
+    float lo[6], hi[6];
+    for (int a = 0; a < 6; ++a) lo[a] = INFINITY, hi[a] = -INFINITY;
+    for (std::size_t k = r.lo; k < r.hi; ++k)
+      for (int a = 0; a < 6; ++a) {
+        float v = key(order[k], a);
+        lo[a] = std::min(lo[a], v);
+        hi[a] = std::max(hi[a], v);
+      }
+    int axis = 0, spatial = 0;
+    for (int a = 1; a < 6; ++a)
+      if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
+    for (int a = 1; a < 3; ++a)
+      if (hi[a] - lo[a] > hi[spatial] - lo[spatial]) spatial = a;
     std::size_t mid = r.lo + (r.hi - r.lo) / 2;
     std::nth_element(order.begin() + std::ptrdiff_t(r.lo), order.begin() + std::ptrdiff_t(mid),
                      order.begin() + std::ptrdiff_t(r.hi), [&](std::uint32_t a, std::uint32_t b) {
-                       float pa = s.position[a][axis], pb = s.position[b][axis];
-                       return pa < pb || (pa == pb && a < b);
+                       float pa = key(a, axis), pb = key(b, axis);
+                       if (pa != pb) return pa < pb;
+                       float qa = key(a, spatial), qb = key(b, spatial);
+                       return qa < qb || (qa == qb && a < b);
                      });
     stack.push_back({r.lo, mid});
     stack.push_back({mid, r.hi});
@@ -186,6 +202,7 @@ void add_gather_sections(ContainerWriter& w, const GatherSet& s) {
   w.header()["r_min"] = s.r_min;
   w.header()["time"] = s.time;
   w.header()["seed"] = std::to_string(s.seed);
+  w.header()["cluster_normal_weight"] = s.cluster_normal_weight;
 }
 
 GatherSet read_gather_set(const Container& f) {
@@ -232,6 +249,7 @@ GatherSet read_gather_set(const Container& f) {
   s.r_min = f.header_field("r_min").get<double>();
   s.time = f.header_field("time").get<double>();
   s.seed = std::stoull(f.header_field("seed").get<std::string>());
+  s.cluster_normal_weight = f.header_field("cluster_normal_weight").get<double>();
   for (std::size_t j = 0; j < m; ++j)
     if (!(std::isfinite(s.area[j]) && s.area[j] >= 0))
       throw InputError(f.path(), "gather sample " + std::to_string(j) + " has an invalid area");

@@ -1,6 +1,7 @@
 // The gather set (DESIGN §3, §5): m points stratified uniformly by area over every
-// surface, numbered in the leaf order of a binary cluster tree (median split on the
-// longest bounding-box axis), so the tree's Haar basis is a 1D Haar over the index.
+// surface, numbered in the leaf order of a binary cluster tree (balanced median split on
+// the longest axis of a position + orientation box), so the tree's Haar basis is a 1D
+// Haar over the index.
 // Made once per shot; re-evaluated at any frame from the parametric locations.
 #pragma once
 
@@ -32,18 +33,30 @@ struct GatherSet {
   double total_area = 0.0;
   double r_min = 0.0;  // the 1/r² clamp distance: one gather spacing, sqrt(total_area / m)
   std::uint64_t seed = 0;
+  double cluster_normal_weight = 0.0;  // the orientation weight the cluster tree was built with
 
   std::size_t size() const { return triangle.size(); }
 };
 
+// The cluster tree splits a box over (position, w·normal) with w = this × the scene's
+// bounding-box diagonal, so surfaces of different orientation (a floor and the wall
+// beside it) fall into different clusters early. Measured on room 80x60, m = 16384: the
+// relit indirect of K = 1024 culled rows against all coefficients is +11.4% (mean) with
+// a purely spatial tree (weight 0, the first design), -0.25% at 0.25 and -1.2% at 1;
+// coplanar receivers see no light from their own plane, and a spatial cluster that mixes
+// the plane with its neighbour smears the neighbour's transport over it.
+inline constexpr double kDefaultClusterNormalWeight = 0.25;
+
 // Samples m points over `frame` (stratified by area), orders them by the cluster tree.
-GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t seed);
+GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t seed,
+                          double cluster_normal_weight = kDefaultClusterNormalWeight);
 
 // Re-evaluates positions, normals, areas and materials of `set` at another frame of the
 // same scene (column j stays the same surface point).
 void evaluate_gather_set(GatherSet& set, const SceneFrame& frame);
 
-// Reorders samples in place into cluster-tree leaf order (balanced median splits).
+// Reorders samples in place into cluster-tree leaf order (balanced median splits over
+// position and set.cluster_normal_weight-scaled normal; ties by the longest spatial axis).
 void order_by_cluster_tree(GatherSet& set);
 
 // Container I/O: kind "gather".

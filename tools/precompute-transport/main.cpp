@@ -43,6 +43,7 @@ int main(int argc, char** argv) {
   std::string output, rows_text;
   bool make_gather = false, merge = false;
   std::size_t gather_count = 16384;
+  double cluster_normal_weight = kDefaultClusterNormalWeight;
   ShotOptions shot;
   TransportOptions options;
   auto& app = tool.app();
@@ -52,6 +53,11 @@ int main(int argc, char** argv) {
   app.add_flag("--merge", merge, "combine row shards into the file a single run would write");
   app.add_option("--gather", gather_count, "gather samples m (with --make-gather)")
       ->check(CLI::Range(std::size_t(1), std::size_t(1) << 24))
+      ->capture_default_str();
+  app.add_option("--cluster-normal-weight", cluster_normal_weight,
+                 "orientation weight of the gather cluster tree, in scene diagonals (with --make-gather; 0 = "
+                 "purely spatial)")
+      ->check(CLI::Range(0.0, 100.0))
       ->capture_default_str();
   app.add_option("--keep", options.keep, "wavelet coefficients kept per row (0 = all nonzero)")->capture_default_str();
   app.add_option("--max-error", options.max_error,
@@ -75,7 +81,7 @@ int main(int argc, char** argv) {
       if (inputs.size() != 1) throw UsageError("--make-gather takes one input, the scene");
       SceneAsset asset = SceneAsset::load(inputs[0]);
       SceneFrame frame(asset, 0.0);
-      GatherSet set = make_gather_set(frame, gather_count, tool.seed());
+      GatherSet set = make_gather_set(frame, gather_count, tool.seed(), cluster_normal_weight);
       nlohmann::json header = provenance(tool, asset);
       header["command_line"] = tool.command_line();
       ContainerWriter w("gather", header);
