@@ -1,4 +1,4 @@
-// Rows/s of RowCompressor::compress (Haar + cull) on 1 and 2 threads, heap vs std::nth_element (DESIGN §9).
+// Rows/s of RowCompressor::compress (Haar + cull) on 1 and 2 threads, streaming selection vs std::nth_element (DESIGN §9).
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 
@@ -16,7 +16,7 @@ using namespace icheat;
 
 namespace {
 
-// Transport-like rows: a smooth positive base, visibility steps and noise (the heap's work depends on how often a
+// Transport-like rows: a smooth positive base, visibility steps and noise (the streaming selection's work depends on how often a
 // coefficient beats the current K-th, which noise makes realistic).
 std::vector<double> transport_row(std::size_t m, std::uint64_t seed) {
   Rng rng(seed, 23);
@@ -37,7 +37,7 @@ struct Config {
   CullOptions options;
 };
 
-// A few distinct rows per channel, cycled: enough that the heap sees varied data, few enough to stay in L3 like a
+// A few distinct rows per channel, cycled: enough that the selection sees varied data, few enough to stay in L3 like a
 // row that was just produced.
 constexpr int kPool = 4;
 
@@ -109,7 +109,7 @@ int main() {
   std::printf(
       "RowCompressor::compress, K = 100 unless noted, double transform. rows/s (a row = all its channels);\n"
       "in parentheses rows per CPU-second, summed over threads (the machine is shared).\n");
-  std::printf("%6s %2s %3s %22s %22s %6s %22s\n", "M", "C", "thr", "heap", "nth_element", "ratio", "max_error 0.05");
+  std::printf("%6s %2s %3s %22s %22s %6s %22s\n", "M", "C", "thr", "streaming", "nth_element", "ratio", "max_error 0.05");
   for (std::size_t m : {std::size_t{16384}, std::size_t{65536}}) {
     std::vector<std::vector<double>> pool;
     for (int i = 0; i < kPool; ++i) pool.push_back(transport_row(m, 1000 + i));
@@ -118,7 +118,7 @@ int main() {
       for (int threads : {1, 2}) {
         Config config{m, channels, threads, {}};
         config.options.keep = 100;
-        config.options.method = CullMethod::kHeap;
+        config.options.method = CullMethod::kStreaming;
         Rate heap = rows_per_second(config, pool);
         config.options.method = CullMethod::kNthElement;
         Rate nth = rows_per_second(config, pool);

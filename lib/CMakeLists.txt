@@ -9,3 +9,10 @@ target_link_libraries(icheat PUBLIC
   embree TBB::tbb OpenImageIO::OpenImageIO OpenEXR::OpenEXR TinyGLTF::TinyGLTF glm::glm
   CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::XXHASH Threads::Threads)
 target_compile_definitions(icheat PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIMENTAL)
+# `#pragma omp simd` marks the loops written to vectorise across lanes (the transport
+# kernel); only the SIMD directives, no OpenMP runtime. -fno-math-errno lets sqrt be one
+# instruction (nothing here reads errno) and -fno-trapping-math lets a select guard a
+# division (nothing here reads the floating-point exception flags); without either, GCC
+# reports "control flow in loop" and the kernel stays scalar. -ffp-contract=off (above)
+# still holds, so every lane rounds exactly as the scalar code would.
+target_compile_options(icheat PRIVATE -fopenmp-simd -fno-math-errno -fno-trapping-math)

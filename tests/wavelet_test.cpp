@@ -253,12 +253,12 @@ TEST(WaveletCull, TopKMatchesBruteForceSort) {
           if (expected.size() < keep && e[k] > 0) expected.push_back(k);
         std::sort(expected.begin(), expected.end());
 
-        for (CullMethod method : {CullMethod::kHeap, CullMethod::kNthElement}) {
+        for (CullMethod method : {CullMethod::kStreaming, CullMethod::kNthElement}) {
           CullOptions options;
           options.keep = keep;
           options.method = method;
           CulledRow row = compress(rows, options);
-          EXPECT_EQ(row.index, expected) << (method == CullMethod::kHeap ? "heap" : "nth_element");
+          EXPECT_EQ(row.index, expected) << (method == CullMethod::kStreaming ? "streaming" : "nth_element");
           std::vector<double> coefficients = forward(rows[0]);
           for (std::size_t i = 0; i < row.index.size(); ++i)
             EXPECT_EQ(row.value[i * channels], static_cast<float>(coefficients[row.index[i]]));
@@ -438,7 +438,7 @@ TEST(WaveletCull, TiesGoToLowerIndexDeterministically) {
   // Alternating ±1: every finest detail is √2, everything else 0 — 32 exact ties.
   std::vector<double> row(64);
   for (std::size_t i = 0; i < row.size(); ++i) row[i] = i % 2 ? -1.0 : 1.0;
-  for (CullMethod method : {CullMethod::kHeap, CullMethod::kNthElement}) {
+  for (CullMethod method : {CullMethod::kStreaming, CullMethod::kNthElement}) {
     CullOptions options;
     options.keep = 5;
     options.method = method;

@@ -26,62 +26,218 @@ struct RowCounters {
 
 }  // namespace
 
+namespace {
+
+constexpr int kLanes = 16;
+constexpr float kInvPi = 0.318309886183790671f;
+
+// Up to 16 receivers (view samples) in structure-of-arrays form. T's per-pair terms are
+// evaluated for all lanes at once in branch-free code the compiler vectorises; lanes past
+// `count` have n_dot_o = −1 and never contribute. The arithmetic is Bsdf::eval and the
+// geometric term of DESIGN §3, term for term.
+struct ReceiverLanes {
+  int count = 0;
+  bool any_specular = false;
+  alignas(64) float px[kLanes], py[kLanes], pz[kLanes];     // position
+  alignas(64) float nx[kLanes], ny[kLanes], nz[kLanes];     // shading normal
+  alignas(64) float gx[kLanes], gy[kLanes], gz[kLanes];     // geometric normal
+  alignas(64) float wx[kLanes], wy[kLanes], wz[kLanes];     // direction to the eye
+  alignas(64) float n_dot_o[kLanes];
+  alignas(64) float kd[3][kLanes];                          // diffuse_color / π
+  alignas(64) float f0d[3][kLanes], f0m[3][kLanes];         // dielectric (×specular weight) and metal F0
+  alignas(64) float spec_weight[kLanes], metallic[kLanes], alpha2[kLanes], g1_o[kLanes];
+
+  ReceiverLanes() {
+    for (int a = 0; a < kLanes; ++a) {
+      px[a] = py[a] = pz[a] = nx[a] = ny[a] = gx[a] = gy[a] = wx[a] = wy[a] = 0.0f;
+      nz[a] = gz[a] = wz[a] = 1.0f;
+      n_dot_o[a] = -1.0f;
+      for (int c = 0; c < 3; ++c) kd[c][a] = f0d[c][a] = f0m[c][a] = 0.0f;
+      spec_weight[a] = metallic[a] = g1_o[a] = 0.0f;
+      alpha2[a] = 1.0f;
+    }
+  }
+
+  void set(int a, const ShadingPoint& p) {
+    count = std::max(count, a + 1);
+    px[a] = p.surface.position.x, py[a] = p.surface.position.y, pz[a] = p.surface.position.z;
+    nx[a] = p.n.x, ny[a] = p.n.y, nz[a] = p.n.z;
+    gx[a] = p.ng.x, gy[a] = p.ng.y, gz[a] = p.ng.z;
+    wx[a] = p.wo.x, wy[a] = p.wo.y, wz[a] = p.wo.z;
+    const Bsdf& b = p.bsdf;
+    n_dot_o[a] = glm::dot(p.n, p.wo);
+    for (int c = 0; c < 3; ++c) kd[c][a] = b.diffuse_color[c] * kInvPi;
+    if (b.has_specular()) {
+      any_specular = true;
+      for (int c = 0; c < 3; ++c) f0d[c][a] = b.f0_dielectric[c], f0m[c][a] = b.f0_metal[c];
+      spec_weight[a] = b.specular_weight;
+      metallic[a] = b.metallic;
+      alpha2[a] = b.alpha * b.alpha;
+      g1_o[a] = smith_g1(n_dot_o[a], b.alpha);
+    }
+  }
+};
+
+// Gather sample j as the kernel reads it.
+struct GatherPoint {
+  float x, y, z, nx, ny, nz, area;
+};
+
+inline GatherPoint gather_point(const GatherSet& g, std::size_t j) {
+  return {g.position[j].x, g.position[j].y, g.position[j].z, g.normal[j].x, g.normal[j].y, g.normal[j].z, g.area[j]};
+}
+
+// Per lane: T_c (RGB, unoccluded), whether the pair can contribute, the distance and the
+// direction to the gather sample.
+struct PairLanes {
+  alignas(64) float t[3][kLanes];
+  alignas(64) float r[kLanes], dx[kLanes], dy[kLanes], dz[kLanes];
+  alignas(64) int valid[kLanes];
+};
+
+// The single definition of T (DESIGN §3) for one gather sample against every lane.
+// Branch-free (selects only) so that it vectorises; the clamps of tiny denominators to
+// 1e-30 only matter on lanes that are then masked out.
+template <bool kSpecular>
+inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2, PairLanes& out) {
+#pragma omp simd
+  for (int a = 0; a < kLanes; ++a) {
+    float dx = q.x - L.px[a], dy = q.y - L.py[a], dz = q.z - L.pz[a];
+    float r2 = dx * dx + dy * dy + dz * dz;
+    float r = std::sqrt(r2);
+    float inv_r = 1.0f / std::max(r, 1e-30f);  // r = 0: a gather sample exactly at the view sample, masked below
+    dx *= inv_r, dy *= inv_r, dz *= inv_r;
+    float cos_i = L.nx[a] * dx + L.ny[a] * dy + L.nz[a] * dz;
+    float cos_g = L.gx[a] * dx + L.gy[a] * dy + L.gz[a] * dz;
+    float cos_j = -(q.nx * dx + q.ny * dy + q.nz * dz);  // B(g) leaves the gather sample's front
+    float geometric = cos_i * cos_j * q.area / std::max(r2, r_min2);  // 1/r² bounded at r_min
+    float fr = L.kd[0][a], fg = L.kd[1][a], fb = L.kd[2][a];
+    if constexpr (kSpecular) {
+      float hx = L.wx[a] + dx, hy = L.wy[a] + dy, hz = L.wz[a] + dz;
+      float inv_hl = 1.0f / std::max(std::sqrt(hx * hx + hy * hy + hz * hz), 1e-30f);
+      hx *= inv_hl, hy *= inv_hl, hz *= inv_hl;
+      float v_dot_h = std::max(L.wx[a] * hx + L.wy[a] * hy + L.wz[a] * hz, 0.0f);
+      float n_dot_h = L.nx[a] * hx + L.ny[a] * hy + L.nz[a] * hz;
+      float a2 = L.alpha2[a];
+      float dd = n_dot_h * n_dot_h * (a2 - 1.0f) + 1.0f;
+      float ggx = n_dot_h > 0.0f ? a2 / (3.14159265358979f * dd * dd) : 0.0f;
+      float ci = std::max(cos_i, 1e-30f);
+      float g1_i = 2.0f * ci / (ci + std::sqrt(a2 + (1.0f - a2) * ci * ci));
+      float no = std::max(L.n_dot_o[a], 1e-30f);
+      float spec = ggx * L.g1_o[a] * g1_i / (4.0f * no * ci);
+      float m = std::min(std::max(1.0f - v_dot_h, 0.0f), 1.0f);
+      float m5 = m * m * m * m * m;
+      float sw = L.spec_weight[a], mt = L.metallic[a];
+      auto layer = [&](float kd, float f0d, float f0m) {
+        float fd = sw * (f0d + (1.0f - f0d) * m5);
+        float fm = f0m + (1.0f - f0m) * m5;
+        return kd * (1.0f - fd) + ((1.0f - mt) * fd + mt * fm) * spec;
+      };
+      fr = layer(fr, L.f0d[0][a], L.f0m[0][a]);
+      fg = layer(fg, L.f0d[1][a], L.f0m[1][a]);
+      fb = layer(fb, L.f0d[2][a], L.f0m[2][a]);
+    }
+    bool ok = (r2 > 0.0f) & (cos_i > 0.0f) & (cos_g > 0.0f) & (cos_j > 0.0f) & (L.n_dot_o[a] > 0.0f) &
+              ((fr > 0.0f) | (fg > 0.0f) | (fb > 0.0f));
+    out.valid[a] = ok ? -1 : 0;
+    out.t[0][a] = ok ? fr * geometric : 0.0f;
+    out.t[1][a] = ok ? fg * geometric : 0.0f;
+    out.t[2][a] = ok ? fb * geometric : 0.0f;
+    out.r[a] = r, out.dx[a] = dx, out.dy[a] = dy, out.dz[a] = dz;
+  }
+}
+
+// One clone per vector width, chosen once at load time by the CPU (machines of this
+// workplace differ: some have AVX-512, some only AVX2). Every lane computes the same IEEE
+// operations in the same order (no contraction), so all clones give identical bytes.
+#define ICHEAT_VECTOR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+
+ICHEAT_VECTOR_CLONES void specular_pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2,
+                                              PairLanes& out) {
+  pair_lanes<true>(L, q, r_min2, out);
+}
+
+ICHEAT_VECTOR_CLONES void diffuse_pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2,
+                                             PairLanes& out) {
+  pair_lanes<false>(L, q, r_min2, out);
+}
+
+inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2, PairLanes& out) {
+  if (L.any_specular)
+    specular_pair_lanes(L, q, r_min2, out);
+  else
+    diffuse_pair_lanes(L, q, r_min2, out);
+}
+
+}  // namespace
+
 bool unoccluded_pair_transport(const ShadingPoint& p, const GatherSet& g, std::size_t j, glm::dvec3& t, float& r,
                                glm::vec3& wi) {
-  glm::vec3 d = g.position[j] - p.surface.position;
-  float r2 = glm::dot(d, d);
-  if (!(r2 > 0.0f)) return false;  // a gather sample exactly at the view sample: no direction
-  r = std::sqrt(r2);
-  wi = d / r;
-  float cos_i = glm::dot(p.n, wi);
-  if (cos_i <= 0.0f || glm::dot(p.ng, wi) <= 0.0f) return false;  // behind the receiver
-  float cos_j = -glm::dot(g.normal[j], wi);
-  if (cos_j <= 0.0f) return false;  // the gather sample faces away: B(g) leaves its front
-  glm::vec3 f = p.bsdf.eval(p.n, p.wo, wi);
-  if (f == glm::vec3(0.0f)) return false;
-  // The 1/r² singularity is bounded at r_min (about one gather spacing).
-  double r_min2 = g.r_min * g.r_min;
-  t = glm::dvec3(f) * (double(cos_i) * double(cos_j) * double(g.area[j]) / std::max(double(r2), r_min2));
+  ReceiverLanes lanes;
+  lanes.set(0, p);
+  PairLanes out;
+  pair_lanes(lanes, gather_point(g, j), float(g.r_min * g.r_min), out);
+  if (!out.valid[0]) return false;
+  t = glm::dvec3(out.t[0][0], out.t[1][0], out.t[2][0]);
+  r = out.r[0];
+  wi = {out.dx[0], out.dy[0], out.dz[0]};
   return true;
 }
 
 namespace {
 
 // T_c(i, j) for up to 16 view samples (a tile of neighbouring pixels) against every
-// gather sample: T from unoccluded_pair_transport. Pairs that cannot contribute (either end
-// facing away, zero BRDF) are skipped before any ray; the rest of one gather sample's
-// column is traced as one coherent 16-ray packet (shared end point), DESIGN §9.
+// gather sample. Pairs that cannot contribute (either end facing away, zero BRDF) are
+// skipped before any ray; the rest of one gather sample's column is traced as one
+// coherent 16-ray packet (shared end point), DESIGN §9. The visibility segment is
+// SceneFrame::visibility_segment's: each end offset along its normal to the side the
+// segment leaves from, which for a contributing pair is the front of both.
+// sink(lane, j, t) receives every contributing, unoccluded pair in increasing j.
 template <class Sink>
 void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
                    RowCounters& counters, const Sink& sink) {
-  ShadingPoint p[16];
-  for (int a = 0; a < count; ++a) p[a] = make_shading_point(frame, views[a]->surface, views[a]->wo);
+  ReceiverLanes lanes;
+  for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
+  const float eps = 1e-5f * frame.scene_scale;
+  const float r_min2 = float(g.r_min * g.r_min);
   ShadowPacket16 packet;
-  glm::dvec3 value[16];
+  for (int a = 0; a < count; ++a) {
+    packet.ox[a] = lanes.px[a] + lanes.gx[a] * eps;
+    packet.oy[a] = lanes.py[a] + lanes.gy[a] * eps;
+    packet.oz[a] = lanes.pz[a] + lanes.gz[a] * eps;
+  }
+  PairLanes pairs;
   for (std::size_t j = 0; j < g.size(); ++j) {
-    int active = 0;
-    for (int a = 0; a < 16; ++a) {
-      packet.valid[a] = 0;
-      if (a >= count) continue;
-      glm::vec3 x = p[a].surface.position, wi;
-      float r;
-      if (!unoccluded_pair_transport(p[a], g, j, value[a], r, wi)) continue;
-      glm::vec3 origin, direction;
-      float length;
-      if (!frame.visibility_segment(x, p[a].ng, g.position[j], g.normal[j], origin, direction, length)) {
-        sink(a, j, value[a]);  // touching: nothing can occlude
-        continue;
-      }
-      packet.set(a, origin, direction, length);
-      ++active;
+    GatherPoint q = gather_point(g, j);
+    pair_lanes(lanes, q, r_min2, pairs);
+    float bx = q.x + q.nx * eps, by = q.y + q.ny * eps, bz = q.z + q.nz * eps;
+    int any = 0, rays = 0;
+    alignas(64) int touching[kLanes];
+#pragma omp simd reduction(| : any) reduction(+ : rays)
+    for (int a = 0; a < kLanes; ++a) {
+      float sx = bx - packet.ox[a], sy = by - packet.oy[a], sz = bz - packet.oz[a];
+      float len = std::sqrt(sx * sx + sy * sy + sz * sz);
+      bool ray = (pairs.valid[a] != 0) & (len > 2.0f * eps);  // touching points: nothing fits between them
+      float inv = 1.0f / std::max(len, 1e-30f);
+      packet.dx[a] = sx * inv, packet.dy[a] = sy * inv, packet.dz[a] = ray ? sz * inv : 1.0f;
+      packet.tmax[a] = ray ? len - eps : 0.0f;
+      packet.valid[a] = ray ? -1 : 0;
+      touching[a] = (pairs.valid[a] != 0) & !ray;
+      any |= pairs.valid[a];
+      rays += ray ? 1 : 0;
     }
-    if (!active) continue;
-    counters.rays += std::uint64_t(active);
-    frame.occluded16(packet);
+    if (!any) continue;
+    if (rays) {
+      counters.rays += std::uint64_t(rays);
+      frame.occluded16(packet);
+    }
     for (int a = 0; a < count; ++a) {
-      if (!packet.valid[a] || packet.occluded[a]) continue;
-      ++counters.visible;
-      sink(a, j, value[a]);
+      if (!pairs.valid[a]) continue;
+      if (!touching[a]) {
+        if (packet.occluded[a]) continue;
+        ++counters.visible;
+      }
+      sink(a, j, glm::dvec3(pairs.t[0][a], pairs.t[1][a], pairs.t[2][a]));
     }
   }
 }

@@ -145,7 +145,7 @@ Double2 load2(const double* p) {
 }
 
 // Coefficients [begin, begin + n) of C channels, whole blocks: adds their squares to the lanes and records each
-// block's largest energy sum_c coef_c², formed exactly as the heap forms it (so a block whose maximum falls short of
+// block's largest energy sum_c coef_c², formed exactly as offer() forms it (so a block whose maximum falls short of
 // the bar holds nothing that could enter).
 template <int C>
 void block_energies(const double* const (&c)[3], std::size_t begin, std::size_t n, Double2 (&lanes)[3][4],
@@ -284,16 +284,16 @@ RowCompressor::RowCompressor(std::size_t m, int channels) : m_(m), size_(haar_si
 
 void RowCompressor::compress(const double* const* rows, const CullOptions& options, CulledRow& out) {
   require(!std::isnan(options.max_error), "compress: max_error is NaN");
-  bool heap =
-      options.max_error < 0 && options.method == CullMethod::kHeap && options.keep > 0 && options.keep < size_;
-  std::size_t heap_keep = heap ? options.keep : 0;
+  bool streaming =
+      options.max_error < 0 && options.method == CullMethod::kStreaming && options.keep > 0 && options.keep < size_;
+  std::size_t stream_keep = streaming ? options.keep : 0;
   kept_.clear();
   entries_.clear();
   std::array<double, 3> total{};
   switch (channels_) {
-    case 1: total = transform<1>(rows, heap_keep); break;
-    case 2: total = transform<2>(rows, heap_keep); break;
-    default: total = transform<3>(rows, heap_keep); break;
+    case 1: total = transform<1>(rows, stream_keep); break;
+    case 2: total = transform<2>(rows, stream_keep); break;
+    default: total = transform<3>(rows, stream_keep); break;
   }
   for (int c = 0; c < channels_; ++c)
     if (!std::isfinite(total[c]))
@@ -312,7 +312,7 @@ void RowCompressor::compress(const double* const* rows, const CullOptions& optio
     emit(total, &dropped, out);
     return;
   }
-  if (heap) {
+  if (streaming) {
     for (const Entry& entry : entries_) kept_.push_back(entry.index);
   } else if (options.keep == 0 || options.keep >= size_) {
     select_all_nonzero();
@@ -325,9 +325,9 @@ void RowCompressor::compress(const double* const* rows, const CullOptions& optio
 
 // The forward transform of every channel, tile by tile (see forward_tile), returning each channel's energy. While a
 // tile is in L1, its details' energies are summed and the largest energy of each block of kBlock coefficients is
-// noted, so the top-K heap (heap_keep > 0) afterwards reads back only the few blocks that can hold a candidate.
+// noted, so the streaming top-K (stream_keep > 0) afterwards reads back only the few blocks that can hold a candidate.
 template <int C>
-std::array<double, 3> RowCompressor::transform(const double* const* rows, std::size_t heap_keep) {
+std::array<double, 3> RowCompressor::transform(const double* const* rows, std::size_t stream_keep) {
   std::size_t tile = std::min(size_, kTile), tiles = size_ / tile;
   double* level = scratch_.data();     // tile
   double* average = level + tile;      // 3 × tiles: each channel's tile averages
@@ -356,16 +356,17 @@ std::array<double, 3> RowCompressor::transform(const double* const* rows, std::s
   for (int ch = 0; ch < C; ++ch) analyze_rest(average + ch * tiles, rest, tiles, coefficients(ch));
   add_tail(0, tiles);
 
-  if (heap_keep > 0) {
+  if (stream_keep > 0) {
     // Index order is coarse to fine: the large coarse details come first, the bar rises at once, and few of the many
     // fine ones ever get in. Below `coarse` the levels have fewer than kBlock details per tile (no block maxima).
     Entry bar{0.0, 0};  // a coefficient must rank above it to enter; {0, 0} admits every nonzero one
     std::size_t coarse = std::min(size_, kBlock * tiles);
-    for (std::size_t k = 0; k < coarse; ++k) offer<C>(k, heap_keep, bar);
+    for (std::size_t k = 0; k < coarse; ++k) offer<C>(k, stream_keep, bar);
     for (std::size_t b = coarse / kBlock; b < size_ / kBlock; ++b) {
       if (block_max_[b] < bar.key || block_max_[b] == 0) continue;  // nothing in the block can enter
-      for (std::size_t k = b * kBlock; k < (b + 1) * kBlock; ++k) offer<C>(k, heap_keep, bar);
+      for (std::size_t k = b * kBlock; k < (b + 1) * kBlock; ++k) offer<C>(k, stream_keep, bar);
     }
+    if (entries_.size() > stream_keep) cut_offers(stream_keep);
   }
 
   std::array<double, 3> total{};
@@ -376,36 +377,29 @@ std::array<double, 3> RowCompressor::transform(const double* const* rows, std::s
   return total;
 }
 
-// Offers coefficient k to the bounded heap of the `keep` best (entries_, lowest-ranked on top; `bar` is that top
-// once the heap is full). Coefficients come coarse to fine, not in rank order: ties are settled by ranks_above.
+// Offers coefficient k to the `keep` best (entries_). Candidates that rank above `bar` are appended; when the buffer
+// holds 2·keep, nth_element cuts it back to the keep best and the bar rises to the lowest of them. Each candidate
+// costs one comparison and an append, where a bounded heap paid a sift of log2(keep) unpredictable branches (12% of
+// precompute-transport's time on room). Coefficients come coarse to fine, not in rank order; ranks_above is a strict
+// total order (ties by index), so the set kept is exactly the top `keep` whatever the cuts. finish_offers() makes
+// the last cut.
 template <int C>
 void RowCompressor::offer(std::size_t k, std::size_t keep, Entry& bar) {
-  auto above = [](const Entry& a, const Entry& b) { return ranks_above(a.key, a.index, b.key, b.index); };
   double e = coefficients(0)[k] * coefficients(0)[k];
   if constexpr (C > 1) e += coefficients(1)[k] * coefficients(1)[k];
   if constexpr (C > 2) e += coefficients(2)[k] * coefficients(2)[k];
   auto index = static_cast<std::uint32_t>(k);
   if (!(e > 0) || !ranks_above(e, index, bar.key, bar.index)) return;  // zeros never enter
-  if (entries_.size() < keep) {  // filling: heap order is only needed once there is a bar
-    entries_.push_back({e, index});
-    if (entries_.size() == keep) {
-      std::make_heap(entries_.begin(), entries_.end(), above);
-      bar = entries_.front();
-    }
-    return;
-  }
-  // Replace the top and sift it down: one pass, where pop_heap + push_heap would take two.
-  std::size_t n = entries_.size(), hole = 0;
-  for (;;) {
-    std::size_t child = 2 * hole + 1;
-    if (child >= n) break;
-    if (child + 1 < n && above(entries_[child], entries_[child + 1])) ++child;  // the lower-ranked child
-    if (!ranks_above(e, index, entries_[child].key, entries_[child].index)) break;
-    entries_[hole] = entries_[child];
-    hole = child;
-  }
-  entries_[hole] = {e, index};
-  bar = entries_.front();
+  entries_.push_back({e, index});
+  if (entries_.size() >= 2 * keep) bar = cut_offers(keep);
+}
+
+RowCompressor::Entry RowCompressor::cut_offers(std::size_t keep) {
+  auto nth = entries_.begin() + static_cast<std::ptrdiff_t>(keep - 1);
+  std::nth_element(entries_.begin(), nth, entries_.end(),
+                   [](const Entry& a, const Entry& b) { return ranks_above(a.key, a.index, b.key, b.index); });
+  entries_.resize(keep);
+  return entries_.back();
 }
 
 void RowCompressor::select_all_nonzero() {

@@ -47,10 +47,10 @@ struct CulledRow {
   std::array<double, 3> total_energy{}, kept_energy{}, relative_error{}, stored_error{};
 };
 
-// Both give the same result. kHeap selects with a bounded heap as the transform runs, reading back only the blocks
-// of coefficients that can beat its K-th entry; kNthElement runs std::nth_element over all coefficients afterwards,
+// Both give the same result. kStreaming selects as the transform runs, reading back only the blocks of coefficients
+// that can beat the current K-th best (candidates buffered, cut back with nth_element); kNthElement runs std::nth_element over all coefficients afterwards,
 // the measured baseline (DESIGN §9).
-enum class CullMethod { kHeap, kNthElement };
+enum class CullMethod { kStreaming, kNthElement };
 
 struct CullOptions {
   // The `keep` coefficients of largest combined energy sum_c coef_c², ties to the lower index; 0 keeps every nonzero
@@ -61,7 +61,7 @@ struct CullOptions {
   // order of sum_c coef_c² / total_c, then pruned so that no single coefficient can be dropped (the exact minimum is
   // a covering problem). Ties go to the lower index.
   double max_error = -1;
-  CullMethod method = CullMethod::kHeap;  // for `keep` only
+  CullMethod method = CullMethod::kStreaming;  // for `keep` only
 };
 
 // Transforms and culls rows of m samples per channel. Reusable, one per thread: it owns every buffer, so compress()
@@ -85,9 +85,10 @@ class RowCompressor {
   };
   double* coefficients(int c) { return coefficients_.data() + static_cast<std::size_t>(c) * size_; }
   template <int C>
-  std::array<double, 3> transform(const double* const* rows, std::size_t heap_keep);
+  std::array<double, 3> transform(const double* const* rows, std::size_t stream_keep);
   template <int C>
   void offer(std::size_t k, std::size_t keep, Entry& bar);
+  Entry cut_offers(std::size_t keep);
   void select_all_nonzero();
   void select_top_nth_element(std::size_t keep);
   std::array<double, 3> weights(const std::array<double, 3>& total) const;
@@ -104,7 +105,7 @@ class RowCompressor {
   std::vector<double> block_max_;        // the largest energy of each block of 16 coefficients
   std::vector<std::uint8_t> kept_mask_;  // all 0 between uses
   std::vector<std::uint32_t> kept_;
-  std::vector<Entry> entries_;          // the top-K heap; nth_element's entries; prune candidates
+  std::vector<Entry> entries_;          // top-K candidates; nth_element's entries; prune candidates
   std::vector<Entry> candidates_;       // max-error mode: 2M entries (candidates, partition space), on first use
   std::vector<std::uint32_t> removed_;  // max-error mode: pruned indices
 };
