@@ -74,23 +74,29 @@ void AtomicOutput::commit() {
   committed_ = true;
 }
 
-void write_file_atomically(const std::string& path, std::span<const std::byte> bytes) {
+void write_file_atomically(const std::string& path, std::span<const std::span<const std::byte>> pieces) {
   AtomicOutput out(path);
   int fd = ::open(out.temp_path().c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw RuntimeError(path, std::string("cannot create output: ") + std::strerror(errno));
-  std::size_t done = 0;
-  while (done < bytes.size()) {
-    ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      int err = errno;
-      ::close(fd);
-      throw RuntimeError(path, std::string("write failed: ") + std::strerror(err));
+  for (auto bytes : pieces) {
+    std::size_t done = 0;
+    while (done < bytes.size()) {
+      ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        int err = errno;
+        ::close(fd);
+        throw RuntimeError(path, std::string("write failed: ") + std::strerror(err));
+      }
+      done += static_cast<std::size_t>(n);
     }
-    done += static_cast<std::size_t>(n);
   }
   if (::close(fd) != 0) throw RuntimeError(path, std::string("write failed: ") + std::strerror(errno));
   out.commit();
+}
+
+void write_file_atomically(const std::string& path, std::span<const std::byte> bytes) {
+  write_file_atomically(path, std::span<const std::span<const std::byte>>(&bytes, 1));
 }
 
 void install_interrupt_cleanup() {

@@ -29,8 +29,9 @@ class AtomicOutput {
   bool committed_ = false;
 };
 
-// Writes `bytes` to `path` through an AtomicOutput.
+// Writes `bytes` (or the concatenation of `pieces`) to `path` through an AtomicOutput.
 void write_file_atomically(const std::string& path, std::span<const std::byte> bytes);
+void write_file_atomically(const std::string& path, std::span<const std::span<const std::byte>> pieces);
 
 // SIGINT/SIGTERM remove every uncommitted temporary, then the signal proceeds.
 void install_interrupt_cleanup();

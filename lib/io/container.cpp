@@ -85,7 +85,7 @@ ContainerWriter::ContainerWriter(std::string kind, nlohmann::json header)
 }
 
 void ContainerWriter::add_bytes(const std::string& name, DType dtype, std::vector<std::uint64_t> shape,
-                                std::span<const std::byte> bytes) {
+                                std::span<const std::byte> bytes, bool borrow) {
   if (name.size() > kMaxSectionNameLength || !is_container_name(name))
     throw std::logic_error("section name must be 1-63 printable ASCII characters: " + name);
   if (shape.empty() || shape.size() > kMaxDims) throw std::logic_error("section rank out of range: " + name);
@@ -99,12 +99,18 @@ void ContainerWriter::add_bytes(const std::string& name, DType dtype, std::vecto
   if (p.info.count() * dtype_size(dtype) != bytes.size())
     throw std::logic_error("section " + name + ": shape " + shape_text(p.info.shape) + " does not match " +
                            std::to_string(bytes.size()) + " bytes");
-  p.bytes.assign(bytes.begin(), bytes.end());
+  if (borrow) {
+    p.bytes = bytes;
+  } else {
+    p.owned.assign(bytes.begin(), bytes.end());
+    p.bytes = p.owned;
+  }
   p.info.checksum = hash_bytes(p.bytes);
   sections_.push_back(std::move(p));
 }
 
-std::vector<std::byte> ContainerWriter::serialize() const {
+std::vector<std::span<const std::byte>> ContainerWriter::layout(std::vector<std::byte>& prefix) const {
+  static constexpr std::byte kZeros[kSectionAlignment] = {};
   std::string json_text = header_.dump();
   std::uint64_t json_offset = kFileHeaderSize;
   std::uint64_t table_offset = align_up(json_offset + json_text.size());
@@ -115,9 +121,11 @@ std::vector<std::byte> ContainerWriter::serialize() const {
     cursor = align_up(cursor + s.bytes.size());
   }
   std::uint64_t file_size = cursor;
-  std::vector<std::byte> out(file_size, std::byte{0});
-  std::byte* base = out.data();
+  std::uint64_t prefix_size = sections_.empty() ? file_size : offsets[0];
+  prefix.assign(prefix_size, std::byte{0});
+  std::byte* base = prefix.data();
   std::memcpy(base + json_offset, json_text.data(), json_text.size());
+  std::vector<std::span<const std::byte>> pieces{std::span<const std::byte>(prefix)};
   for (std::size_t i = 0; i < sections_.size(); ++i) {
     const auto& s = sections_[i];
     std::byte* e = base + table_offset + i * kSectionEntrySize;
@@ -128,7 +136,9 @@ std::vector<std::byte> ContainerWriter::serialize() const {
     put_u64(e + kOffOffset, offsets[i]);
     put_u64(e + kOffSize, s.bytes.size());
     put_u64(e + kOffChecksum, s.info.checksum);
-    if (!s.bytes.empty()) std::memcpy(base + offsets[i], s.bytes.data(), s.bytes.size());
+    pieces.push_back(s.bytes);
+    std::uint64_t end = offsets[i] + s.bytes.size();
+    pieces.push_back(std::span<const std::byte>(kZeros, align_up(end) - end));
   }
   std::memcpy(base + kOffMagic, kContainerMagic, 8);
   put_u16(base + kOffMajor, kContainerMajor);
@@ -143,12 +153,18 @@ std::vector<std::byte> ContainerWriter::serialize() const {
   put_u64(base + kOffJsonChecksum, hash_bytes(base + json_offset, json_text.size()));
   put_u64(base + kOffTableChecksum, hash_bytes(base + table_offset, sections_.size() * kSectionEntrySize));
   put_u64(base + kOffHeaderChecksum, hash_bytes(base, kOffHeaderChecksum));
+  return pieces;
+}
+
+std::vector<std::byte> ContainerWriter::serialize() const {
+  std::vector<std::byte> prefix, out;
+  for (auto piece : layout(prefix)) out.insert(out.end(), piece.begin(), piece.end());
   return out;
 }
 
 void ContainerWriter::write(const std::string& path) const {
-  auto bytes = serialize();
-  write_file_atomically(path, bytes);
+  std::vector<std::byte> prefix;
+  write_file_atomically(path, layout(prefix));
 }
 
 Container Container::open(const std::string& path, std::string_view expected_kind) {

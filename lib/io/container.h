@@ -85,27 +85,41 @@ class ContainerWriter {
   ContainerWriter(std::string kind, nlohmann::json header);
   nlohmann::json& header() { return header_; }
 
+  // Sections are copied when added...
   template <class T>
   void add(const std::string& name, std::span<const T> values, std::vector<std::uint64_t> shape = {}) {
     if (shape.empty()) shape = {values.size()};
-    add_bytes(name, dtype_of<T>(), std::move(shape), std::as_bytes(values));
+    add_bytes(name, dtype_of<T>(), std::move(shape), std::as_bytes(values), false);
   }
   template <class T>
   void add(const std::string& name, const std::vector<T>& values, std::vector<std::uint64_t> shape = {}) {
     add(name, std::span<const T>(values), std::move(shape));
   }
+  // ...or borrowed: the caller keeps `values` alive and unchanged until write() or serialize()
+  // returns. For the big sections (transport coefficients: gigabytes at 640x480 × 65536),
+  // which would otherwise be held twice.
+  template <class T>
+  void add_borrowed(const std::string& name, std::span<const T> values, std::vector<std::uint64_t> shape = {}) {
+    if (shape.empty()) shape = {values.size()};
+    add_bytes(name, dtype_of<T>(), std::move(shape), std::as_bytes(values), true);
+  }
   void add_bytes(const std::string& name, DType dtype, std::vector<std::uint64_t> shape,
-                 std::span<const std::byte> bytes);
+                 std::span<const std::byte> bytes, bool borrow = false);
 
   std::vector<std::byte> serialize() const;
-  // Atomic: temporary name, then rename (core/atomic_file.h).
+  // Atomic: temporary name, then rename (core/atomic_file.h). Streams the sections to the
+  // file without assembling the whole image in memory.
   void write(const std::string& path) const;
 
  private:
   struct Pending {
     SectionInfo info;
-    std::vector<std::byte> bytes;
+    std::vector<std::byte> owned;      // empty when borrowed
+    std::span<const std::byte> bytes;  // into `owned` or the caller's data
   };
+  // The file as byte ranges in order: `prefix` (file header, JSON, table; filled here),
+  // then each section's bytes and its zero padding.
+  std::vector<std::span<const std::byte>> layout(std::vector<std::byte>& prefix) const;
   std::string kind_;
   nlohmann::json header_;
   std::vector<Pending> sections_;

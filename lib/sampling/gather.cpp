@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <type_traits>
 #include <cmath>
 #include <mutex>
 #include <numeric>
@@ -228,7 +229,8 @@ GatherSet read_gather_set(const Container& f) {
   if (refl.shape != std::vector<std::uint64_t>{m, std::uint64_t(AlbedoTable::kNodes), 3})
     throw InputError(f.path(), "section 'reflectance' is not [m, " + std::to_string(AlbedoTable::kNodes) + ", 3]");
   auto rv = f.view<float>("reflectance", 3);
-  std::memcpy(s.reflectance.data(), rv.data(), rv.size() * sizeof(float));
+  static_assert(std::is_trivially_copyable_v<AlbedoTable> && sizeof(AlbedoTable) == AlbedoTable::kNodes * 3 * sizeof(float));
+  std::memcpy(static_cast<void*>(s.reflectance.data()), rv.data(), rv.size() * sizeof(float));
   auto b = f.view<float>("bary", 2);
   std::memcpy(s.bary.data(), b.data(), b.size() * sizeof(float));
   copy3("position", s.position);

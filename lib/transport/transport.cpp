@@ -286,6 +286,34 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
   CullOptions cull;
   cull.keep = o.keep;
   cull.max_error = o.max_error;
+  // Rows join the output in row order as soon as every earlier row is done. Tiles finish nearly in order, so culled
+  // rows wait only in a window of a few tile rows and are freed as they join: the coefficients are never held twice
+  // (at 640x480 × 65536 they are gigabytes). With --keep the output's size is bounded up front; the untouched part
+  // of the reservation is address space, not memory.
+  out.row_offset.reserve(rows + 1);
+  if (o.max_error < 0 && o.keep > 0) {
+    std::size_t bound = rows * std::min<std::size_t>(o.keep, out.haar_size);
+    out.index.reserve(bound);
+    out.value.reserve(3 * bound);
+  }
+  std::mutex output_mutex;
+  std::vector<char> row_done(rows, 0);
+  std::size_t next_row = 0;
+  auto join_rows = [&](const std::vector<std::size_t>& tile) {
+    std::lock_guard lock(output_mutex);
+    for (std::size_t v : tile) row_done[v - begin] = 1;
+    for (; next_row < rows && row_done[next_row]; ++next_row) {
+      CulledRow& c = culled[next_row];
+      out.index.insert(out.index.end(), c.index.begin(), c.index.end());
+      out.value.insert(out.value.end(), c.value.begin(), c.value.end());
+      out.row_offset.push_back(out.index.size());
+      for (int ch = 0; ch < 3; ++ch) {
+        out.row_error.push_back(float(c.relative_error[ch]));
+        out.row_energy.push_back(float(c.total_energy[ch]));
+      }
+      c = CulledRow{};
+    }
+  };
   Progress progress("transport rows", rows);
   parallel_chunks(tiles.size(), 1, [&](std::size_t t0, std::size_t t1) {
     RowCompressor compressor(m, 3);
@@ -311,21 +339,12 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
       }
       seconds_rows[t] = std::chrono::duration<double>(traced - start).count();
       seconds_compress[t] = std::chrono::duration<double>(Clock::now() - traced).count();
+      join_rows(tile);
       progress.advance(std::uint64_t(count));
     }
   });
   progress.finish();
-  out.row_offset.reserve(rows + 1);
-  for (std::size_t r = 0; r < rows; ++r) {
-    const CulledRow& c = culled[r];
-    out.index.insert(out.index.end(), c.index.begin(), c.index.end());
-    out.value.insert(out.value.end(), c.value.begin(), c.value.end());
-    out.row_offset.push_back(out.index.size());
-    for (int ch = 0; ch < 3; ++ch) {
-      out.row_error.push_back(float(c.relative_error[ch]));
-      out.row_energy.push_back(float(c.total_energy[ch]));
-    }
-  }
+  if (next_row != rows) throw std::logic_error("compute_transport: a row was not computed");
   for (std::size_t t = 0; t < tiles.size(); ++t) {
     out.stats.rays += counters[t].rays;
     out.stats.visible += counters[t].visible;
@@ -401,9 +420,9 @@ void write_transport_file(const std::string& path, const ViewSet& views, const T
   w.add("view_bary", std::vector<float>(as_floats(bary).begin(), as_floats(bary).end()), {n, 2});
   w.add("view_position", std::vector<float>(as_floats(position).begin(), as_floats(position).end()), {n, 3});
   w.add("view_wo", std::vector<float>(as_floats(wo).begin(), as_floats(wo).end()), {n, 3});
-  w.add("row_offset", rows.row_offset);
-  w.add("coef_index", rows.index);
-  w.add("coef_value", rows.value, {rows.index.size(), 3});
+  w.add_borrowed("row_offset", std::span<const std::uint64_t>(rows.row_offset));
+  w.add_borrowed("coef_index", std::span<const std::uint32_t>(rows.index));
+  w.add_borrowed("coef_value", std::span<const float>(rows.value), {rows.index.size(), 3});
   w.add("row_error", rows.row_error, {rows.rows(), 3});
   w.add("row_energy", rows.row_energy, {rows.rows(), 3});
   w.write(path);
