@@ -562,25 +562,65 @@ __attribute__((target("sse2,f16c"), always_inline)) inline __m128 compact_term(c
   return _mm_mul_ps(v, _mm_load_ps(w[coef->index].rgb));
 }
 
+// Eight running sums per row, a_j over the coefficients k ≡ j (mod 8) in order, the tail into a_0, combined as
+// ((a0+a4) + (a1+a5)) + ((a2+a6) + (a3+a7)): eight independent addition chains, so the latency of one add does not
+// bound the loop. compact_product_avx512 keeps the same sums in two 512-bit registers (128-bit lane j of the first
+// is a_j, of the second a_{j+4}), so both give the same bytes.
+__attribute__((target("sse2,f16c"))) inline glm::vec3 combine_sums(const __m128* a, float scale) {
+  __m128 t0 = _mm_add_ps(a[0], a[4]), t1 = _mm_add_ps(a[1], a[5]), t2 = _mm_add_ps(a[2], a[6]),
+         t3 = _mm_add_ps(a[3], a[7]);
+  alignas(16) float sum[4];
+  _mm_store_ps(sum, _mm_add_ps(_mm_add_ps(t0, t1), _mm_add_ps(t2, t3)));
+  return glm::vec3(sum[0], sum[1], sum[2]) * scale;
+}
+
 __attribute__((target("sse2,f16c"))) void compact_product_f16c(const CompactRows& rows, const PackedCoefficient* w,
                                                                 std::size_t r0, std::size_t r1, glm::vec3* out) {
   const CompactCoefficient* coef = rows.coefficients.data();
   for (std::size_t r = r0; r < r1; ++r) {
     std::uint64_t k = rows.row_offset[r], end = rows.row_offset[r + 1];
-    __m128 a0 = _mm_setzero_ps(), a1 = _mm_setzero_ps(), a2 = _mm_setzero_ps(), a3 = _mm_setzero_ps();
-    for (; k + 4 <= end; k += 4) {
-      a0 = _mm_add_ps(a0, compact_term(coef + k, w));
-      a1 = _mm_add_ps(a1, compact_term(coef + k + 1, w));
-      a2 = _mm_add_ps(a2, compact_term(coef + k + 2, w));
-      a3 = _mm_add_ps(a3, compact_term(coef + k + 3, w));
-    }
-    for (; k < end; ++k) a0 = _mm_add_ps(a0, compact_term(coef + k, w));
-    alignas(16) float sum[4];
-    _mm_store_ps(sum, _mm_add_ps(_mm_add_ps(a0, a1), _mm_add_ps(a2, a3)));
-    float scale = rows.row_scale[r];
-    out[r] = glm::vec3(sum[0], sum[1], sum[2]) * scale;
+    __m128 a[8];
+    for (auto& x : a) x = _mm_setzero_ps();
+    for (; k + 8 <= end; k += 8)
+      for (int j = 0; j < 8; ++j) a[j] = _mm_add_ps(a[j], compact_term(coef + k + j, w));
+    for (; k < end; ++k) a[0] = _mm_add_ps(a[0], compact_term(coef + k, w));
+    out[r] = combine_sums(a, rows.row_scale[r]);
   }
 }
+
+// GCC 12's AVX-512 headers start some intrinsics from an "undefined" register and then warn about it.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+__attribute__((target("avx512f,f16c"))) inline __m512 compact_terms4(const CompactCoefficient* coef,
+                                                                      const PackedCoefficient* w) {
+  __m512 v = _mm512_cvtph_ps(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(coef)));
+  __m512 b = _mm512_castps128_ps512(_mm_load_ps(w[coef[0].index].rgb));
+  b = _mm512_insertf32x4(b, _mm_load_ps(w[coef[1].index].rgb), 1);
+  b = _mm512_insertf32x4(b, _mm_load_ps(w[coef[2].index].rgb), 2);
+  b = _mm512_insertf32x4(b, _mm_load_ps(w[coef[3].index].rgb), 3);
+  return _mm512_mul_ps(v, b);
+}
+
+__attribute__((target("avx512f,f16c"))) void compact_product_avx512(const CompactRows& rows,
+                                                                     const PackedCoefficient* w, std::size_t r0,
+                                                                     std::size_t r1, glm::vec3* out) {
+  const CompactCoefficient* coef = rows.coefficients.data();
+  for (std::size_t r = r0; r < r1; ++r) {
+    std::uint64_t k = rows.row_offset[r], end = rows.row_offset[r + 1];
+    __m512 low = _mm512_setzero_ps(), high = _mm512_setzero_ps();
+    for (; k + 8 <= end; k += 8) {
+      low = _mm512_add_ps(low, compact_terms4(coef + k, w));
+      high = _mm512_add_ps(high, compact_terms4(coef + k + 4, w));
+    }
+    __m128 a[8] = {_mm512_castps512_ps128(low),      _mm512_extractf32x4_ps(low, 1),
+                   _mm512_extractf32x4_ps(low, 2),   _mm512_extractf32x4_ps(low, 3),
+                   _mm512_castps512_ps128(high),     _mm512_extractf32x4_ps(high, 1),
+                   _mm512_extractf32x4_ps(high, 2),  _mm512_extractf32x4_ps(high, 3)};
+    for (; k < end; ++k) a[0] = _mm_add_ps(a[0], compact_term(coef + k, w));
+    out[r] = combine_sums(a, rows.row_scale[r]);
+  }
+}
+#pragma GCC diagnostic pop
 #endif
 
 void compact_product_scalar(const CompactRows& rows, const PackedCoefficient* w, std::size_t r0, std::size_t r1,
@@ -594,6 +634,15 @@ void compact_product_scalar(const CompactRows& rows, const PackedCoefficient* w,
     }
     out[r] = acc * rows.row_scale[r];
   }
+}
+
+bool has_avx512() {
+#if defined(__x86_64__) || defined(__i386__)
+  static const bool yes = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("f16c");
+  return yes;
+#else
+  return false;
+#endif
 }
 
 bool has_f16c() {
@@ -646,9 +695,13 @@ CompactRows compact_rows(const TransportRows& rows) {
 std::vector<glm::vec3> sparse_product(const CompactRows& rows, std::span<const PackedCoefficient> w) {
   std::vector<glm::vec3> out(rows.rows());
   if (w.size() < rows.haar_size) throw std::invalid_argument("sparse_product: rows and vector disagree");
-  bool f16c = has_f16c();
+  bool f16c = has_f16c(), avx512 = has_avx512() && !std::getenv("ICHEAT_NO_AVX512");
   parallel_chunks(rows.rows(), 512, [&](std::size_t r0, std::size_t r1) {
 #if defined(__x86_64__) || defined(__i386__)
+    if (avx512) {
+      compact_product_avx512(rows, w.data(), r0, r1, out.data());
+      return;
+    }
     if (f16c) {
       compact_product_f16c(rows, w.data(), r0, r1, out.data());
       return;

@@ -192,7 +192,9 @@ namespace {
 // coherent 16-ray packet (shared end point), DESIGN §9. The visibility segment is
 // SceneFrame::visibility_segment's: each end offset along its normal to the side the
 // segment leaves from, which for a contributing pair is the front of both.
-// sink(lane, j, t) receives every contributing, unoccluded pair in increasing j.
+// sink(lane, j, t) receives every pair of lanes [0, count) in increasing j, t = 0 for
+// those that do not contribute or are occluded: the caller's dense rows need no clearing
+// (zeroing 16 rows of 3·m doubles per tile was 8% of the run).
 template <class Sink>
 void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
                    RowCounters& counters, const Sink& sink) {
@@ -226,18 +228,21 @@ void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int 
       any |= pairs.valid[a];
       rays += ray ? 1 : 0;
     }
-    if (!any) continue;
+    if (!any) {
+      for (int a = 0; a < count; ++a) sink(a, j, 0.0f, 0.0f, 0.0f);
+      continue;
+    }
     if (rays) {
       counters.rays += std::uint64_t(rays);
       frame.occluded16(packet);
     }
     for (int a = 0; a < count; ++a) {
-      if (!pairs.valid[a]) continue;
-      if (!touching[a]) {
-        if (packet.occluded[a]) continue;
-        ++counters.visible;
-      }
-      sink(a, j, glm::dvec3(pairs.t[0][a], pairs.t[1][a], pairs.t[2][a]));
+      bool unblocked = pairs.valid[a] && (touching[a] || !packet.occluded[a]);
+      counters.visible += pairs.valid[a] && !touching[a] && !packet.occluded[a];
+      if (unblocked)
+        sink(a, j, pairs.t[0][a], pairs.t[1][a], pairs.t[2][a]);
+      else
+        sink(a, j, 0.0f, 0.0f, 0.0f);
     }
   }
 }
@@ -265,7 +270,8 @@ std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewS
   std::vector<glm::dvec3> row(g.size(), glm::dvec3(0.0));
   RowCounters counters;
   const ViewSample* one[1] = {&view};
-  evaluate_tile(frame, one, 1, g, counters, [&](int, std::size_t j, glm::dvec3 t) { row[j] = t; });
+  evaluate_tile(frame, one, 1, g, counters,
+                [&](int, std::size_t j, float r, float gr, float b) { row[j] = glm::dvec3(r, gr, b); });
   return row;
 }
 
@@ -322,14 +328,13 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
       const auto& tile = tiles[t];
       int count = int(tile.size());
       auto start = Clock::now();
-      std::fill(dense.begin(), dense.begin() + std::ptrdiff_t(std::size_t(count) * 3 * m), 0.0);
       const ViewSample* members[16];
       for (int a = 0; a < count; ++a) members[a] = &views.samples[tile[std::size_t(a)]];
-      evaluate_tile(frame, members, count, g, counters[t], [&](int a, std::size_t j, glm::dvec3 v) {
+      evaluate_tile(frame, members, count, g, counters[t], [&](int a, std::size_t j, float r, float gr, float b) {
         double* row = dense.data() + std::size_t(a) * 3 * m;
-        row[j] = v.x;
-        row[m + j] = v.y;
-        row[2 * m + j] = v.z;
+        row[j] = r;
+        row[m + j] = gr;
+        row[2 * m + j] = b;
       });
       auto traced = Clock::now();
       for (int a = 0; a < count; ++a) {
