@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "core/rng.h"
 #include "render/render.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
@@ -198,4 +199,49 @@ TEST(TransportTool, ShardsMergeToTheSingleRunByteForByteAndThreadsDoNotMatter) {
   auto other = test::run_tool("precompute-transport", {scene_file("stairs"), dir / "shot.gather", "-o", dir / "x.transport"});
   EXPECT_EQ(other.exit_code, 3);
   EXPECT_NE(other.err.find("another scene"), std::string::npos) << other.err;
+}
+
+// The two faces of a thin slab (a table top: the unit square at y = 0.01 facing up, at
+// y = 0 facing down). The faces see entirely different light, so a cluster holding both
+// smears one face's transport over the other when culled. With the orientation weight
+// the cluster tree splits them apart first (the reason it exists, see
+// kDefaultClusterNormalWeight); a purely spatial tree splits the 0.01 thickness only in
+// clusters narrower than that. Counts, over clusters of `size` consecutive samples
+// (subtrees of the balanced tree), the samples whose face is the minority of their cluster.
+TEST(GatherClusterTree, SeparatesSurfacesOfDifferentOrientation) {
+  auto mixed_clusters = [](double weight, std::size_t size) {
+    GatherSet s;
+    Rng rng(7, 0);
+    for (std::size_t k = 0; k < 8192; ++k) {
+      bool top = k % 2 == 0;
+      s.position.push_back(glm::vec3(rng.next_float(), top ? 0.01f : 0.0f, rng.next_float()));
+      s.normal.push_back(glm::vec3(0, top ? 1 : -1, 0));
+    }
+    std::size_t m = s.position.size();
+    s.triangle.assign(m, 0);
+    s.bary.assign(m, glm::vec2(0.0f));
+    s.area.assign(m, 1.0f / float(m));
+    s.albedo.assign(m, glm::vec3(0.5f));
+    s.emission.assign(m, glm::vec3(0.0f));
+    s.node.assign(m, 0);
+    s.material.assign(m, 0);
+    s.reflectance.assign(m, AlbedoTable{});
+    s.area_at_creation.assign(m, 1.0f / float(m));
+    s.triangle_area.assign(m, 1.0f);
+    s.cluster_normal_weight = weight;
+    order_by_cluster_tree(s);
+    int minority = 0;
+    for (std::size_t c = 0; c + size <= m; c += size) {
+      int floors = 0;
+      for (std::size_t k = c; k < c + size; ++k) floors += s.normal[k].y > 0.0f;
+      minority += std::min(floors, int(size) - floors);
+    }
+    return double(minority) / double(m);  // 0 = every cluster holds one face
+  };
+  // From clusters of 1024 down (the normal split comes once the boxes are narrower than its
+  // 2·0.25·√2 extent) one face per cluster, but for the remainders of unequal counts.
+  for (std::size_t size : {16, 256, 1024}) {
+    EXPECT_LT(mixed_clusters(kDefaultClusterNormalWeight, size), 0.02) << "clusters of " << size;
+    EXPECT_GT(mixed_clusters(0.0, size), 0.2) << "clusters of " << size;  // 0.5 is a random mix
+  }
 }
