@@ -9,6 +9,7 @@
 #include "edit/apply.h"
 #include "edit/compress.h"
 #include "edit/spec.h"
+#include "io/container.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
 #include "scene/scene.h"
@@ -263,6 +264,50 @@ TEST(EditCompression, EditedIndirectWithinOnePercentAtK100) {
                 creport["coefficients"].get<std::size_t>());
     EXPECT_LE(err, 0.01) << name;
   }
+}
+
+// The cedit's half-float storage: what compress_edit keeps in memory is what the file holds (bit for bit, so a
+// preview from memory and from the file agree), the file takes about half the bytes of float storage, and the
+// rounding shows in the row errors and stays far below the culling's effect on the image.
+TEST(EditCompression, HalfStorageRoundTripsExactlyAndReportsItsRounding) {
+  Shot& s = cornell();
+  std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json";
+  ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path};
+  ApplyReport report;
+  EditData raw = apply_edit_spec(parse_edit_spec(path), in, report);
+  ASSERT_FALSE(raw.rows.empty());
+  nlohmann::json unused;
+  EditCompressOptions half_options, float_options;
+  float_options.half_storage = false;
+  EditData half = compress_edit(raw, half_options, unused), exact = compress_edit(raw, float_options, unused);
+  fs::path dir = fs::temp_directory_path() / "icheat_half_storage";
+  fs::create_directories(dir);
+  write_edit_file((dir / "half.cedit").string(), half);
+  write_edit_file((dir / "float.cedit").string(), exact);
+  Container file = Container::open((dir / "half.cedit").string(), "cedit");
+  EditData back = read_edit_file(file, "cedit");
+  EXPECT_TRUE(back.half_storage);
+  EXPECT_EQ(file.section("d_index").dtype, DType::U16);  // M = 1024
+  for (auto [read, kept] : {std::pair{&back.d, &half.d}, std::pair{&back.o, &half.o}}) {
+    ASSERT_EQ(read->index, kept->index);
+    ASSERT_EQ(read->value.size(), kept->value.size());
+    for (std::size_t k = 0; k < read->value.size(); ++k) ASSERT_EQ(read->value[k], kept->value[k]) << "value " << k;
+  }
+  double size_ratio = double(fs::file_size(dir / "half.cedit")) / double(fs::file_size(dir / "float.cedit"));
+  std::printf("half storage: %.3f of the float file's bytes\n", size_ratio);
+  EXPECT_LT(size_ratio, 0.6);
+  double largest_rounding = 0;
+  for (std::size_t k = 0; k < half.d.error.size(); ++k) {
+    EXPECT_GE(half.d.error[k], exact.d.error[k] * (1 - 1e-6f)) << "row error " << k;
+    largest_rounding = std::max(largest_rounding, double(half.d.error[k] - exact.d.error[k]));
+  }
+  EXPECT_LT(largest_rounding, 2e-3);
+  double image = relative_l2(edited_image(decompress_edit(half)), edited_image(decompress_edit(exact)));
+  std::printf("half storage: edited indirect %.2e from float storage, largest row-error increase %.2e\n", image,
+              largest_rounding);
+  EXPECT_LT(image, 1e-3);
+  EXPECT_GT(image, 0.0);  // the rounding is real: the comparison can fail
+  fs::remove_all(dir);
 }
 
 TEST(EditTools, BadInputsExitThreeWithFileAndLineAndWriteNothing) {

@@ -353,6 +353,7 @@ TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
     nlohmann::json unused;
     EditCompressOptions all;
     all.keep = 0;
+    all.half_storage = false;
     EditData lossless = compress_edit(raw, all, unused);
     Relighter haar(*p->frame, p->gather, p->views, p->rows, &lossless, o);
     RelightImage himg = haar.relight();

@@ -31,6 +31,7 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
   std::size_t m = raw.gather_count, n = raw.view_count;
   EditData out;
   out.wavelet = true;
+  out.half_storage = options.half_storage;
   out.view_count = n;
   out.gather_count = m;
   out.haar_size = haar_size(m);
@@ -85,7 +86,14 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
     out.rows.push_back(raw.rows[kept_rows[k]]);
     out.pixels.push_back(raw.pixels[kept_rows[k]]);
     for (auto* pair : {&d_rows[k], &o_rows[k]}) {
-      glm::vec3 e(float(pair->stored_error[0]), float(pair->stored_error[1]), float(pair->stored_error[2]));
+      // The file's half-float storage adds its rounding (orthogonal to the dropped coefficients) to the row error.
+      std::array<double, 3> rounding{};
+      if (options.half_storage) rounding = round_row_to_storage(pair->value);
+      glm::vec3 e;
+      for (int c = 0; c < 3; ++c) {
+        double energy = pair->total_energy[c], stored = pair->stored_error[c];
+        e[c] = float(energy > 0 ? std::sqrt(stored * stored + rounding[c] / energy) : stored);
+      }
       (pair == &d_rows[k] ? out.d : out.o).append_row(pair->index, pair->value, e);
       for (int c = 0; c < 3; ++c) {
         if (pair->total_energy[c] <= 0) continue;
@@ -102,7 +110,8 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
             {"coefficients_per_row", out.rows.empty() ? 0.0 : double(coefficients) / double(2 * out.rows.size())},
             {"raw_entries", raw_entries},
             {"raw_bytes", raw_entries * (4 + 2 * 12)},
-            {"compressed_bytes", coefficients * (4 + 12)},
+            {"storage", options.half_storage ? "half" : "float"},
+            {"compressed_bytes", coefficients * (options.half_storage ? (out.haar_size <= 65536 ? 2 : 4) + 6 : 16)},
             {"max_row_error", max_err},
             {"mean_row_error", err_count ? sum_err / double(err_count) : 0.0}};
   return out;

@@ -11,6 +11,8 @@ namespace icheat {
 struct EditCompressOptions {
   std::size_t keep = 100;   // coefficients per row (the paper's setting); 0 = all nonzero
   double max_error = -1.0;  // ≥ 0: as few as meet this relative L2 error per row instead
+  bool half_storage = true; // kept values rounded to the cedit's half floats (8 bytes per coefficient, the
+                            // rounding reported in the row error) or kept as float (16 bytes)
 };
 
 // `report` receives coefficient counts, sizes and per-row errors.

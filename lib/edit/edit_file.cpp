@@ -1,6 +1,9 @@
 // Edit file codec.
 #include "edit/edit_file.h"
 
+#include <Imath/half.h>
+
+#include <cmath>
 #include <cstring>
 
 #include "core/error.h"
@@ -23,22 +26,102 @@ std::vector<float> flat(const std::vector<glm::vec3>& v) {
   return out;
 }
 
-void add_rows(ContainerWriter& w, const std::string& prefix, const SparseRgbRows& r) {
-  w.add(prefix + "_offset", r.offset);
-  w.add(prefix + "_index", r.index);
-  w.add(prefix + "_value", r.value, {r.index.size(), 3});
-  w.add(prefix + "_error", r.error, {r.rows(), 3});
+constexpr std::size_t kShortIndexLimit = 65536;
+
+// The power-of-two scale of a cedit row: the smallest 2^e ≥ its largest |value| (1 for a zero row).
+float storage_scale(std::span<const float> rgb) {
+  float largest = 0.0f;
+  for (float v : rgb) largest = std::max(largest, std::abs(v));
+  if (!(largest > 0.0f)) return 1.0f;
+  int e;
+  float f = std::frexp(largest, &e);  // largest = f·2^e, f in [0.5, 1)
+  return std::ldexp(1.0f, f == 0.5f ? e - 1 : e);
 }
+
+// Raw edit rows as float, borrowed (they are gigabytes at 640x480 × 65536; `r` outlives the
+// write); rounded cedit rows in the compact storage of round_row_to_storage.
+void add_rows(ContainerWriter& w, const std::string& prefix, const SparseRgbRows& r, bool compact,
+              std::size_t haar_size) {
+  w.add_borrowed(prefix + "_offset", std::span<const std::uint64_t>(r.offset));
+  w.add(prefix + "_error", r.error, {r.rows(), 3});
+  if (!compact) {
+    w.add_borrowed(prefix + "_index", std::span<const std::uint32_t>(r.index));
+    w.add_borrowed(prefix + "_value", std::span<const float>(r.value), {r.index.size(), 3});
+    return;
+  }
+  if (haar_size <= kShortIndexLimit)
+    w.add(prefix + "_index", std::vector<std::uint16_t>(r.index.begin(), r.index.end()));
+  else
+    w.add_borrowed(prefix + "_index", std::span<const std::uint32_t>(r.index));
+  std::vector<float> scale(r.rows());
+  std::vector<std::uint16_t> half(r.value.size());
+  for (std::size_t row = 0; row < r.rows(); ++row) {
+    std::span<const float> rgb(r.value.data() + 3 * r.offset[row], 3 * (r.offset[row + 1] - r.offset[row]));
+    scale[row] = storage_scale(rgb);
+    for (std::size_t k = 0; k < rgb.size(); ++k)
+      half[3 * r.offset[row] + k] = imath_float_to_half(rgb[k] / scale[row]);
+  }
+  w.add(prefix + "_scale", scale);
+  w.add_bytes(prefix + "_value", DType::F16, {r.index.size(), 3}, std::as_bytes(std::span<const std::uint16_t>(half)));
+}
+
+}  // namespace
+
+std::array<double, 3> round_row_to_storage(std::span<float> rgb) {
+  float scale = storage_scale(rgb);
+  std::array<double, 3> change{};
+  for (std::size_t k = 0; k < rgb.size(); ++k) {
+    float stored = imath_half_to_float(imath_float_to_half(rgb[k] / scale)) * scale;
+    double d = double(stored) - double(rgb[k]);
+    change[k % 3] += d * d;
+    rgb[k] = stored;
+  }
+  return change;
+}
+
+namespace {
 
 SparseRgbRows read_rows(const Container& f, const std::string& prefix, std::size_t rows, std::size_t index_limit) {
   SparseRgbRows r;
   auto offset = f.view<std::uint64_t>(prefix + "_offset", 1);
-  auto index = f.view<std::uint32_t>(prefix + "_index", 1);
-  auto value = f.view<float>(prefix + "_value", 2);
   auto error = f.view<float>(prefix + "_error", 2);
+  // Indices as u32, or u16 (cedit with M ≤ 65536); values as f32, or f16 × a per-row scale (cedit).
+  std::vector<std::uint32_t> index;
+  if (f.section(prefix + "_index").dtype == DType::U16) {
+    auto short_index = f.view<std::uint16_t>(prefix + "_index", 1);
+    index.assign(short_index.begin(), short_index.end());
+  } else {
+    auto long_index = f.view<std::uint32_t>(prefix + "_index", 1);
+    index.assign(long_index.begin(), long_index.end());
+  }
+  std::vector<float> value;
+  bool compact = f.section(prefix + "_value").dtype == DType::F16;
+  if (!compact) {
+    auto v = f.view<float>(prefix + "_value", 2);
+    value.assign(v.begin(), v.end());
+  } else {
+    const SectionInfo& s = f.section(prefix + "_value");
+    if (s.shape.size() != 2) throw InputError(f.path(), "section '" + prefix + "_value' is not 2-dimensional");
+    auto bytes = f.bytes(s);
+    value.resize(bytes.size() / 2);
+    for (std::size_t k = 0; k < value.size(); ++k) {
+      std::uint16_t h;
+      std::memcpy(&h, bytes.data() + 2 * k, 2);
+      value[k] = imath_half_to_float(h);
+    }
+  }
   if (offset.size() != rows + 1 || offset[0] != 0 || offset[rows] != index.size() || value.size() != 3 * index.size() ||
       error.size() != 3 * rows)
     throw InputError(f.path(), "sections '" + prefix + "_*' disagree with the " + std::to_string(rows) + " edited rows");
+  if (compact) {
+    auto scale = f.view<float>(prefix + "_scale", 1);
+    if (scale.size() != rows) throw InputError(f.path(), "section '" + prefix + "_scale' needs one entry per edited row");
+    for (std::size_t k = 0; k < rows; ++k) {
+      if (!(std::isfinite(scale[k]) && scale[k] > 0))
+        throw InputError(f.path(), prefix + "_scale of row " + std::to_string(k) + " is not a positive finite number");
+      for (std::uint64_t e = 3 * offset[k]; e < 3 * offset[k + 1]; ++e) value[e] *= scale[k];
+    }
+  }
   for (std::size_t k = 0; k < rows; ++k) {
     if (offset[k + 1] < offset[k]) throw InputError(f.path(), prefix + "_offset decreases at row " + std::to_string(k));
     for (std::uint64_t e = offset[k] + 1; e < offset[k + 1]; ++e)
@@ -50,8 +133,8 @@ SparseRgbRows read_rows(const Container& f, const std::string& prefix, std::size
   for (float v : value)
     if (!std::isfinite(v)) throw InputError(f.path(), prefix + "_value holds a non-finite value");
   r.offset.assign(offset.begin(), offset.end());
-  r.index.assign(index.begin(), index.end());
-  r.value.assign(value.begin(), value.end());
+  r.index = std::move(index);
+  r.value = std::move(value);
   r.error.assign(error.begin(), error.end());
   return r;
 }
@@ -82,8 +165,9 @@ void write_edit_file(const std::string& path, const EditData& e) {
   ContainerWriter w(e.wavelet ? "cedit" : "edit", header);
   w.add("rows", e.rows);
   w.add("pixels", e.pixels);
-  add_rows(w, "d", e.d);
-  add_rows(w, "o", e.o);
+  if (e.half_storage && !e.wavelet) throw std::logic_error("half storage is for cedit rows");
+  add_rows(w, "d", e.d, e.half_storage, e.haar_size);
+  add_rows(w, "o", e.o, e.half_storage, e.haar_size);
   auto vec = [&](const char* name, const std::vector<glm::vec3>& v) {
     if (!v.empty()) w.add(name, flat(v), {v.size(), 3});
   };
@@ -122,6 +206,10 @@ EditData read_edit_file(const Container& f, const std::string& expected_kind) {
   std::size_t limit = e.wavelet ? e.haar_size : e.gather_count;
   e.d = read_rows(f, "d", e.rows.size(), limit);
   e.o = read_rows(f, "o", e.rows.size(), limit);
+  e.half_storage = f.section("d_value").dtype == DType::F16;
+  if (e.half_storage != (f.section("o_value").dtype == DType::F16))
+    throw InputError(f.path(), "d_value and o_value are stored in different precisions");
+  if (e.half_storage && !e.wavelet) throw InputError(f.path(), "a raw edit must store its rows as f32");
   e.view_scale = read_vector(f, "view_scale", e.view_count);
   e.view_offset = read_vector(f, "view_offset", e.view_count);
   e.gather_scale = read_vector(f, "gather_scale", e.gather_count);

@@ -5,7 +5,9 @@
 // compress-edits or interp-keys. Both share this one structure and codec.
 #pragma once
 
+#include <array>
 #include <cstdint>
+#include <span>
 #include <glm/glm.hpp>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -20,13 +22,14 @@ struct SparseRgbRows {
   std::vector<std::uint64_t> offset = {0};
   std::vector<std::uint32_t> index;
   std::vector<float> value;  // 3 per entry
-  std::vector<float> error;  // per row and channel: relative L2 error dropped (cedit), 0 for edit
+  std::vector<float> error;  // per row and channel: relative L2 error dropped and rounded (cedit), 0 for edit
   std::size_t rows() const { return offset.size() - 1; }
   void append_row(const std::vector<std::uint32_t>& idx, const std::vector<float>& rgb, glm::vec3 row_error = {});
 };
 
 struct EditData {
   bool wavelet = false;          // false: kind "edit" (sample domain); true: "cedit"
+  bool half_storage = false;     // cedit rows rounded by round_row_to_storage and stored so (else float)
   std::size_t view_count = 0;    // n of the transport the edit was made for
   std::size_t gather_count = 0;  // m
   std::size_t haar_size = 0;     // M
@@ -42,6 +45,14 @@ struct EditData {
     return rows.empty() && view_scale.empty() && view_offset.empty() && gather_scale.empty() && gather_offset.empty();
   }
 };
+
+// cedit storage (DESIGN §5): each row's values as IEEE half floats times a per-row
+// power-of-two scale (the smallest ≥ its largest |value|, so value/scale is exact and in
+// [−1, 1]), and 16-bit indices when M ≤ 65536: 8 bytes per coefficient instead of 16.
+// Rounds one row's RGB values (3 per entry) to what a cedit stores and returns per channel
+// the squared L2 norm of the change; compress-edits reports it in the row error. Rounding
+// twice changes nothing, so a rounded row is written and read back bit for bit.
+std::array<double, 3> round_row_to_storage(std::span<float> rgb);
 
 void write_edit_file(const std::string& path, const EditData& edit);
 // Reads and checks an "edit" or "cedit" file (expected_kind names which; empty = either).

@@ -1,4 +1,6 @@
 // compress-edits: a raw edit's rows into the gather set's Haar basis, culled → cedit.
+#include <map>
+
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/hash.h"
@@ -18,6 +20,11 @@ int main(int argc, char** argv) {
   app.add_option("--keep", options.keep, "coefficients kept per row of D and of O (0 = all nonzero)")->capture_default_str();
   app.add_option("--max-error", options.max_error, "keep as few as meet this relative L2 error per row (instead of --keep)")
       ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--storage", options.half_storage,
+                 "half: values as half floats times a per-row power-of-two scale and 16-bit indices when M <= 65536 "
+                 "(8 bytes per coefficient, the rounding included in the reported row error); float: 16 bytes, exact")
+      ->transform(CLI::CheckedTransformer(std::map<std::string, bool>{{"half", true}, {"float", false}}))
+      ->default_str("half");
   app.add_option("--error-budget", budget, "exit 4 if any row's relative error exceeds this")->check(CLI::Range(0.0, 1.0));
   return tool.run(argc, argv, [&] {
     Container file = Container::open(input, "edit");
