@@ -2,6 +2,8 @@
 // products and the sweep driver.
 #include "relight/relight.h"
 
+#include <Imath/half.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -517,41 +519,9 @@ std::vector<glm::vec3> sparse_product(const TransportRows& rows, std::span<const
 namespace {
 
 // IEEE binary16 from binary32, rounded to nearest even (subnormals kept, overflow to infinity).
-std::uint16_t float_to_half(float f) {
-  std::uint32_t x;
-  std::memcpy(&x, &f, 4);
-  std::uint32_t sign = (x >> 16) & 0x8000u, abs = x & 0x7fffffffu;
-  if (abs >= 0x7f800000u) return std::uint16_t(sign | 0x7c00u | (abs > 0x7f800000u ? 0x200u : 0u));
-  if (abs >= 0x477ff000u) return std::uint16_t(sign | 0x7c00u);  // rounds beyond 65504
-  if (abs < 0x38800000u) {                                        // a half subnormal (or zero)
-    if (abs < 0x33000000u) return std::uint16_t(sign);             // below half the smallest subnormal
-    std::uint32_t mantissa = (abs & 0x7fffffu) | 0x800000u;
-    int shift = 126 - int(abs >> 23);  // 14 + (113 - exponent)
-    std::uint32_t half = mantissa >> shift, rest = mantissa & ((1u << shift) - 1), mid = 1u << (shift - 1);
-    if (rest > mid || (rest == mid && (half & 1u))) ++half;
-    return std::uint16_t(sign | half);
-  }
-  std::uint32_t half = ((abs >> 13) - (112u << 10)), rest = abs & 0x1fffu;
-  if (rest > 0x1000u || (rest == 0x1000u && (half & 1u))) ++half;  // may carry into the exponent: still correct
-  return std::uint16_t(sign | half);
-}
-
-float half_to_float(std::uint16_t h) {
-  std::uint32_t sign = std::uint32_t(h & 0x8000u) << 16, exponent = (h >> 10) & 0x1fu, mantissa = h & 0x3ffu;
-  std::uint32_t x;
-  if (exponent == 0) {
-    float v = std::ldexp(float(mantissa), -24);
-    std::memcpy(&x, &v, 4);
-    x |= sign;
-  } else if (exponent == 31) {
-    x = sign | 0x7f800000u | (mantissa << 13);
-  } else {
-    x = sign | ((exponent + 112u) << 23) | (mantissa << 13);
-  }
-  float f;
-  std::memcpy(&f, &x, 4);
-  return f;
-}
+// Imath's conversions (round to nearest even), as the cedit storage and inspect use.
+std::uint16_t float_to_half(float f) { return imath_float_to_half(f); }
+float half_to_float(std::uint16_t h) { return imath_half_to_float(h); }
 
 #if defined(__x86_64__) || defined(__i386__)
 // One 8-byte load and one conversion per coefficient: lanes r, g, b and the index's bits as a half, which the
