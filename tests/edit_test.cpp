@@ -243,6 +243,40 @@ TEST(EditStability, TinyAndHugeLightBlackChannelsAndFullMasks) {
   EXPECT_GE(double(ones), 0.95 * double(all.d.value.size()));
 }
 
+// Eq. 5: a matrix edit that is the same for every view sample is a gather vector, and one that is the same for
+// every gather sample a view vector. apply-edit folds them (judged on pairs with T != 0: D on T = 0 is free), so
+// the file holds no rows, and the edited image equals the one of the equivalent vector edit.
+TEST(EditVectors, ConstantColumnsAndRowsBecomeVectors) {
+  ApplyReport columns_report, rows_report;
+  EditData columns = apply_text(one_edit(R"("all")", R"({"objects": ["blue_wall"]})", R"({"type": "scale", "rgb": 2})"),
+                                &columns_report);
+  EditData gather_vector =
+      apply_text(one_edit(R"("all")", R"({"objects": ["blue_wall"]})", R"({"type": "gather_vector", "albedo_scale": 2})"));
+  EXPECT_TRUE(columns.rows.empty());
+  EXPECT_GT(columns_report.constant_columns, 0u);
+  ASSERT_EQ(columns.gather_scale.size(), gather_vector.gather_scale.size());
+  for (std::size_t j = 0; j < columns.gather_scale.size(); ++j)
+    EXPECT_EQ(columns.gather_scale[j], gather_vector.gather_scale[j]) << "gather sample " << j;
+
+  EditData rows = apply_text(one_edit(R"({"objects": ["cone"]})", R"("all")", R"({"type": "scale", "rgb": 3})"),
+                             &rows_report);
+  EditData view_vector =
+      apply_text(one_edit(R"({"objects": ["cone"]})", R"("all")", R"({"type": "view_vector", "scale": 3})"));
+  EXPECT_TRUE(rows.rows.empty());
+  EXPECT_GT(rows_report.constant_rows, 0u);
+  auto folded = edited_image(rows), vector = edited_image(view_vector), unedited = edited_image(EditData{});
+  EXPECT_LT(relative_l2(folded, vector), 1e-6);
+  EXPECT_GT(relative_l2(folded, unedited), 1e-2);  // the edit changes the image: the comparison can fail
+
+  // A soft view selection varies down the columns: nothing folds, the rows stay.
+  ApplyReport soft_report;
+  EditData soft = apply_text(
+      one_edit(R"({"sphere": {"center": [0, 1, 0], "radius": 0.5, "falloff": 0.5}})", R"({"objects": ["blue_wall"]})",
+               R"({"type": "scale", "rgb": 2})"),
+      &soft_report);
+  EXPECT_EQ(soft_report.constant_columns, 0u);
+}
+
 TEST(EditCompression, EditedIndirectWithinOnePercentAtK100) {
   Shot& s = cornell();
   for (const char* name : {"fig2b_hue", "fig2c_falloff", "fig2d_bleeding"}) {

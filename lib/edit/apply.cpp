@@ -2,6 +2,8 @@
 // from an operation on transported light with the tiny-denominator rule, composition.
 #include "edit/apply.h"
 
+#include <tbb/enumerable_thread_specific.h>
+
 #include <algorithm>
 #include <cmath>
 #include <mutex>
@@ -105,7 +107,9 @@ nlohmann::json ApplyReport::to_json() const {
           {"unrepresentable_pairs", unrepresentable_pairs},
           {"unrepresentable_light", unrepresentable_light},
           {"unrepresentable_fraction", requested_light > 0 ? unrepresentable_light / requested_light : 0.0},
-          {"worst_pixels", worst_pixels}};
+          {"worst_pixels", worst_pixels},
+          {"constant_rows_as_view_vectors", constant_rows},
+          {"constant_columns_as_gather_vectors", constant_columns}};
 }
 
 EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyReport& report) {
@@ -182,16 +186,45 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
   for (auto& b : in.b) b_max = std::max({b_max, double(b.x), double(b.y), double(b.z)});
   double b_eps = kRelativeEpsilon * b_max;
 
+  // Constant rows and columns (eq. 5) become vectors. A pair whose transport is 0 may take any D (D∘T = 0), so
+  // constancy is judged over the pairs with T ≠ 0, which only apply-edit sees (the edit file stores only the pairs
+  // an edit changes). Row i folds into s^v_i when every gather sample is computed (some edit selects it), every O
+  // is 0 and every D with T ≠ 0 is one value. Column j folds into s^g_j (and o^g_j) when every view sample is an
+  // edited row and the same holds down the column. The outcome does not depend on the order rows are visited.
+  bool every_column_computed = true;
+  for (std::size_t j = 0; j < m && every_column_computed; ++j) {
+    bool any = false;
+    for (const auto& e : matrix_edits) any = any || e.wg[j] > 0;
+    every_column_computed = any;
+  }
+  bool every_row_edited = rows.size() == n;
+  struct Constancy {  // over the values offered: one value, none yet, or several (or an offset)
+    enum : std::uint8_t { kNone, kOne, kBroken } state = kNone;
+    glm::vec3 value{0.0f};
+    void offer(glm::vec3 v) {
+      if (state == kNone) state = kOne, value = v;
+      else if (state == kOne && v != value) state = kBroken;
+    }
+    void merge(const Constancy& other) {
+      if (other.state == kBroken) state = kBroken;
+      else if (other.state == kOne) offer(other.value);
+    }
+  };
+  tbb::enumerable_thread_specific<std::vector<Constancy>> column_constancy(
+      [&] { return std::vector<Constancy>(every_row_edited ? m : 0); });
+
   struct RowResult {
     std::vector<std::uint32_t> index;
     std::vector<float> d, o;
     std::uint64_t pairs = 0, unrepresentable = 0;
     double lost = 0, requested = 0;
+    Constancy constancy;
   };
   std::vector<RowResult> results(rows.size());
   Progress progress("edited rows", rows.size());
   parallel_chunks(rows.size(), 4, [&](std::size_t r0, std::size_t r1) {
     std::vector<PairInfo> pairs(m);
+    std::vector<Constancy>& columns = column_constancy.local();
     for (std::size_t r = r0; r < r1; ++r) {
       std::size_t i = rows[r];
       const ViewSample& v = in.views.samples[i];
@@ -282,9 +315,18 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
           s = sw * s;
           t = sw * t + ow;
         }
+        glm::dvec3 d = s - 1.0;
+        glm::vec3 stored_d(d), stored_o(o);
+        bool transports = pair.t != glm::dvec3(0.0);
+        if (stored_o != glm::vec3(0.0f)) {
+          res.constancy.state = Constancy::kBroken;
+          if (every_row_edited) columns[j].state = Constancy::kBroken;
+        } else if (transports) {
+          res.constancy.offer(stored_d);
+          if (every_row_edited) columns[j].offer(stored_d);
+        }
         if (!touched) continue;
         ++res.pairs;
-        glm::dvec3 d = s - 1.0;
         if (d == glm::dvec3(0.0) && o == glm::dvec3(0.0)) continue;
         res.index.push_back(std::uint32_t(j));
         for (int c = 0; c < 3; ++c) {
@@ -296,15 +338,56 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
     progress.advance(r1 - r0);
   });
   progress.finish();
+  std::vector<Constancy> columns(every_row_edited ? m : 0);
+  for (const auto& local : column_constancy)
+    for (std::size_t j = 0; j < columns.size(); ++j) columns[j].merge(local[j]);
+  std::vector<std::uint8_t> folded_column(m, 0);
+  for (std::size_t j = 0; j < columns.size(); ++j) {
+    if (columns[j].state != Constancy::kOne || columns[j].value == glm::vec3(0.0f)) continue;
+    if (out.gather_scale.empty()) {
+      out.gather_scale.assign(m, glm::vec3(1.0f));
+      out.gather_offset.assign(m, glm::vec3(0.0f));
+    }
+    // (1+d)·T·(s^g B + o^g) = T·((1+d)s^g B + (1+d)o^g)
+    out.gather_scale[j] *= 1.0f + columns[j].value;
+    out.gather_offset[j] *= 1.0f + columns[j].value;
+    folded_column[j] = 1;
+    ++report.constant_columns;
+  }
+  if (report.constant_columns > 0)
+    for (auto& res : results) {  // a folded column's entries are its value (or sit on T = 0): drop them
+      std::size_t kept = 0;
+      for (std::size_t k = 0; k < res.index.size(); ++k) {
+        if (folded_column[res.index[k]]) continue;
+        res.index[kept] = res.index[k];
+        for (int c = 0; c < 3; ++c) {
+          res.d[3 * kept + std::size_t(c)] = res.d[3 * k + std::size_t(c)];
+          res.o[3 * kept + std::size_t(c)] = res.o[3 * k + std::size_t(c)];
+        }
+        ++kept;
+      }
+      res.index.resize(kept);
+      res.d.resize(3 * kept);
+      res.o.resize(3 * kept);
+    }
   std::vector<std::pair<double, std::uint32_t>> worst;
   for (std::size_t r = 0; r < rows.size(); ++r) {
-    const RowResult& res = results[r];
+    RowResult& res = results[r];
     report.edited_pairs += res.pairs;
     report.unrepresentable_pairs += res.unrepresentable;
     report.unrepresentable_light += res.lost;
     report.requested_light += res.requested;
     if (res.lost > 0) worst.push_back({-res.lost, in.views.samples[rows[r]].pixel});
-    if (res.index.empty()) continue;  // touched, but identity everywhere: not stored
+    if (res.index.empty()) continue;  // touched, but identity everywhere (or folded into columns): not stored
+    if (every_column_computed && report.constant_columns == 0 && res.constancy.state == Constancy::kOne) {
+      if (out.view_scale.empty()) {
+        out.view_scale.assign(n, glm::vec3(1.0f));
+        out.view_offset.assign(n, glm::vec3(0.0f));
+      }
+      out.view_scale[rows[r]] *= 1.0f + res.constancy.value;  // s^v ∘ Σ (1+d) T B' = (s^v (1+d)) ∘ Σ T B'
+      ++report.constant_rows;
+      continue;
+    }
     out.rows.push_back(rows[r]);
     out.pixels.push_back(in.views.samples[rows[r]].pixel);
     out.d.append_row(res.index, res.d);

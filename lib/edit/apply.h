@@ -32,6 +32,8 @@ struct ApplyReport {
   double unrepresentable_light = 0.0;  // Σ over pairs and channels of |wanted − achieved| transported light
   double requested_light = 0.0;        // Σ |wanted − original| over edited pairs and channels
   std::vector<std::uint32_t> worst_pixels;  // pixels with the most unrepresentable light, worst first
+  std::uint64_t constant_rows = 0;     // rows folded into view scales s^v (eq. 5)
+  std::uint64_t constant_columns = 0;  // columns folded into gather scales s^g (eq. 5)
   nlohmann::json to_json() const;
 };
 
