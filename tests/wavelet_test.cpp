@@ -4,7 +4,9 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <iterator>
 #include <numeric>
+#include <string>
 #include <vector>
 
 #include "core/error.h"
@@ -489,4 +491,270 @@ TEST(WaveletCull, SparseDotIsRowTimesVector) {
 TEST(WaveletCull, RejectsBadChannelCounts) {
   EXPECT_THROW(RowCompressor(100, 0), RuntimeError);
   EXPECT_THROW(RowCompressor(100, 4), RuntimeError);
+}
+
+// ---- compress_sparse: the same CulledRow as compress() on the densified row, bit for bit.
+namespace {
+
+struct SparseRow {
+  std::size_t m;
+  int channels;
+  std::vector<std::uint32_t> index;
+  std::vector<float> value;  // channels per entry
+  std::vector<std::vector<double>> dense() const {
+    std::vector<std::vector<double>> rows(static_cast<std::size_t>(channels), std::vector<double>(m, 0.0));
+    for (std::size_t i = 0; i < index.size(); ++i)
+      for (int c = 0; c < channels; ++c) rows[static_cast<std::size_t>(c)][index[i]] = value[i * channels + c];
+    return rows;
+  }
+};
+
+enum class Pattern { kEmpty, kFirst, kLast, kMiddle, kAll, kRuns, kConstantRuns, kScattered1, kScattered10, kHalf };
+const Pattern kPatterns[] = {Pattern::kEmpty,  Pattern::kFirst,        Pattern::kLast,       Pattern::kMiddle,
+                             Pattern::kAll,    Pattern::kRuns,         Pattern::kConstantRuns, Pattern::kScattered1,
+                             Pattern::kScattered10, Pattern::kHalf};
+
+// Values of mixed sign and magnitude, some channels ±0 and some whole entries ±0 (still listed), or all 1. A zero's
+// sign shows in a kept coefficient whose other channels are not 0, so it must come out as the dense transform's.
+SparseRow make_sparse_row(std::size_t m, int channels, Pattern pattern, std::uint64_t seed) {
+  Rng rng(seed, 29);
+  SparseRow row{m, channels, {}, {}};
+  std::vector<bool> on(m, false);
+  auto range = [&](std::size_t a, std::size_t b) {
+    for (std::size_t j = a; j < std::min(b, m); ++j) on[j] = true;
+  };
+  switch (pattern) {
+    case Pattern::kEmpty: break;
+    case Pattern::kFirst: range(0, 1); break;
+    case Pattern::kLast: range(m - 1, m); break;
+    case Pattern::kMiddle: range(m / 2, m / 2 + 1); break;
+    case Pattern::kAll: range(0, m); break;
+    case Pattern::kRuns:
+    case Pattern::kConstantRuns:
+      for (int r = 0; r < 4; ++r) {
+        std::size_t a = rng.next_u32() % m, len = 1 + rng.next_u32() % std::max<std::size_t>(m / 8, 1);
+        range(a, a + len);
+      }
+      break;
+    case Pattern::kScattered1:
+    case Pattern::kScattered10:
+    case Pattern::kHalf: {
+      double p = pattern == Pattern::kScattered1 ? 0.01 : pattern == Pattern::kScattered10 ? 0.1 : 0.5;
+      for (std::size_t j = 0; j < m; ++j) on[j] = rng.next_double() < p;
+      break;
+    }
+  }
+  for (std::size_t j = 0; j < m; ++j) {
+    if (!on[j]) continue;
+    row.index.push_back(static_cast<std::uint32_t>(j));
+    bool zero_entry = pattern != Pattern::kConstantRuns && rng.next_double() < 0.05;
+    for (int c = 0; c < channels; ++c) {
+      float v = 1.0f;
+      if (pattern != Pattern::kConstantRuns) {
+        double u = rng.next_double();
+        v = zero_entry || u < 0.15 ? (rng.next_u32() % 2 ? -0.0f : 0.0f)
+                                   : float((u - 0.6) * std::exp2(double(rng.next_u32() % 16) - 8.0));
+      }
+      row.value.push_back(v);
+    }
+  }
+  return row;
+}
+
+std::uint32_t bits(float x) { return std::bit_cast<std::uint32_t>(x); }
+
+// Everything compress() reports, compared exactly (floats by their bits; a kept value is never a zero).
+void expect_same_row(const CulledRow& expected, const CulledRow& actual, const std::string& what) {
+  ASSERT_EQ(expected.index, actual.index) << what;
+  ASSERT_EQ(expected.value.size(), actual.value.size()) << what;
+  for (std::size_t i = 0; i < expected.value.size(); ++i)
+    ASSERT_EQ(bits(expected.value[i]), bits(actual.value[i])) << what << " value " << i;
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_EQ(expected.total_energy[c], actual.total_energy[c]) << what << " channel " << c;
+    EXPECT_EQ(expected.kept_energy[c], actual.kept_energy[c]) << what << " channel " << c;
+    EXPECT_EQ(expected.relative_error[c], actual.relative_error[c]) << what << " channel " << c;
+    EXPECT_EQ(expected.stored_error[c], actual.stored_error[c]) << what << " channel " << c;
+  }
+}
+
+std::vector<CullOptions> sparse_test_modes() {
+  std::vector<CullOptions> modes;
+  for (std::size_t keep : {std::size_t{1}, std::size_t{5}, std::size_t{100}, std::size_t{0}, std::size_t{1} << 20}) {
+    CullOptions o;
+    o.keep = keep;
+    modes.push_back(o);
+    o.method = CullMethod::kNthElement;
+    modes.push_back(o);
+  }
+  for (double max_error : {0.0, 1e-4, 0.01, 0.1, 0.5, 1.0}) {
+    CullOptions o;
+    o.max_error = max_error;
+    modes.push_back(o);
+  }
+  return modes;
+}
+
+std::string describe(std::size_t m, int channels, int pattern, const CullOptions& o, const char* path) {
+  return "m=" + std::to_string(m) + " C=" + std::to_string(channels) + " pattern=" + std::to_string(pattern) +
+         " keep=" + std::to_string(o.keep) + " max_error=" + std::to_string(o.max_error) +
+         (o.method == CullMethod::kNthElement ? " nth" : "") + " path=" + path;
+}
+
+}  // namespace
+
+TEST(WaveletSparse, SameRowAsDenseForEveryPatternSizeAndMode) {
+  // Primes, powers of two and one more or less: tiles of 2048 full, partly padding and all padding; m = 1, 2.
+  const std::size_t sizes[] = {1, 2, 3, 5, 7, 13, 16, 17, 64, 1000, 2047, 2048, 2049, 4099, 5000, 65521, 65536};
+  const std::vector<CullOptions> modes = sparse_test_modes();
+  std::size_t rows_checked = 0, kept_total = 0;
+  for (std::size_t m : sizes) {
+    for (int channels : {1, 2, 3}) {
+      if (m > 5000 && channels == 2) continue;  // keep the test quick; 1 and 3 cover the large sizes
+      RowCompressor dense(m, channels), sparse(m, channels);
+      for (Pattern pattern : kPatterns) {
+        SparseRow row = make_sparse_row(m, channels, pattern, 7919 * m + 31 * std::uint64_t(pattern) + channels);
+        std::vector<std::vector<double>> rows = row.dense();
+        std::vector<const double*> pointers;
+        for (const auto& r : rows) pointers.push_back(r.data());
+        for (const CullOptions& options : modes) {
+          CulledRow expected, actual;
+          dense.compress(pointers.data(), options, expected);
+          kept_total += expected.index.size();
+          for (SparsePath path : {SparsePath::kSparse, SparsePath::kDense, SparsePath::kAuto}) {
+            sparse.compress_sparse(row.index, row.value, options, actual, path);
+            const char* name = path == SparsePath::kSparse ? "sparse" : path == SparsePath::kDense ? "dense" : "auto";
+            expect_same_row(expected, actual, describe(m, channels, int(pattern), options, name));
+            if (HasFatalFailure()) return;
+          }
+          ++rows_checked;
+        }
+      }
+    }
+  }
+  EXPECT_GT(rows_checked, 1000u);
+  EXPECT_GT(kept_total, 100000u);  // the comparisons were not all of empty rows
+}
+
+TEST(WaveletSparse, KnownCoefficientsOfOneEntryAndOfARun) {
+  // One entry x at column j of m = 8 (M = 8): coefficient 0 is x/√8, and the detail of each level over j is
+  // ±x/√w; a sparse transform that skipped a level or a sign would fail here.
+  const std::size_t m = 8;
+  RowCompressor compressor(m, 1);
+  CulledRow row;
+  CullOptions all;
+  all.keep = 0;
+  std::uint32_t j = 5;
+  float x = 3.0f;
+  compressor.compress_sparse(std::vector<std::uint32_t>{j}, std::vector<float>{x}, all, row, SparsePath::kSparse);
+  // Index 0: sum/√8; 1: (left − right)/√8, j in the right half; 3: [4, 8) → j in the left quarter [4, 6);
+  // 6: the pair [4, 6) → j = 5 is the right one.
+  ASSERT_EQ(row.index, (std::vector<std::uint32_t>{0, 1, 3, 6}));
+  EXPECT_NEAR(row.value[0], x / std::sqrt(8.0), 1e-6);
+  EXPECT_NEAR(row.value[1], -x / std::sqrt(8.0), 1e-6);
+  EXPECT_NEAR(row.value[2], x / std::sqrt(4.0), 1e-6);
+  EXPECT_NEAR(row.value[3], -x / std::sqrt(2.0), 1e-6);
+  EXPECT_EQ(row.relative_error[0], 0.0);
+  EXPECT_NEAR(row.total_energy[0], 9.0, 1e-12);
+
+  // A constant run over a whole dyadic block [8, 16) of m = 32: coefficient 0, the top detail and the one of the
+  // block's parent only.
+  RowCompressor run(32, 1);
+  std::vector<std::uint32_t> index;
+  for (std::uint32_t i = 8; i < 16; ++i) index.push_back(i);
+  run.compress_sparse(index, std::vector<float>(8, 1.0f), all, row, SparsePath::kSparse);
+  EXPECT_EQ(row.index, (std::vector<std::uint32_t>{0, 1, 2}));
+}
+
+TEST(WaveletSparse, SignsOfZerosAreTheDenseTransforms) {
+  // −0 next to an absent (+0) sample: (−0 + 0)·r = +0 but (−0 − 0)·r = −0; and m odd, where the dense transform
+  // takes the lone last sample as x·r (an average of −0 stays −0). Channel 1 keeps the coefficients nonzero.
+  for (std::size_t m : {std::size_t{3}, std::size_t{5}, std::size_t{6}, std::size_t{2049}}) {
+    for (std::uint32_t j : {std::uint32_t(m - 1), std::uint32_t(m - 2), std::uint32_t(0)}) {
+      SparseRow row{m, 2, {j}, {-0.0f, 1.5f}};
+      std::vector<std::vector<double>> rows = row.dense();
+      const double* pointers[] = {rows[0].data(), rows[1].data()};
+      RowCompressor compressor(m, 2);
+      CullOptions all;
+      all.keep = 0;
+      CulledRow expected, actual;
+      compressor.compress(pointers, all, expected);
+      compressor.compress_sparse(row.index, row.value, all, actual, SparsePath::kSparse);
+      ASSERT_FALSE(expected.index.empty());
+      expect_same_row(expected, actual, "m=" + std::to_string(m) + " j=" + std::to_string(j));
+    }
+  }
+}
+
+TEST(WaveletSparse, RowsOfZerosGiveTheDenseResult) {
+  // Entries that are all +0 are absent ones; −0 entries are not (and still give no coefficient to keep).
+  for (float zero : {0.0f, -0.0f}) {
+    for (std::size_t m : {std::size_t{1}, std::size_t{7}, std::size_t{4096}}) {
+      SparseRow row{m, 3, {}, {}};
+      for (std::uint32_t j = 0; j < m; j += 2) {
+        row.index.push_back(j);
+        for (int c = 0; c < 3; ++c) row.value.push_back(zero);
+      }
+      std::vector<std::vector<double>> rows = row.dense();
+      const double* pointers[] = {rows[0].data(), rows[1].data(), rows[2].data()};
+      RowCompressor compressor(m, 3);
+      for (const CullOptions& options : sparse_test_modes()) {
+        CulledRow expected, actual;
+        compressor.compress(pointers, options, expected);
+        compressor.compress_sparse(row.index, row.value, options, actual, SparsePath::kSparse);
+        EXPECT_TRUE(actual.index.empty());
+        expect_same_row(expected, actual, "zero rows, m=" + std::to_string(m));
+      }
+    }
+  }
+}
+
+TEST(WaveletSparse, ReusedCompressorAndMixedPathsGiveTheSameBytes) {
+  const std::size_t m = 5000;
+  RowCompressor reused(m, 3);
+  CullOptions options;
+  options.keep = 50;
+  std::vector<CulledRow> first;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int r = 0; r < 12; ++r) {
+      Pattern pattern = kPatterns[std::size_t(r) % std::size(kPatterns)];
+      SparseRow row = make_sparse_row(m, 3, pattern, 1234 + std::uint64_t(r));
+      // Alternate the paths, and the modes, so every buffer is left in some other use's state.
+      SparsePath path = (r + pass) % 2 ? SparsePath::kSparse : SparsePath::kDense;
+      CullOptions o = options;
+      if (r % 3 == 2) o.max_error = 0.02;
+      CulledRow out;
+      reused.compress_sparse(row.index, row.value, o, out, path);
+      if (pass == 0) {
+        first.push_back(out);
+      } else {
+        expect_same_row(first[std::size_t(r)], out, "row " + std::to_string(r));
+      }
+    }
+  }
+}
+
+TEST(WaveletSparse, RejectsBadInput) {
+  RowCompressor compressor(100, 3);
+  CulledRow out;
+  CullOptions options;
+  std::vector<float> two(6, 1.0f);
+  EXPECT_THROW(compressor.compress_sparse(std::vector<std::uint32_t>{5, 5}, two, options, out), RuntimeError);
+  EXPECT_THROW(compressor.compress_sparse(std::vector<std::uint32_t>{6, 5}, two, options, out), RuntimeError);
+  EXPECT_THROW(compressor.compress_sparse(std::vector<std::uint32_t>{5, 100}, two, options, out), RuntimeError);
+  EXPECT_THROW(compressor.compress_sparse(std::vector<std::uint32_t>{5}, two, options, out), RuntimeError);
+  for (SparsePath path : {SparsePath::kSparse, SparsePath::kDense}) {
+    std::vector<float> bad = {1.0f, std::nanf(""), 0.0f, 2.0f, 3.0f, 4.0f};
+    EXPECT_THROW(compressor.compress_sparse(std::vector<std::uint32_t>{5, 6}, bad, options, out, path),
+                 RuntimeError);
+    bad[1] = INFINITY;
+    EXPECT_THROW(compressor.compress_sparse(std::vector<std::uint32_t>{5, 6}, bad, options, out, path),
+                 RuntimeError);
+  }
+  // After a throw the compressor still gives the right answer (the dense path's buffer was cleared).
+  SparseRow row = make_sparse_row(100, 3, Pattern::kRuns, 5);
+  CulledRow expected, actual;
+  RowCompressor fresh(100, 3);
+  fresh.compress_sparse(row.index, row.value, options, expected, SparsePath::kSparse);
+  compressor.compress_sparse(row.index, row.value, options, actual, SparsePath::kDense);
+  expect_same_row(expected, actual, "after a throw");
 }

@@ -59,6 +59,53 @@ void analyze_rest(double* a, double* b, std::size_t n, double* out) {
   out[0] = a[0];
 }
 
+// One analysis level over sparse nodes: n nodes at ascending positions pos with C values each (val[i·C + c]) to their
+// parents, in place (a parent is written no later than its first child is read). An absent node is the dense
+// transform's +0 (every absent subtree averages to +0), and the dense operations are done on it literally, so that
+// even the signs of zeros match: (a + 0)·r and (a − 0)·r, (0 + b)·r and (0 − b)·r. The one exception is the dense
+// forward_tile's last odd sample, the sample at `lone` (if m is odd), whose average and detail it takes as a·r:
+// pass its position in the first level of its tile, else a value no node has. detail(q, d) receives each parent's
+// C details in ascending q. Returns the parent count.
+template <int C, class Detail>
+std::size_t analyze_sparse_level(std::uint32_t* pos, double* val, std::size_t n, std::uint32_t lone,
+                                 const Detail& detail) {
+  std::size_t out = 0;
+  for (std::size_t i = 0; i < n; ++out) {
+    std::uint32_t p = pos[i];
+    double average[C], difference[C];
+    if ((p & 1) == 0 && i + 1 < n && pos[i + 1] == p + 1) {
+      for (int c = 0; c < C; ++c) {
+        double a = val[i * C + c], b = val[(i + 1) * C + c];
+        average[c] = (a + b) * kInvSqrt2;
+        difference[c] = (a - b) * kInvSqrt2;
+      }
+      i += 2;
+    } else if ((p & 1) == 0) {
+      if (p == lone) {
+        for (int c = 0; c < C; ++c) average[c] = difference[c] = val[i * C + c] * kInvSqrt2;
+      } else {
+        for (int c = 0; c < C; ++c) {
+          double a = val[i * C + c];
+          average[c] = (a + 0.0) * kInvSqrt2;
+          difference[c] = (a - 0.0) * kInvSqrt2;
+        }
+      }
+      ++i;
+    } else {
+      for (int c = 0; c < C; ++c) {
+        double b = val[i * C + c];
+        average[c] = (0.0 + b) * kInvSqrt2;
+        difference[c] = (0.0 - b) * kInvSqrt2;
+      }
+      ++i;
+    }
+    pos[out] = p >> 1;
+    for (int c = 0; c < C; ++c) val[out * C + c] = average[c];
+    detail(p >> 1, difference);
+  }
+  return out;
+}
+
 // One synthesis level: half averages and half details to 2·half outputs.
 void synthesize_level(const double* __restrict average, const double* __restrict detail, std::size_t half,
                       double* __restrict out) {
@@ -88,11 +135,11 @@ double* synthesize_to_last(const double* coefficients, std::size_t size, double*
 // streaming the row's averages through L2/L3 again.
 constexpr std::size_t kTile = 2048;
 
-// Columns [begin, begin + tile) of a zero-padded row of `size` columns (m real samples) through log2(tile) levels:
-// the details go to their final places in out, the tile's average is returned. scratch holds >= tile doubles.
-double forward_tile(const double* samples, std::size_t m, std::size_t size, std::size_t begin, std::size_t tile,
-                    double* out, double* scratch) {
-  std::size_t valid = m > begin ? std::min(m - begin, tile) : 0;
+// Columns [begin, begin + tile) of a zero-padded row of `size` columns through log2(tile) levels, the first `valid`
+// of them real samples (at tile_samples[0, valid)): the details go to their final places in out, the tile's average
+// is returned. scratch holds >= tile doubles.
+double forward_tile_samples(const double* tile_samples, std::size_t valid, std::size_t size, std::size_t begin,
+                            std::size_t tile, double* out, double* scratch) {
   std::size_t half = tile / 2;
   double* detail = out + size / 2 + begin / 2;
   if (valid == 0) {  // all padding
@@ -100,20 +147,20 @@ double forward_tile(const double* samples, std::size_t m, std::size_t size, std:
       std::fill(out + offset + position, out + offset + position + n, 0.0);
     return 0.0;
   }
-  if (tile == 1) return samples[begin];
+  if (tile == 1) return tile_samples[0];
   double* a = scratch;
   double* b = scratch + half;
   std::size_t n, offset, position;  // n averages in a, whose n/2 details go to out + offset + position
   if (valid == tile && tile >= 4) {
-    analyze_two_levels(samples + begin, tile / 4, a, detail, out + size / 4 + begin / 4);
+    analyze_two_levels(tile_samples, tile / 4, a, detail, out + size / 4 + begin / 4);
     n = tile / 4;
     offset = size / 8;
     position = begin / 8;
   } else {
     std::size_t pairs = valid / 2, i = pairs;
-    analyze_level(samples + begin, pairs, a, detail);
+    analyze_level(tile_samples, pairs, a, detail);
     if (valid % 2) {  // the last sample pairs with a zero column
-      a[i] = detail[i] = samples[begin + valid - 1] * kInvSqrt2;
+      a[i] = detail[i] = tile_samples[valid - 1] * kInvSqrt2;
       ++i;
     }
     std::fill(a + i, a + half, 0.0);
@@ -131,6 +178,13 @@ double forward_tile(const double* samples, std::size_t m, std::size_t size, std:
     std::swap(a, b);
   }
   return a[0];
+}
+
+// The same for a row of m samples.
+double forward_tile(const double* samples, std::size_t m, std::size_t size, std::size_t begin, std::size_t tile,
+                    double* out, double* scratch) {
+  std::size_t valid = m > begin ? std::min(m - begin, tile) : 0;
+  return forward_tile_samples(valid ? samples + begin : samples, valid, size, begin, tile, out, scratch);
 }
 
 // The per-tile energy pass in two-double GCC/Clang vector extensions (SSE2, which is all the build may assume, or
@@ -188,6 +242,19 @@ double sum_squares_unmasked(const double* x, const std::uint8_t* mask, std::size
   for (int j = 0; k < n; ++k, ++j) {
     double v = mask[k] ? 0.0 : x[k];
     lane[j] += v * v;
+  }
+  return ((lane[0] + lane[1]) + (lane[2] + lane[3])) + ((lane[4] + lane[5]) + (lane[6] + lane[7]));
+}
+
+// The same sum over the n coefficients at ascending indices index[0, n) (every other one is 0, and adds nothing):
+// each in the lane of its index, so bit-identical to sum_squares_unmasked over the dense row.
+double sum_squares_unmasked_sparse(const double* x, const std::uint32_t* index, const std::uint8_t* mask,
+                                   std::size_t n) {
+  double lane[8] = {};
+  for (std::size_t p = 0; p < n; ++p) {
+    std::uint32_t k = index[p];
+    double v = mask[k] ? 0.0 : x[k];
+    lane[k % 8] += v * v;
   }
   return ((lane[0] + lane[1]) + (lane[2] + lane[3])) + ((lane[4] + lane[5]) + (lane[6] + lane[7]));
 }
@@ -280,6 +347,9 @@ RowCompressor::RowCompressor(std::size_t m, int channels) : m_(m), size_(haar_si
   scratch_.resize(std::max(size_, tile + 4 * tiles));  // see transform()
   block_max_.resize(size_ / kBlock);
   kept_mask_.assign(size_, 0);
+  node_pos_.resize(tile);
+  node_value_.resize(tile * static_cast<std::size_t>(channels));
+  tile_samples_.assign(tile * static_cast<std::size_t>(channels), 0.0);
 }
 
 void RowCompressor::compress(const double* const* rows, const CullOptions& options, CulledRow& out) {
@@ -295,12 +365,63 @@ void RowCompressor::compress(const double* const* rows, const CullOptions& optio
     case 2: total = transform<2>(rows, stream_keep); break;
     default: total = transform<3>(rows, stream_keep); break;
   }
+  view_ = {size_, false};
+  select_and_emit(options, streaming, total, out);
+}
+
+void RowCompressor::compress_sparse(std::span<const std::uint32_t> index, std::span<const float> value,
+                                    const CullOptions& options, CulledRow& out, SparsePath path) {
+  require(!std::isnan(options.max_error), "compress: max_error is NaN");
+  std::size_t nnz = index.size(), channels = static_cast<std::size_t>(channels_);
+  require(value.size() == nnz * channels, "compress_sparse: value count is not index count × channels");
+  bool descends = false;  // one branch-free pass
+  for (std::size_t i = 1; i < nnz; ++i) descends |= index[i] <= index[i - 1];
+  require(!descends && (nnz == 0 || index[nnz - 1] < m_),
+          "compress_sparse: indices must ascend strictly and be below m");
+  if (path == SparsePath::kAuto)
+    path = double(nnz) < kSparseCrossover * double(size_) ? SparsePath::kSparse : SparsePath::kDense;
+  if (path == SparsePath::kDense) {
+    // dense_rows_ is all 0 between uses: only the entries are written, and cleared again afterwards.
+    if (dense_rows_.size() < channels * m_) dense_rows_.assign(channels * m_, 0.0);
+    const double* rows[3];
+    auto scatter = [&](bool clear) {
+      for (std::size_t c = 0; c < channels; ++c) {
+        double* row = dense_rows_.data() + c * m_;
+        for (std::size_t i = 0; i < nnz; ++i) row[index[i]] = clear ? 0.0 : double(value[i * channels + c]);
+        rows[c] = row;
+      }
+    };
+    scatter(false);
+    try {
+      compress(rows, options, out);
+    } catch (...) {
+      scatter(true);
+      throw;
+    }
+    scatter(true);
+    return;
+  }
+  kept_.clear();
+  entries_.clear();
+  std::array<double, 3> total{};
+  switch (channels_) {
+    case 1: total = transform_sparse<1>(index.data(), value.data(), nnz); break;
+    case 2: total = transform_sparse<2>(index.data(), value.data(), nnz); break;
+    default: total = transform_sparse<3>(index.data(), value.data(), nnz); break;
+  }
+  select_and_emit(options, false, total, out);
+}
+
+// Checks the energies, selects from view_ (unless the dense transform streamed the top K already) and emits.
+void RowCompressor::select_and_emit(const CullOptions& options, bool streamed, const std::array<double, 3>& total,
+                                    CulledRow& out) {
   for (int c = 0; c < channels_; ++c)
     if (!std::isfinite(total[c]))
       throw RuntimeError("", "compress: channel " + std::to_string(c) +
                                  " has non-finite energy (NaN or Inf values, or magnitudes beyond ~1e150)");
 
   if (options.max_error >= 0) {
+    build_support();
     // The report takes the selection's own sums of the dropped energy, so it meets the bound the selection checked.
     std::array<double, 3> dropped{};
     switch (channels_) {
@@ -312,15 +433,195 @@ void RowCompressor::compress(const double* const* rows, const CullOptions& optio
     emit(total, &dropped, out);
     return;
   }
-  if (streaming) {
+  if (streamed) {
     for (const Entry& entry : entries_) kept_.push_back(entry.index);
   } else if (options.keep == 0 || options.keep >= size_) {
+    build_support();
     select_all_nonzero();
+  } else if (view_.sparse && options.method == CullMethod::kStreaming) {
+    switch (channels_) {
+      case 1: select_top_sparse<1>(options.keep); break;
+      case 2: select_top_sparse<2>(options.keep); break;
+      default: select_top_sparse<3>(options.keep); break;
+    }
   } else {
+    build_support();
     select_top_nth_element(options.keep);
   }
   sort_kept();
   emit(total, nullptr, out);
+}
+
+// The sparse twin of transform(): the same coefficients, into the same places of coefficients_, and the same
+// energy sums, from the entries only. Tile by tile like transform(): a tile with many entries is densified and goes
+// through forward_tile and block_energies themselves; one with few through analyze_sparse_level, which writes only
+// the coefficients its entries reach (the others are 0 in the dense transform: never kept, and adding nothing).
+// transform() sums a tile's levels of >= kBlock details per tile in eight lanes per channel (coefficient k in lane
+// k mod 8, in the order tile, level fine to coarse, k), its smaller levels in one tail sum in that order, then
+// coefficients [0, tiles) in ascending order; the sparse tiles add to the same sums in the same order. The
+// coefficients written are recorded as segments (ordered_, see Segment), and the view made sparse.
+template <int C>
+std::array<double, 3> RowCompressor::transform_sparse(const std::uint32_t* index, const float* value,
+                                                      std::size_t nnz) {
+  constexpr std::uint32_t kNone = ~std::uint32_t{0};  // no node's position (positions are below 2^31)
+  const std::size_t tile = std::min(size_, kTile), tiles = size_ / tile;
+  const int tile_levels = std::countr_zero(tile), levels = std::countr_zero(size_);
+  const std::size_t dense_tile = std::max<std::size_t>(1, std::size_t(kDenseTileFraction * double(tile)));
+  double* co[3] = {coefficients(0), coefficients(C > 1 ? 1 : 0), coefficients(C > 2 ? 2 : 0)};
+  const double* cco[3] = {co[0], co[1], co[2]};
+  Double2 lanes[3][4] = {};  // as in transform(): coefficient k in lanes[c][(k % 8) / 2][k % 2]
+  double tail[3] = {};
+  std::size_t raw = 0, count = 0;  // sparse_index_ entries; coefficients in all segments
+  segments_.clear();
+  auto reserve = [&](std::size_t more) {
+    if (raw + more > sparse_index_.size()) sparse_index_.resize(std::max(2 * sparse_index_.size(), raw + more));
+  };
+  auto add_segment = [&](std::size_t bucket, bool range, std::size_t begin, std::size_t end) {
+    if (end == begin) return;
+    segments_.push_back({static_cast<std::uint32_t>(bucket), range, begin, end});
+    count += end - begin;
+  };
+  tile_pos_.clear();
+  tile_value_.clear();
+  std::uint32_t* pos = node_pos_.data();
+  double* val = node_value_.data();
+  for (std::size_t i = 0; i < nnz;) {
+    // The tile's entries, and the work a sparse transform of them would take: an entry `gap` columns after the
+    // previous nonzero one is alone for about log2(gap) levels. Entries whose values are all +0 are absent ones.
+    std::size_t t = index[i] / tile, begin = t * tile, end = i, nodes = 0;
+    for (std::uint32_t previous = std::uint32_t(begin) - 1; end < nnz && index[end] < begin + tile; ++end) {
+      std::uint32_t bits = 0;
+      for (int c = 0; c < C; ++c) bits |= std::bit_cast<std::uint32_t>(value[end * C + c]);
+      std::uint32_t gap = index[end] - previous;
+      nodes += bits ? 1 + std::bit_width(gap - 1) : 0;
+      previous = bits ? index[end] : previous;
+    }
+    if (nodes == 0) {
+      i = end;
+      continue;
+    }
+    std::size_t n = tile / 2, offset = size_ / 2, position = begin / 2;  // as in transform()
+    double average[3];
+    if (nodes >= dense_tile) {
+      // tile_samples_ is all 0 between uses: the entries are scattered in, and their span cleared again.
+      std::size_t valid = std::min(m_ - begin, tile), lo = index[i] - begin, hi = index[end - 1] - begin + 1;
+      double* samples = tile_samples_.data();
+      for (std::size_t e = i; e < end; ++e)
+        for (int c = 0; c < C; ++c) samples[std::size_t(c) * tile + index[e] - begin] = double(value[e * C + c]);
+      for (int c = 0; c < C; ++c) {
+        average[c] = forward_tile_samples(samples + std::size_t(c) * tile, valid, size_, begin, tile, co[c],
+                                          scratch_.data());
+        std::fill(samples + std::size_t(c) * tile + lo, samples + std::size_t(c) * tile + hi, 0.0);
+      }
+      for (int j = 0; j < tile_levels; ++j, n /= 2, offset /= 2, position /= 2) {
+        std::size_t a = offset + position;
+        if (n >= kBlock) {
+          block_energies<C>(cco, a, n, lanes, block_max_.data());
+        } else {
+          for (int c = 0; c < C; ++c)
+            for (std::size_t k = a; k < a + n; ++k) tail[c] += co[c][k] * co[c][k];
+        }
+        add_segment(static_cast<std::size_t>(levels - j), true, a, a + n);
+      }
+    } else {
+      std::size_t live = 0;  // nodes of the current level
+      for (std::size_t e = i; e < end; ++e) {
+        std::uint32_t bits = 0;
+        for (int c = 0; c < C; ++c) bits |= std::bit_cast<std::uint32_t>(value[e * C + c]);
+        if (bits == 0) continue;
+        pos[live] = static_cast<std::uint32_t>(index[e] - begin);
+        for (int c = 0; c < C; ++c) val[live * C + c] = static_cast<double>(value[e * C + c]);
+        ++live;
+      }
+      // forward_tile's lone last sample: m − 1 when m is odd, in the first level (its tile is then partly padding).
+      std::uint32_t lone = m_ % 2 && m_ - 1 >= begin && m_ - 1 < begin + tile ? std::uint32_t(m_ - 1 - begin) : kNone;
+      for (int j = 0; j < tile_levels; ++j, n /= 2, offset /= 2, position /= 2, lone = kNone) {
+        reserve(live);
+        std::size_t base = offset + position, first = raw;
+        if (n >= kBlock) {
+          live = analyze_sparse_level<C>(pos, val, live, lone, [&](std::uint32_t q, const double* x) {
+            std::size_t k = base + q;
+            sparse_index_[raw++] = static_cast<std::uint32_t>(k);
+            for (int c = 0; c < C; ++c) {
+              co[c][k] = x[c];
+              lanes[c][(k % 8) / 2][k % 2] += x[c] * x[c];
+            }
+          });
+        } else {
+          live = analyze_sparse_level<C>(pos, val, live, lone, [&](std::uint32_t q, const double* x) {
+            std::size_t k = base + q;
+            sparse_index_[raw++] = static_cast<std::uint32_t>(k);
+            for (int c = 0; c < C; ++c) {
+              co[c][k] = x[c];
+              tail[c] += x[c] * x[c];
+            }
+          });
+        }
+        add_segment(static_cast<std::size_t>(levels - j), false, first, raw);
+      }
+      for (int c = 0; c < C; ++c) average[c] = val[c];  // live == 1, at position 0: the tile's average
+    }
+    tile_pos_.push_back(static_cast<std::uint32_t>(t));
+    for (int c = 0; c < C; ++c) tile_value_.push_back(average[c]);
+    i = end;
+  }
+  // The levels over the tile averages (analyze_rest), then coefficient 0; and transform()'s add_tail(0, tiles),
+  // in ascending index: these segments come first in ordered_.
+  std::size_t n = tile_pos_.size();
+  for (std::size_t half = tiles / 2, bucket = static_cast<std::size_t>(levels - tile_levels); half >= 1 && n > 0;
+       half /= 2, --bucket) {
+    reserve(n);
+    std::size_t first = raw;
+    n = analyze_sparse_level<C>(tile_pos_.data(), tile_value_.data(), n, kNone, [&](std::uint32_t q, const double* x) {
+      sparse_index_[raw++] = static_cast<std::uint32_t>(half + q);
+      for (int c = 0; c < C; ++c) co[c][half + q] = x[c];
+    });
+    add_segment(bucket, false, first, raw);
+  }
+  if (n > 0) {
+    reserve(1);
+    sparse_index_[raw++] = 0;
+    for (int c = 0; c < C; ++c) co[c][0] = tile_value_[c];
+    add_segment(0, false, raw - 1, raw);
+  }
+
+  // Segments in ascending index: by bucket (a stable counting sort), each bucket's in the order they were made.
+  bucket_start_.assign(static_cast<std::size_t>(levels) + 2, 0);
+  for (const Segment& segment : segments_) ++bucket_start_[segment.bucket + 1];
+  for (std::size_t l = 1; l < bucket_start_.size(); ++l) bucket_start_[l] += bucket_start_[l - 1];
+  ordered_.resize(segments_.size());
+  for (const Segment& segment : segments_) ordered_[bucket_start_[segment.bucket]++] = segment;
+  view_ = {count, true};
+  support_built_ = false;
+
+  for (const Segment& segment : ordered_) {  // the coefficients below `tiles`: lists from the rest levels
+    if (segment.bucket > static_cast<std::size_t>(levels - tile_levels)) break;
+    for (std::size_t r = segment.begin; r < segment.end; ++r)
+      for (int c = 0; c < C; ++c) tail[c] += co[c][sparse_index_[r]] * co[c][sparse_index_[r]];
+  }
+  std::array<double, 3> total{};
+  for (int c = 0; c < C; ++c) {  // as transform() combines them
+    Double2 sum = (lanes[c][0] + lanes[c][1]) + (lanes[c][2] + lanes[c][3]);
+    total[c] = (sum[0] + sum[1]) + tail[c];
+  }
+  return total;
+}
+
+// The sparse view's indices in ascending order (support_), from ordered_, when a selection needs them one by one.
+void RowCompressor::build_support() {
+  if (!view_.sparse || support_built_) return;
+  if (support_.size() < view_.n) support_.resize(view_.n);
+  std::size_t p = 0;
+  for (const Segment& segment : ordered_) {
+    if (segment.range) {
+      for (std::size_t k = segment.begin; k < segment.end; ++k) support_[p++] = static_cast<std::uint32_t>(k);
+    } else {
+      std::memcpy(support_.data() + p, sparse_index_.data() + segment.begin,
+                  (segment.end - segment.begin) * sizeof(std::uint32_t));
+      p += segment.end - segment.begin;
+    }
+  }
+  support_built_ = true;
 }
 
 // The forward transform of every channel, tile by tile (see forward_tile), returning each channel's energy. While a
@@ -384,7 +685,7 @@ std::array<double, 3> RowCompressor::transform(const double* const* rows, std::s
 // total order (ties by index), so the set kept is exactly the top `keep` whatever the cuts. finish_offers() makes
 // the last cut.
 template <int C>
-void RowCompressor::offer(std::size_t k, std::size_t keep, Entry& bar) {
+inline __attribute__((always_inline)) void RowCompressor::offer(std::size_t k, std::size_t keep, Entry& bar) {
   double e = coefficients(0)[k] * coefficients(0)[k];
   if constexpr (C > 1) e += coefficients(1)[k] * coefficients(1)[k];
   if constexpr (C > 2) e += coefficients(2)[k] * coefficients(2)[k];
@@ -403,16 +704,44 @@ RowCompressor::Entry RowCompressor::cut_offers(std::size_t keep) {
 }
 
 void RowCompressor::select_all_nonzero() {
-  for (std::uint32_t k = 0; k < size_; ++k) {
+  for (std::size_t p = 0; p < view_.n; ++p) {
+    std::uint32_t k = column(p);
     bool nonzero = false;
     for (int c = 0; c < channels_; ++c) nonzero = nonzero || coefficients(c)[k] * coefficients(c)[k] > 0;
     if (nonzero) kept_.push_back(k);
   }
 }
 
+// offer()'s buffered top K for the sparse path (the dense one streams inside transform()), over the segments in
+// ascending index like the dense one: coarse first, so the bar rises early, and the blocks of a dense tile's levels
+// whose largest energy (block_max_, from block_energies) cannot beat the bar are skipped.
+template <int C>
+void RowCompressor::select_top_sparse(std::size_t keep) {
+  entries_.clear();
+  Entry bar{0.0, 0};
+  auto offer_range = [&](std::size_t a, std::size_t b) {
+    for (std::size_t k = a; k < b; ++k) offer<C>(k, keep, bar);
+  };
+  for (const Segment& segment : ordered_) {
+    if (!segment.range) {
+      for (std::size_t r = segment.begin; r < segment.end; ++r) offer<C>(sparse_index_[r], keep, bar);
+    } else if (segment.end - segment.begin < kBlock) {
+      offer_range(segment.begin, segment.end);
+    } else {  // whole blocks: a dense tile's level of >= kBlock details
+      for (std::size_t b = segment.begin / kBlock; b < segment.end / kBlock; ++b) {
+        if (block_max_[b] < bar.key || block_max_[b] == 0) continue;
+        offer_range(b * kBlock, (b + 1) * kBlock);
+      }
+    }
+  }
+  if (entries_.size() > keep) cut_offers(keep);
+  for (const Entry& entry : entries_) kept_.push_back(entry.index);
+}
+
 void RowCompressor::select_top_nth_element(std::size_t keep) {
   entries_.clear();
-  for (std::uint32_t k = 0; k < size_; ++k) {
+  for (std::size_t p = 0; p < view_.n; ++p) {
+    std::uint32_t k = column(p);
     double e = 0;
     for (int c = 0; c < channels_; ++c) e += coefficients(c)[k] * coefficients(c)[k];
     if (e > 0) entries_.push_back({e, k});
@@ -467,8 +796,20 @@ std::array<double, 3> RowCompressor::select_max_error(double max_error, const st
       if constexpr (C > 2) key += energy(2, k) * weight[2];
       return key;
     };
-    std::size_t k = 0;
-    for (; k + 2 <= size_; k += 2) {
+    std::size_t k = 0, n = size_;
+    if (view_.sparse) {  // the support only, the same keys and tests one at a time, in the lanes k mod 2 as below
+      for (std::size_t p = 0; p < view_.n; ++p) {
+        std::uint32_t j = support_[p];
+        double key = key_of(j);
+        if (key < floor || !(key > 0)) {
+          for (int c = 0; c < C; ++c) lanes[c][j % 2] += energy(c, j);
+        } else {
+          entry[candidates++] = {key, j};
+        }
+      }
+      n = 0;
+    }
+    for (; k + 2 <= n; k += 2) {
       Double2 e[3], key = zero;
       for (int c = 0; c < C; ++c) {
         Double2 x = load2(co[c] + k);
@@ -483,7 +824,7 @@ std::array<double, 3> RowCompressor::select_max_error(double max_error, const st
         candidates += !drop[j];
       }
     }
-    for (; k < size_; ++k) {  // size_ == 1
+    for (; k < n; ++k) {  // size_ == 1
       double key = key_of(k);
       if (key < floor || !(key > 0)) {
         for (int c = 0; c < C; ++c) lanes[c][0] += energy(c, k);
@@ -598,15 +939,17 @@ void RowCompressor::prune(double max_error, const std::array<double, 3>& total, 
   kept_.resize(write);
 }
 
-// Puts kept_ in ascending order: a sort for a few, a pass over a bitmap of all M for many.
+// Puts kept_ in ascending order: a sort for a few, a pass over a bitmap of the view's coefficients for many.
 void RowCompressor::sort_kept() {
-  if (kept_.size() < size_ / 64) {
+  if (kept_.size() < view_.n / 64) {
     std::sort(kept_.begin(), kept_.end());
     return;
   }
+  build_support();
   for (std::uint32_t k : kept_) kept_mask_[k] = 1;
   std::size_t n = 0;
-  for (std::uint32_t k = 0; k < size_; ++k) {
+  for (std::size_t p = 0; p < view_.n; ++p) {
+    std::uint32_t k = column(p);
     if (!kept_mask_[k]) continue;
     kept_[n++] = k;
     kept_mask_[k] = 0;
@@ -643,7 +986,10 @@ void RowCompressor::emit(const std::array<double, 3>& total, const std::array<do
       if (!masked)
         for (std::uint32_t k : kept_) kept_mask_[k] = 1;
       masked = true;
-      dropped = sum_squares_unmasked(coefficients(c), kept_mask_.data(), size_);
+      if (view_.sparse) build_support();
+      dropped = view_.sparse
+                    ? sum_squares_unmasked_sparse(coefficients(c), support_.data(), kept_mask_.data(), view_.n)
+                    : sum_squares_unmasked(coefficients(c), kept_mask_.data(), size_);
     }
     out.total_energy[c] = total[c];
     out.relative_error[c] = relative(dropped, total[c]);

@@ -64,6 +64,10 @@ struct CullOptions {
   CullMethod method = CullMethod::kStreaming;  // for `keep` only
 };
 
+// Which transform compress_sparse() runs. The result is the same either way; kAuto picks by density (see
+// RowCompressor::kSparseCrossover), the others are for tests and benchmarks.
+enum class SparsePath { kAuto, kSparse, kDense };
+
 // Transforms and culls rows of m samples per channel. Reusable, one per thread: it owns every buffer, so compress()
 // does not allocate once its buffers and `out` have grown to their working sizes.
 class RowCompressor {
@@ -73,6 +77,28 @@ class RowCompressor {
   // rows[c] points at m doubles (sample domain, not padded). Zero coefficients are never kept. Throws RuntimeError
   // for a row whose energy is not finite (NaN / Inf values, or magnitudes beyond ~1e150 whose squares overflow).
   void compress(const double* const* rows, const CullOptions& options, CulledRow& out);
+
+  // The same row given by its nonzero entries: samples index[i] (strictly ascending, < m) with the channels() values
+  // value[i * channels() + c], every other sample 0. Gives exactly what compress() gives on the row densified (in
+  // double): the same kept indices, bit-identical values (signs of zeros included) and bit-identical energies and
+  // errors. Tile by tile (2048 columns) as compress() works: a tile with many entries goes through the dense tile
+  // transform itself; one with few through a sparse transform that does the dense one's operations on the same
+  // pairs (an absent sample is the dense transform's +0) and adds the energies to the dense transform's sums in
+  // their order; tiles without entries cost nothing. So a row costs about O(nnz · levels) for scattered entries and
+  // O(nnz + runs · levels) for runs of contiguous ones, instead of O(M); entries whose values are all +0 count as
+  // absent. Throws RuntimeError for bad indices or value counts, and as compress() does for non-finite energy.
+  void compress_sparse(std::span<const std::uint32_t> index, std::span<const float> value, const CullOptions& options,
+                       CulledRow& out, SparsePath path = SparsePath::kAuto);
+
+  // kAuto takes the sparse path below this fraction nnz / M of entries, the dense one (densify, compress()) above.
+  // Measured with `wavelet_bench --sparse` at M = 65536, C = 3, K = 100: the sparse path is as fast or faster at
+  // every density for runs of entries (4 runs: 65x at 0.1%, 4x at 10%, 1.6x at 50%, 1.0-1.2x at 100%) and up to
+  // 50% for scattered ones (12x at 0.1%, 3x at 1%, 1.1x at 10-50%), slower for scattered ones above (0.83x at 70%).
+  static constexpr double kSparseCrossover = 0.6;
+  // Within the sparse path, a tile goes through the dense tile transform when the sparse one's estimated work,
+  // sum over its nonzero entries of 1 + bit_width(gap to the previous one − 1), is at least this fraction of its
+  // columns (measured: 0.15-0.6 are within noise of each other on runs, scattered entries and a real edit).
+  static constexpr double kDenseTileFraction = 0.25;
 
   std::size_t samples() const { return m_; }
   std::size_t padded_size() const { return size_; }
@@ -84,8 +110,30 @@ class RowCompressor {
     std::uint32_t index;
   };
   double* coefficients(int c) { return coefficients_.data() + static_cast<std::size_t>(c) * size_; }
+  // The coefficients the selection reads, all at coefficients(c)[k]. Dense: every k < M. Sparse (compress_sparse):
+  // the n that transform_sparse wrote (coefficients_ holds stale values elsewhere), as segments, and one by one in
+  // ascending order in support_ once build_support() has run.
+  struct View {
+    std::size_t n;
+    bool sparse;
+  };
+  // Coefficients k in [begin, end) (range: a dense tile's level), or k = sparse_index_[begin, end) (a sparse tile's
+  // level, or a level over the tile averages), ascending within; bucket = bit_width(k) for all of them, so
+  // segments ordered by bucket, stably, are in ascending index.
+  struct Segment {
+    std::uint32_t bucket;
+    bool range;
+    std::size_t begin, end;
+  };
+  std::uint32_t column(std::size_t p) const { return view_.sparse ? support_[p] : static_cast<std::uint32_t>(p); }
+  void build_support();
   template <int C>
   std::array<double, 3> transform(const double* const* rows, std::size_t stream_keep);
+  template <int C>
+  std::array<double, 3> transform_sparse(const std::uint32_t* index, const float* value, std::size_t nnz);
+  void select_and_emit(const CullOptions& options, bool streamed, const std::array<double, 3>& total, CulledRow& out);
+  template <int C>
+  void select_top_sparse(std::size_t keep);
   template <int C>
   void offer(std::size_t k, std::size_t keep, Entry& bar);
   Entry cut_offers(std::size_t keep);
@@ -108,6 +156,15 @@ class RowCompressor {
   std::vector<Entry> entries_;          // top-K candidates; nth_element's entries; prune candidates
   std::vector<Entry> candidates_;       // max-error mode: 2M entries (candidates, partition space), on first use
   std::vector<std::uint32_t> removed_;  // max-error mode: pruned indices
+  View view_{};
+  // Sparse path: one sparse tile's nodes of the current level (analysed in place); the tile averages; the indices
+  // of the coefficients sparse tiles and the levels over the tile averages wrote; segments as made and ordered;
+  // a dense tile's samples (C × tile, all 0 between uses); dense_rows_ (C × m) for kDense, on first use.
+  std::vector<std::uint32_t> node_pos_, tile_pos_, sparse_index_, support_;
+  std::vector<double> node_value_, tile_value_, tile_samples_, dense_rows_;
+  std::vector<Segment> segments_, ordered_;
+  std::vector<std::size_t> bucket_start_;
+  bool support_built_ = false;
 };
 
 // The dot product of channel c of a culled row with a dense vector of M = haar_size(m) wavelet coefficients (by
