@@ -1,11 +1,14 @@
-// Rows/s of RowCompressor::compress (Haar + cull) on 1 and 2 threads, streaming selection vs std::nth_element (DESIGN §9).
+// Rows/s of RowCompressor::compress (Haar + cull) on 1 and 2 threads, streaming selection vs std::nth_element (DESIGN §9),
+// and of compress_sparse's dense and sparse paths on edit-like sparse rows (`wavelet_bench --sparse` for that table alone).
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
+#include <string>
 #include <vector>
 
 #include "core/parallel.h"
@@ -86,6 +89,108 @@ Rate rows_per_second(const Config& config, const std::vector<std::vector<double>
   return {double(rows) / seconds, double(rows) / cpu};
 }
 
+// ---- compress_sparse on edit-like rows: `density`·m nonzero samples of m, in `runs` contiguous ranges (a gather
+// selection in cluster-tree order) or scattered (runs = 0); D-like values, smooth with some noise.
+struct SparseRow {
+  std::vector<std::uint32_t> index;
+  std::vector<float> value;
+};
+
+SparseRow edit_row(std::size_t m, double density, int runs, std::uint64_t seed) {
+  Rng rng(seed, 31);
+  std::size_t want = std::max<std::size_t>(1, std::size_t(density * double(m) + 0.5));
+  std::vector<bool> on(m, false);
+  if (want >= m) {
+    on.assign(m, true);
+  } else if (runs == 0) {
+    for (std::size_t placed = 0; placed < want;) {
+      std::size_t j = rng.next_u32() % m;
+      placed += !on[j];
+      on[j] = true;
+    }
+  } else {  // runs of equal length at random places, non-overlapping: [slot·m/runs, ...) shifted within the slot
+    std::size_t length = (want + runs - 1) / std::size_t(runs), slot = m / std::size_t(runs);
+    for (int r = 0; r < runs; ++r) {
+      std::size_t begin = std::size_t(r) * slot + (slot > length ? rng.next_u32() % (slot - length) : 0);
+      for (std::size_t j = begin; j < std::min(begin + length, m); ++j) on[j] = true;
+    }
+  }
+  SparseRow row;
+  double phase = rng.next_double() * 6.28;
+  for (std::size_t j = 0; j < m; ++j) {
+    if (!on[j]) continue;
+    row.index.push_back(std::uint32_t(j));
+    double t = double(j) / double(m);
+    for (int c = 0; c < 3; ++c)
+      row.value.push_back(float(0.3 * std::sin(9 * t + phase + c) - 0.2 + 0.02 * rng.next_double()));
+  }
+  return row;
+}
+
+Rate sparse_rows_per_second(std::size_t m, int threads, const CullOptions& options, SparsePath path,
+                            const std::vector<SparseRow>& pool) {
+  tbb::global_control control(tbb::global_control::max_allowed_parallelism, threads);
+  struct Worker {
+    RowCompressor compressor;
+    CulledRow row;
+    std::size_t kept = 0;
+  };
+  tbb::enumerable_thread_specific<Worker> workers([&] { return Worker{RowCompressor(m, 3), {}}; });
+  auto batch = [&](std::size_t rows) {
+    parallel_chunks(rows, 8, [&](std::size_t begin, std::size_t end) {
+      Worker& worker = workers.local();
+      for (std::size_t r = begin; r < end; ++r) {
+        const SparseRow& row = pool[r % pool.size()];
+        worker.compressor.compress_sparse(row.index, row.value, options, worker.row, path);
+        worker.kept += worker.row.index.size();
+      }
+    });
+  };
+  batch(16 * std::size_t(threads));
+  using Clock = std::chrono::steady_clock;
+  std::size_t rows = 0, step = 16;
+  auto start = Clock::now();
+  double cpu_start = cpu_seconds(), seconds = 0;
+  while (seconds < 0.4) {
+    batch(step);
+    rows += step;
+    step = std::min<std::size_t>(step * 2, 4096);
+    seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  }
+  double cpu = cpu_seconds() - cpu_start;
+  return {double(rows) / seconds, double(rows) / cpu};
+}
+
+// Dense vs sparse path on the same rows, side by side: rows/s (rows per CPU-second), and sparse / dense per
+// CPU-second. `densities` empty: the standard set.
+void sparse_table(int threads, std::vector<double> densities) {
+  const std::size_t m = 65536;
+  if (densities.empty()) densities = {0.001, 0.01, 0.1, 0.5, 1.0};
+  std::printf(
+      "\ncompress_sparse, m = M = %zu, C = 3, %d thread(s): rows/s (rows per CPU-second), dense path | sparse path "
+      "| sparse/dense\n",
+      m, threads);
+  std::printf("%8s %-10s %-7s %24s %24s %7s\n", "density", "layout", "mode", "dense", "sparse", "ratio");
+  for (double density : densities) {
+    for (int runs : {4, 0}) {
+      if (density >= 1.0 && runs == 0) continue;  // the same row
+      std::vector<SparseRow> pool;
+      for (int i = 0; i < kPool; ++i) pool.push_back(edit_row(m, density, runs, 2000 + std::uint64_t(i)));
+      for (double max_error : {-1.0, 0.01}) {
+        CullOptions options;
+        options.keep = 100;
+        options.max_error = max_error;
+        Rate dense = sparse_rows_per_second(m, threads, options, SparsePath::kDense, pool);
+        Rate sparse = sparse_rows_per_second(m, threads, options, SparsePath::kSparse, pool);
+        std::printf("%7.2f%% %-10s %-7s %10.0f (%11.0f) %10.0f (%11.0f) %6.2fx\n", 100 * density,
+                    runs ? "4 runs" : "scattered", max_error < 0 ? "K=100" : "err=.01", dense.wall, dense.cpu,
+                    sparse.wall, sparse.cpu, sparse.cpu / dense.cpu);
+        std::fflush(stdout);
+      }
+    }
+  }
+}
+
 // The transform alone, for the breakdown: forward transforms per CPU-second on one thread.
 double transforms_per_cpu_second(const std::vector<std::vector<double>>& pool) {
   std::size_t m = pool[0].size();
@@ -105,7 +210,15 @@ double transforms_per_cpu_second(const std::vector<std::vector<double>>& pool) {
 
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  // --sparse [THREADS [DENSITY...]]: only the compress_sparse table (densities as fractions, e.g. 0.05).
+  if (argc > 1 && std::string(argv[1]) == "--sparse") {
+    int threads = argc > 2 ? std::atoi(argv[2]) : 1;
+    std::vector<double> densities;
+    for (int i = 3; i < argc; ++i) densities.push_back(std::atof(argv[i]));
+    sparse_table(threads, densities);
+    return 0;
+  }
   std::printf(
       "RowCompressor::compress, K = 100 unless noted, double transform. rows/s (a row = all its channels);\n"
       "in parentheses rows per CPU-second, summed over threads (the machine is shared).\n");
@@ -130,5 +243,6 @@ int main() {
       }
     }
   }
+  sparse_table(1, {});
   return 0;
 }
