@@ -3,9 +3,11 @@
 #pragma once
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <cstddef>
+#include <utility>
 #include <vector>
 
 namespace icheat {
@@ -23,6 +25,20 @@ void parallel_chunks(std::size_t n, std::size_t grain, const Body& body) {
                     },
                     tbb::simple_partitioner());
 }
+
+// One T per worker thread, made by factory() on the thread's first local(): for scratch state that is costly to
+// make (a RowCompressor's M-sized buffers) and reused by every chunk the thread runs. Which thread runs which chunk
+// varies from run to run, so no result may depend on what a T holds between chunks.
+template <class T>
+class PerThread {
+ public:
+  template <class Factory>
+  explicit PerThread(Factory factory) : items_(std::move(factory)) {}
+  T& local() { return items_.local(); }
+
+ private:
+  tbb::enumerable_thread_specific<T> items_;
+};
 
 // Ordered reduction: partial(begin, end) -> T per fixed chunk, then combined left to
 // right with `combine`, so floating-point sums are the same for any thread count.

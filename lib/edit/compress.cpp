@@ -68,9 +68,15 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
   CullOptions cull;
   cull.keep = options.keep;
   cull.max_error = options.max_error;
+  // One compressor per thread, not per chunk of 8 rows: its buffers are several M-sized vectors.
+  struct Worker {
+    RowCompressor compressor;
+    std::vector<double> dense;
+  };
+  PerThread<Worker> workers([m] { return Worker{RowCompressor(m, 3), std::vector<double>(3 * m)}; });
   parallel_chunks(kept_rows.size(), 8, [&](std::size_t r0, std::size_t r1) {
-    RowCompressor compressor(m, 3);
-    std::vector<double> dense(3 * m);
+    RowCompressor& compressor = workers.local().compressor;
+    std::vector<double>& dense = workers.local().dense;
     for (std::size_t k = r0; k < r1; ++k) {
       std::size_t r = kept_rows[k];
       const double* ch[3] = {dense.data(), dense.data() + m, dense.data() + 2 * m};
