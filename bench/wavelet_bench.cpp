@@ -1,5 +1,5 @@
-// Rows/s of RowCompressor::compress (Haar + cull) on 1 and 2 threads, streaming selection vs std::nth_element (DESIGN §9),
-// and of compress_sparse's dense and sparse paths on edit-like sparse rows (`wavelet_bench --sparse` for that table alone).
+// Rows/s of RowCompressor::compress (Haar + cull) on 1 and 2 threads, streaming selection vs std::nth_element
+// (DESIGN §9), and of compress_sparse's dense and sparse paths on edit-like rows (`wavelet_bench --sparse`: that alone).
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 

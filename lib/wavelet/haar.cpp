@@ -374,12 +374,17 @@ void RowCompressor::compress_sparse(std::span<const std::uint32_t> index, std::s
   require(!std::isnan(options.max_error), "compress: max_error is NaN");
   std::size_t nnz = index.size(), channels = static_cast<std::size_t>(channels_);
   require(value.size() == nnz * channels, "compress_sparse: value count is not index count × channels");
-  bool descends = false;  // one branch-free pass
-  for (std::size_t i = 1; i < nnz; ++i) descends |= index[i] <= index[i - 1];
+  bool descends = false;  // one branch-free pass, which also counts the runs of contiguous entries
+  std::size_t runs = nnz > 0;
+  for (std::size_t i = 1; i < nnz; ++i) {
+    descends |= index[i] <= index[i - 1];
+    runs += index[i] != index[i - 1] + 1;
+  }
   require(!descends && (nnz == 0 || index[nnz - 1] < m_),
           "compress_sparse: indices must ascend strictly and be below m");
   if (path == SparsePath::kAuto)
-    path = double(nnz) < kSparseCrossover * double(size_) ? SparsePath::kSparse : SparsePath::kDense;
+    path = double(nnz) < kSparseCrossover * double(size_) || runs * kSparseMinRun <= nnz ? SparsePath::kSparse
+                                                                                        : SparsePath::kDense;
   if (path == SparsePath::kDense) {
     // dense_rows_ is all 0 between uses: only the entries are written, and cleared again afterwards.
     if (dense_rows_.size() < channels * m_) dense_rows_.assign(channels * m_, 0.0);

@@ -64,8 +64,8 @@ struct CullOptions {
   CullMethod method = CullMethod::kStreaming;  // for `keep` only
 };
 
-// Which transform compress_sparse() runs. The result is the same either way; kAuto picks by density (see
-// RowCompressor::kSparseCrossover), the others are for tests and benchmarks.
+// Which transform compress_sparse() runs. The result is the same either way; kAuto picks by density and run length
+// (see RowCompressor::kSparseCrossover), the others are for tests and benchmarks.
 enum class SparsePath { kAuto, kSparse, kDense };
 
 // Transforms and culls rows of m samples per channel. Reusable, one per thread: it owns every buffer, so compress()
@@ -90,11 +90,13 @@ class RowCompressor {
   void compress_sparse(std::span<const std::uint32_t> index, std::span<const float> value, const CullOptions& options,
                        CulledRow& out, SparsePath path = SparsePath::kAuto);
 
-  // kAuto takes the sparse path below this fraction nnz / M of entries, the dense one (densify, compress()) above.
-  // Measured with `wavelet_bench --sparse` at M = 65536, C = 3, K = 100: the sparse path is as fast or faster at
-  // every density for runs of entries (4 runs: 65x at 0.1%, 4x at 10%, 1.6x at 50%, 1.0-1.2x at 100%) and up to
-  // 50% for scattered ones (12x at 0.1%, 3x at 1%, 1.1x at 10-50%), slower for scattered ones above (0.83x at 70%).
-  static constexpr double kSparseCrossover = 0.6;
+  // kAuto takes the sparse path below this fraction nnz / M of entries, or when the entries' runs of contiguous
+  // columns are kSparseMinRun long on average; else the dense one (densify, compress()). Measured with
+  // `wavelet_bench --sparse` at M = 65536, C = 3, K = 100 (sparse / dense rows per second): in 4 runs 49x at 0.1%,
+  // 17x at 1%, 3.6x at 10%, 1.5-2.1x at 30-50%, 1.3x at 100%; scattered 13x at 0.1%, 3.3x at 1%, 1.2x at 10%,
+  // 1.0x at 30%, 0.8-0.97x at 50%. (max_error 0.01: 0.9-1.15x from 10% on.)
+  static constexpr double kSparseCrossover = 0.3;
+  static constexpr std::size_t kSparseMinRun = 16;
   // Within the sparse path, a tile goes through the dense tile transform when the sparse one's estimated work,
   // sum over its nonzero entries of 1 + bit_width(gap to the previous one − 1), is at least this fraction of its
   // columns (measured: 0.15-0.6 are within noise of each other on runs, scattered entries and a real edit).
