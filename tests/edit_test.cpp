@@ -2,6 +2,7 @@
 // command-line failure modes of apply-edit and compress-edits.
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +16,7 @@
 #include "scene/scene.h"
 #include "tool_runner.h"
 #include "transport/transport.h"
+#include "wavelet/haar.h"
 
 using namespace icheat;
 namespace fs = std::filesystem;
@@ -342,6 +344,80 @@ TEST(EditCompression, HalfStorageRoundTripsExactlyAndReportsItsRounding) {
   EXPECT_LT(image, 1e-3);
   EXPECT_GT(image, 0.0);  // the rounding is real: the comparison can fail
   fs::remove_all(dir);
+}
+
+// compress_edit culls rows straight from their entries (RowCompressor::compress_sparse); each must be exactly what
+// RowCompressor::compress gives on the row densified, as compress_edit did before, for every mode, and for an edit
+// built in memory with an unsorted row (a later duplicate overriding an earlier one), an all-+0 row and a row of -0.
+TEST(EditCompression, RowsAreTheDenseCompressorsBitForBit) {
+  Shot& s = cornell();
+  std::vector<EditData> edits;
+  for (const char* name : {"fig2b_hue", "fig2c_falloff"}) {
+    std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/" + name + ".json";
+    ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path};
+    ApplyReport report;
+    edits.push_back(apply_edit_spec(parse_edit_spec(path), in, report));
+    ASSERT_FALSE(edits.back().rows.empty()) << name;
+  }
+  EditData odd = edits[0];
+  odd.rows.clear();
+  odd.pixels.clear();
+  odd.d = SparseRgbRows{};
+  odd.o = SparseRgbRows{};
+  std::size_t m = odd.gather_count;
+  auto add = [&](std::uint32_t row, std::vector<std::uint32_t> idx, std::vector<float> d, std::vector<float> o) {
+    odd.rows.push_back(row);
+    odd.pixels.push_back(row);
+    odd.d.append_row(idx, d);
+    odd.o.append_row(idx, o);
+  };
+  std::uint32_t last = std::uint32_t(m - 1);
+  add(1, {5, 3, 9, 3}, {1, 2, 3, -4, 5, 6, 0.5f, 0, -0.0f, 7, 8, 9}, std::vector<float>(12, 0.0f));
+  add(2, {0, 1, 2, last}, std::vector<float>(12, 0.0f), std::vector<float>(12, -0.0f));
+  add(3, {2, 4, last}, {0.25f, -0.0f, 1, 0, 0, 0, 3, 2, 1}, {-0.0f, 1, 0, 0, 0, 0, 0, 0, -2});
+  edits.push_back(odd);
+
+  for (const EditData& raw : edits) {
+    std::size_t mm = raw.gather_count;
+    RowCompressor reference(mm, 3);
+    std::vector<double> dense(3 * mm);
+    for (std::size_t keep : {std::size_t{100}, std::size_t{0}, std::size_t{3}}) {
+      for (double max_error : {-1.0, 0.05}) {
+        EditCompressOptions options;
+        options.keep = keep;
+        options.max_error = max_error;
+        options.half_storage = false;  // the culled values themselves (half storage rounds them afterwards)
+        nlohmann::json report;
+        EditData c = compress_edit(raw, options, report);
+        ASSERT_EQ(c.rows.size(), raw.rows.size());  // no constant rows here
+        CullOptions cull;
+        cull.keep = keep;
+        cull.max_error = max_error;
+        for (std::size_t k = 0; k < c.rows.size(); ++k) {
+          ASSERT_EQ(c.rows[k], raw.rows[k]);
+          for (int which = 0; which < 2; ++which) {
+            const SparseRgbRows& in = which ? raw.o : raw.d;
+            const SparseRgbRows& got = which ? c.o : c.d;
+            std::fill(dense.begin(), dense.end(), 0.0);
+            for (std::uint64_t e = in.offset[k]; e < in.offset[k + 1]; ++e)
+              for (std::size_t ch = 0; ch < 3; ++ch) dense[ch * mm + in.index[e]] = in.value[3 * e + ch];
+            const double* rows[3] = {dense.data(), dense.data() + mm, dense.data() + 2 * mm};
+            CulledRow expected;
+            reference.compress(rows, cull, expected);
+            std::vector<std::uint32_t> index(got.index.begin() + std::ptrdiff_t(got.offset[k]),
+                                             got.index.begin() + std::ptrdiff_t(got.offset[k + 1]));
+            ASSERT_EQ(index, expected.index) << "row " << k << (which ? " O" : " D");
+            for (std::size_t v = 0; v < expected.value.size(); ++v)
+              ASSERT_EQ(std::bit_cast<std::uint32_t>(got.value[3 * got.offset[k] + v]),
+                        std::bit_cast<std::uint32_t>(expected.value[v]))
+                  << "row " << k << " value " << v;
+            for (int ch = 0; ch < 3; ++ch)
+              EXPECT_EQ(got.error[3 * k + std::size_t(ch)], float(expected.stored_error[ch])) << "row " << k;
+          }
+        }
+      }
+    }
+  }
 }
 
 TEST(EditTools, BadInputsExitThreeWithFileAndLineAndWriteNothing) {

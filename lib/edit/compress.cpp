@@ -3,6 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <span>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "core/parallel.h"
@@ -11,10 +14,30 @@
 namespace icheat {
 namespace {
 
-void dense_row(const SparseRgbRows& rows, std::size_t r, std::size_t m, std::vector<double>& out) {
-  std::fill(out.begin(), out.end(), 0.0);
-  for (std::uint64_t k = rows.offset[r]; k < rows.offset[r + 1]; ++k)
-    for (int c = 0; c < 3; ++c) out[std::size_t(c) * m + rows.index[k]] = rows.value[3 * k + std::size_t(c)];
+// Row r of D or O culled: straight from its entries (RowCompressor::compress_sparse takes the sparse or the dense
+// transform by density, with the same result). Rows whose indices do not ascend (read_edit_file rejects them, but
+// EditData may be built in memory) are densified as before, a later duplicate overriding an earlier one.
+struct RowWorker {
+  RowCompressor compressor;
+  std::vector<double> dense;  // 3 × m, for unsorted rows only
+};
+
+void compress_row(RowWorker& worker, const SparseRgbRows& rows, std::size_t r, std::size_t m,
+                  const CullOptions& cull, CulledRow& out) {
+  std::uint64_t a = rows.offset[r], b = rows.offset[r + 1];
+  std::span<const std::uint32_t> index(rows.index.data() + a, b - a);
+  if (std::adjacent_find(index.begin(), index.end(), std::greater_equal<>()) == index.end()) {
+    worker.compressor.compress_sparse(index, std::span<const float>(rows.value.data() + 3 * a, 3 * (b - a)), cull,
+                                      out);
+    return;
+  }
+  worker.dense.assign(3 * m, 0.0);
+  for (std::uint64_t k = a; k < b; ++k) {
+    if (rows.index[k] >= m) throw std::out_of_range("compress_edit: gather index beyond the gather count");
+    for (int c = 0; c < 3; ++c) worker.dense[std::size_t(c) * m + rows.index[k]] = rows.value[3 * k + std::size_t(c)];
+  }
+  const double* ch[3] = {worker.dense.data(), worker.dense.data() + m, worker.dense.data() + 2 * m};
+  worker.compressor.compress(ch, cull, out);
 }
 
 bool all_zero(const SparseRgbRows& rows, std::size_t r) {
@@ -68,22 +91,13 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
   CullOptions cull;
   cull.keep = options.keep;
   cull.max_error = options.max_error;
-  // One compressor per thread, not per chunk of 8 rows: its buffers are several M-sized vectors.
-  struct Worker {
-    RowCompressor compressor;
-    std::vector<double> dense;
-  };
-  PerThread<Worker> workers([m] { return Worker{RowCompressor(m, 3), std::vector<double>(3 * m)}; });
+  // One compressor per thread, not per chunk: its buffers are several M-sized vectors.
+  PerThread<RowWorker> workers([m] { return RowWorker{RowCompressor(m, 3), {}}; });
   parallel_chunks(kept_rows.size(), 8, [&](std::size_t r0, std::size_t r1) {
-    RowCompressor& compressor = workers.local().compressor;
-    std::vector<double>& dense = workers.local().dense;
+    RowWorker& worker = workers.local();
     for (std::size_t k = r0; k < r1; ++k) {
-      std::size_t r = kept_rows[k];
-      const double* ch[3] = {dense.data(), dense.data() + m, dense.data() + 2 * m};
-      dense_row(raw.d, r, m, dense);
-      compressor.compress(ch, cull, d_rows[k]);
-      dense_row(raw.o, r, m, dense);
-      compressor.compress(ch, cull, o_rows[k]);
+      compress_row(worker, raw.d, kept_rows[k], m, cull, d_rows[k]);
+      compress_row(worker, raw.o, kept_rows[k], m, cull, o_rows[k]);
     }
   });
   double max_err = 0, sum_err = 0;
