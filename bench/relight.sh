@@ -5,7 +5,7 @@
 # Targets (issue 6): >= 30 FPS and >= 5 FPS. Usage: bench/relight.sh BUILD_DIR OUT_DIR (from the repository root).
 # Environment: SCENE (room), LIGHT (sun), FRAMES (30), KEEPS (transport coefficients per row: "256 1024", 1024 being
 # precompute-transport's default; each is its own transport), FORMAT (relight --row-format: compact),
-# CONFIGS ("320x240:16384"; BIG=1 adds 640x480:65536, whose 2e10-pair transport takes the better part of an hour on
+# CONFIGS ("320x240:16384"; BIG=1 adds 640x480:65536, whose 2e10-pair transport took 7 min 41 s at --keep 256 on
 # 2 cores), EDIT_SPEC (scenes/$SCENE/edits/*.json, the first; needs apply-edit and compress-edits in BUILD_DIR; the
 # edit is measured on the first configuration only unless EDIT_ALL=1: apply-edit holds the raw edit in memory, ~11 GB
 # at 320x240 for the room's fig. 1 edit). Inputs are cached in OUT_DIR and reused.

@@ -270,6 +270,33 @@ TEST(WaveletCull, TopKMatchesBruteForceSort) {
   }
 }
 
+// One compressor reused over rows of very different shape and scale (smooth, noisy, one spike, ×1e-20, ×1e20):
+// the starting bar it carries from the previous row (half that row's K-th energy share) sometimes admits too few
+// candidates and must fall back; the kept set is still exactly the top K.
+TEST(WaveletCull, ReusedCompressorKeepsTheTopKWhateverThePreviousRow) {
+  const std::size_t m = 4096, keep = 64;
+  RowCompressor reused(m, 1);
+  for (int r = 0; r < 40; ++r) {
+    std::vector<double> row = random_row(m, 1000 + std::uint64_t(r));
+    double scale = r % 5 == 3 ? 1e-20 : r % 5 == 4 ? 1e20 : 1.0;
+    if (r % 3 == 0) std::fill(row.begin(), row.end(), 0.0), row[std::size_t(r) * 97 % m] = 1.0;  // one spike
+    if (r % 3 == 1)
+      for (std::size_t j = 0; j < m; ++j) row[j] = std::sin(double(j) * 0.001) + 2.0;  // smooth: few large details
+    for (double& v : row) v *= scale;
+    SCOPED_TRACE(testing::Message() << "row " << r);
+    const double* channels[1] = {row.data()};
+    CullOptions streaming, reference;
+    streaming.keep = reference.keep = keep;
+    reference.method = CullMethod::kNthElement;
+    CulledRow got, expected;
+    reused.compress(channels, streaming, got);
+    RowCompressor fresh(m, 1);
+    fresh.compress(channels, reference, expected);
+    EXPECT_EQ(got.index, expected.index);
+    EXPECT_EQ(got.value, expected.value);
+  }
+}
+
 TEST(WaveletCull, KeepZeroKeepsEveryNonzeroCoefficient) {
   std::vector<double> row = random_row(1000, 5);
   std::fill(row.begin() + 100, row.begin() + 612, 0.0);  // zero blocks give zero details

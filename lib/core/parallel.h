@@ -35,6 +35,9 @@ class PerThread {
   template <class Factory>
   explicit PerThread(Factory factory) : items_(std::move(factory)) {}
   T& local() { return items_.local(); }
+  // Every thread's T (for merging results that do not depend on the order they are visited).
+  auto begin() { return items_.begin(); }
+  auto end() { return items_.end(); }
 
  private:
   tbb::enumerable_thread_specific<T> items_;

@@ -2,8 +2,6 @@
 // from an operation on transported light with the tiny-denominator rule, composition.
 #include "edit/apply.h"
 
-#include <tbb/enumerable_thread_specific.h>
-
 #include <algorithm>
 #include <cmath>
 #include <mutex>
@@ -210,8 +208,7 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
       else if (other.state == kOne) offer(other.value);
     }
   };
-  tbb::enumerable_thread_specific<std::vector<Constancy>> column_constancy(
-      [&] { return std::vector<Constancy>(every_row_edited ? m : 0); });
+  PerThread<std::vector<Constancy>> column_constancy([&] { return std::vector<Constancy>(every_row_edited ? m : 0); });
 
   struct RowResult {
     std::vector<std::uint32_t> index;

@@ -360,10 +360,20 @@ EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std
   CullOptions cull;
   cull.keep = keep;
   Progress progress("edit matrix update", rows);
+  struct Worker {  // per thread: M-sized buffers, reused by every chunk (each row overwrites what it reads)
+    RowCompressor compressor;
+    SparseHaarSynthesizer synthesizer;
+    std::vector<double> tt, dd, oo;
+  };
+  PerThread<Worker> workers([&] {
+    return Worker{RowCompressor(m, 3), SparseHaarSynthesizer(m), std::vector<double>(3 * m),
+                  std::vector<double>(3 * m), std::vector<double>(3 * m)};
+  });
   parallel_chunks(rows, 8, [&](std::size_t r0, std::size_t r1) {
-    RowCompressor compressor(m, 3);
-    SparseHaarSynthesizer synthesizer(m);
-    std::vector<double> tt(3 * m), dd(3 * m), oo(3 * m);
+    Worker& worker = workers.local();
+    RowCompressor& compressor = worker.compressor;
+    SparseHaarSynthesizer& synthesizer = worker.synthesizer;
+    std::vector<double>&tt = worker.tt, &dd = worker.dd, &oo = worker.oo;
     for (std::size_t r = r0; r < r1; ++r) {
       std::size_t i = edit.rows[r];
       if (i < t.row_begin || i - t.row_begin >= t.rows())
@@ -408,9 +418,14 @@ TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& 
   Progress progress("gather-to-gather transfer", m);
   // Receivers in tiles of 16 consecutive gather samples: neighbours in the cluster order, so the 16 rays to one
   // sender are coherent (DESIGN §9).
+  struct Worker {  // per thread, not per tile (cleared per tile below)
+    RowCompressor compressor;
+    std::vector<double> dense;
+  };
+  PerThread<Worker> workers([&] { return Worker{RowCompressor(m, 3), std::vector<double>(16 * 3 * m)}; });
   parallel_chunks(tiles, 1, [&](std::size_t t0, std::size_t t1) {
-    RowCompressor compressor(m, 3);
-    std::vector<double> dense(16 * 3 * m);
+    RowCompressor& compressor = workers.local().compressor;
+    std::vector<double>& dense = workers.local().dense;
     ShadowPacket16 packet;
     glm::dvec3 value[16];
     for (std::size_t t = t0; t < t1; ++t) {

@@ -321,9 +321,17 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
     }
   };
   Progress progress("transport rows", rows);
+  // Per thread, not per tile: the dense rows are 6 MiB at m = 16384, and a fresh allocation per tile is page
+  // faults on every touch.
+  struct Worker {
+    RowCompressor compressor;
+    std::vector<double> dense;
+  };
+  PerThread<Worker> workers([&] { return Worker{RowCompressor(m, 3), std::vector<double>(16 * 3 * m)}; });
   parallel_chunks(tiles.size(), 1, [&](std::size_t t0, std::size_t t1) {
-    RowCompressor compressor(m, 3);
-    std::vector<double> dense(16 * 3 * m);
+    Worker& worker = workers.local();
+    RowCompressor& compressor = worker.compressor;
+    std::vector<double>& dense = worker.dense;
     for (std::size_t t = t0; t < t1; ++t) {
       const auto& tile = tiles[t];
       int count = int(tile.size());

@@ -662,23 +662,38 @@ std::array<double, 3> RowCompressor::transform(const double* const* rows, std::s
   for (int ch = 0; ch < C; ++ch) analyze_rest(average + ch * tiles, rest, tiles, coefficients(ch));
   add_tail(0, tiles);
 
-  if (stream_keep > 0) {
-    // Index order is coarse to fine: the large coarse details come first, the bar rises at once, and few of the many
-    // fine ones ever get in. Below `coarse` the levels have fewer than kBlock details per tile (no block maxima).
-    Entry bar{0.0, 0};  // a coefficient must rank above it to enter; {0, 0} admits every nonzero one
-    std::size_t coarse = std::min(size_, kBlock * tiles);
-    for (std::size_t k = 0; k < coarse; ++k) offer<C>(k, stream_keep, bar);
-    for (std::size_t b = coarse / kBlock; b < size_ / kBlock; ++b) {
-      if (block_max_[b] < bar.key || block_max_[b] == 0) continue;  // nothing in the block can enter
-      for (std::size_t k = b * kBlock; k < (b + 1) * kBlock; ++k) offer<C>(k, stream_keep, bar);
-    }
-    if (entries_.size() > stream_keep) cut_offers(stream_keep);
-  }
-
   std::array<double, 3> total{};
   for (int ch = 0; ch < C; ++ch) {
     Double2 sum = (lanes[ch][0] + lanes[ch][1]) + (lanes[ch][2] + lanes[ch][3]);
     total[ch] = (sum[0] + sum[1]) + tail[ch];
+  }
+
+  if (stream_keep > 0) {
+    // Index order is coarse to fine: the large coarse details come first, the bar rises at once, and few of the many
+    // fine ones ever get in. Below `coarse` the levels have fewer than kBlock details per tile (no block maxima).
+    std::size_t coarse = std::min(size_, kBlock * tiles);
+    auto offer_all = [&](Entry bar) {  // a coefficient must rank above `bar` to enter; {0, 0} admits every nonzero
+      entries_.clear();
+      for (std::size_t k = 0; k < coarse; ++k) offer<C>(k, stream_keep, bar);
+      for (std::size_t b = coarse / kBlock; b < size_ / kBlock; ++b) {
+        if (block_max_[b] < bar.key || block_max_[b] == 0) continue;  // nothing in the block can enter
+        for (std::size_t k = b * kBlock; k < (b + 1) * kBlock; ++k) offer<C>(k, stream_keep, bar);
+      }
+    };
+    // Start the bar at half the previous row's K-th energy, relative to the row's total: neighbouring rows (a tile
+    // of neighbouring pixels) share their shape, so most fine coefficients never become candidates. The result does
+    // not depend on it: when at least K coefficients beat the starting bar, the K-th best does too, so every one of
+    // the K best was offered; when fewer do, the selection runs again from {0, 0}.
+    double energy = total[0] + total[1] + total[2];
+    Entry start{kth_energy_fraction_ * energy, 0};
+    offer_all(start);
+    if (entries_.size() < stream_keep && start.key > 0) offer_all(Entry{0.0, 0});
+    if (entries_.size() > stream_keep) cut_offers(stream_keep);
+    kth_energy_fraction_ = entries_.size() == stream_keep && energy > 0 && std::isfinite(energy)
+                               ? 0.5 * std::min_element(entries_.begin(), entries_.end(), [](const Entry& a, const Entry& b) {
+                                         return a.key < b.key;
+                                       })->key / energy
+                               : 0.0;
   }
   return total;
 }

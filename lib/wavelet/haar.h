@@ -154,6 +154,7 @@ class RowCompressor {
   std::vector<double> scratch_;          // transform levels and tile averages
   std::vector<double> block_max_;        // the largest energy of each block of 16 coefficients
   std::vector<std::uint8_t> kept_mask_;  // all 0 between uses
+  double kth_energy_fraction_ = 0.0;     // half the last streamed row's K-th energy / its total: a starting bar
   std::vector<std::uint32_t> kept_;
   std::vector<Entry> entries_;          // top-K candidates; nth_element's entries; prune candidates
   std::vector<Entry> candidates_;       // max-error mode: 2M entries (candidates, partition space), on first use
