@@ -6,3 +6,8 @@ target_link_libraries(wavelet_bench PRIVATE icheat)
 add_executable(image-error image_error.cpp)
 target_link_libraries(image-error PRIVATE icheat)
 set_target_properties(image-error PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+
+# The memory-bandwidth baseline of bench/relight.sh, measured in the same run.
+add_executable(stream_triad stream_triad.cpp)
+target_compile_options(stream_triad PRIVATE -O3)
+target_link_libraries(stream_triad PRIVATE Threads::Threads)

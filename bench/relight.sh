@@ -24,6 +24,10 @@ first=1
 spec=${EDIT_SPEC:-$(ls scenes/"$scene"/edits/*.json 2>/dev/null | head -1 || true)}
 file=scenes/$scene/$scene.gltf
 csv="$out/relight.csv"
+# This machine's memory bandwidth, measured now: the product's GB/s is reported against it (and against DESIGN §9's 40).
+stream=$("$build/bench/stream_triad")
+echo "STREAM triad: $stream" >&2
+echo "$stream" > "$out/stream.json"
 echo "scene,resolution,gather,keep,format,view_samples,precompute_seconds,coefficients_per_row,relight_ms,sweep_fps,bandwidth_gb_s,stream_fraction,edit_rows,edit_coefficients_per_row,edit_update_seconds,edit_rows_per_second,edit_updates_per_second,edited_sweep_fps,edited_bandwidth_gb_s" > "$csv"
 for config in $configs; do
 for keep in $keeps; do
@@ -82,9 +86,11 @@ print(",".join(str(x) for x in row))
 PY
 done
 done
-python3 - "$csv" > "$out/summary.txt" <<'PY'
-import csv, sys
+python3 - "$csv" "$out/stream.json" > "$out/summary.txt" <<'PY'
+import csv, json, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
+triad = json.load(open(sys.argv[2]))["triad_bytes_per_second_2_threads"] / 1e9
+print(f"STREAM triad measured in this run, 2 threads: {triad:.1f} GB/s")
 target = {"320x240": 30, "640x480": 5}
 for r in rows:
     t = target.get(r["resolution"])
@@ -92,7 +98,8 @@ for r in rows:
     print(f"{r['scene']} {r['resolution']} m={r['gather']} keep={r['keep']} ({r['format']} rows): {r['view_samples']} view samples, "
           f"{r['coefficients_per_row']} coefficients/row, precompute {r['precompute_seconds']} s")
     print(f"  sweep: {r['sweep_fps']} frames/s{verdict}; sparse product {r['bandwidth_gb_s']} GB/s = "
-          f"{100 * float(r['stream_fraction']):.1f}% of STREAM 40 GB/s; one full relight {r['relight_ms']} ms")
+          f"{100 * float(r['bandwidth_gb_s']) / triad:.1f}% of the measured triad ({100 * float(r['stream_fraction']):.1f}% of "
+          f"DESIGN's 40 GB/s); one full relight {r['relight_ms']} ms")
     if r["edit_rows"]:
         print(f"  edit: {r['edit_rows']} edited rows, E at {r['edit_coefficients_per_row']} coefficients/row; matrix "
               f"update {r['edit_update_seconds']} s = {r['edit_rows_per_second']} rows/s = "
