@@ -680,7 +680,7 @@ CompactRows compact_rows(const TransportRows& rows) {
 std::vector<glm::vec3> sparse_product(const CompactRows& rows, std::span<const PackedCoefficient> w) {
   std::vector<glm::vec3> out(rows.rows());
   if (w.size() < rows.haar_size) throw std::invalid_argument("sparse_product: rows and vector disagree");
-  bool f16c = has_f16c(), avx512 = has_avx512() && !std::getenv("ICHEAT_NO_AVX512");
+  bool f16c = has_f16c(), avx512 = has_avx512();
   parallel_chunks(rows.rows(), 512, [&](std::size_t r0, std::size_t r1) {
 #if defined(__x86_64__) || defined(__i386__)
     if (avx512) {
