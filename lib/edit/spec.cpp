@@ -73,7 +73,9 @@ struct Parser {
     if (j.is_string() && j.get<std::string>() == "all") return s;
     if (!j.is_object() || j.size() != 1)
       fail(where, where.substr(where.rfind('/') + 1), "a selection is \"all\" or an object with one key (objects, materials, mask, sphere, box, not, all_of, any_of)");
-    const auto& [key, v] = *j.items().begin();
+    // The object's own key and value (items()' proxy is a temporary: binding into it dangles).
+    const std::string& key = j.begin().key();
+    const json& v = j.begin().value();
     std::string at = where + "/" + key;
     if (key == "all") {
       s.kind = Selection::Kind::All;
