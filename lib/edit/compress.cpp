@@ -131,7 +131,7 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
             {"raw_entries", raw_entries},
             {"raw_bytes", raw_entries * (4 + 2 * 12)},
             {"storage", options.half_storage ? "half" : "float"},
-            {"compressed_bytes", coefficients * (options.half_storage ? (out.haar_size <= 65536 ? 2 : 4) + 6 : 16)},
+            {"compressed_bytes", coefficients * (options.half_storage ? (out.haar_size <= kCeditShortIndexLimit ? 2 : 4) + 6 : 16)},
             {"max_row_error", max_err},
             {"mean_row_error", err_count ? sum_err / double(err_count) : 0.0}};
   return out;

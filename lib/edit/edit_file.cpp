@@ -26,8 +26,6 @@ std::vector<float> flat(const std::vector<glm::vec3>& v) {
   return out;
 }
 
-constexpr std::size_t kShortIndexLimit = 65536;
-
 // The power-of-two scale of a cedit row: the smallest 2^e ≥ its largest |value| (1 for a zero row).
 float storage_scale(std::span<const float> rgb) {
   float largest = 0.0f;
@@ -49,7 +47,7 @@ void add_rows(ContainerWriter& w, const std::string& prefix, const SparseRgbRows
     w.add_borrowed(prefix + "_value", std::span<const float>(r.value), {r.index.size(), 3});
     return;
   }
-  if (haar_size <= kShortIndexLimit)
+  if (haar_size <= kCeditShortIndexLimit)
     w.add(prefix + "_index", std::vector<std::uint16_t>(r.index.begin(), r.index.end()));
   else
     w.add_borrowed(prefix + "_index", std::span<const std::uint32_t>(r.index));

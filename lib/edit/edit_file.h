@@ -53,6 +53,7 @@ struct EditData {
 // the squared L2 norm of the change; compress-edits reports it in the row error. Rounding
 // twice changes nothing, so a rounded row is written and read back bit for bit.
 std::array<double, 3> round_row_to_storage(std::span<float> rgb);
+inline constexpr std::size_t kCeditShortIndexLimit = 65536;  // M up to which cedit indices take 16 bits
 
 void write_edit_file(const std::string& path, const EditData& edit);
 // Reads and checks an "edit" or "cedit" file (expected_kind names which; empty = either).
