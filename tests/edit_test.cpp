@@ -115,10 +115,12 @@ TEST(EditAlgebra, ScaleThenScaleIsTheProductAndWeightsBlend) {
   EditData h3 = apply_text(R"({"edits": [{"view": {"objects": ["box"]}, "gather": {"objects": ["blue_wall"]}, "op": )" + hsv +
                            R"(}, {"view": {"objects": ["box"]}, "gather": {"objects": ["blue_wall"]}, "op": {"type": "scale", "rgb": 3}}]})");
   ASSERT_EQ(h.d.index, h3.d.index);
-  for (std::size_t k = 0; k < h.d.value.size(); ++k) {
+  ASSERT_EQ(h.o.offset, h3.o.offset);  // O rows are stored where some offset is nonzero: the same rows in both
+  ASSERT_EQ(h.o.index, h3.o.index);
+  for (std::size_t k = 0; k < h.d.value.size(); ++k)
     EXPECT_NEAR(h3.d.value[k] + 1.0f, 3.0f * (h.d.value[k] + 1.0f), 1e-4f * (1 + std::abs(h3.d.value[k])));
+  for (std::size_t k = 0; k < h.o.value.size(); ++k)
     EXPECT_NEAR(h3.o.value[k], 3.0f * h.o.value[k], 1e-4f * (1 + std::abs(h3.o.value[k])));
-  }
   // Weight 0 (a region far away) is the identity; weight 1 is the operation.
   EditData far = apply_text(one_edit(R"({"sphere": {"center": [100, 100, 100], "radius": 1, "falloff": 1}})", "\"all\"",
                                      R"({"type": "scale", "rgb": 2})"));
@@ -165,11 +167,18 @@ TEST(EditOperations, HueEditMatchesTheOperationOnTransportedLight) {
   int checked = 0;
   for (std::size_t r = 0; r < e.rows.size(); r += 7) {
     auto row = transport_row_dense(*s.frame, s.views.samples[e.rows[r]], s.gather);
+    // A raw edit's O row is empty (all offsets 0) or on D's entries.
+    bool offsets = e.o.offset[r + 1] > e.o.offset[r];
+    if (offsets) ASSERT_EQ(e.o.offset[r + 1] - e.o.offset[r], e.d.offset[r + 1] - e.d.offset[r]);
     for (std::uint64_t q = e.d.offset[r]; q < e.d.offset[r + 1]; ++q) {
       std::uint32_t j = e.d.index[q];
       glm::dvec3 bj(s.b[j]), tex1 = row[j] * bj, wanted = adjust_hsv(tex1, -100, 1.2, 1.5);
-      glm::dvec3 d(e.d.value[3 * q], e.d.value[3 * q + 1], e.d.value[3 * q + 2]);
-      glm::dvec3 o(e.o.value[3 * q], e.o.value[3 * q + 1], e.o.value[3 * q + 2]);
+      glm::dvec3 d(e.d.value[3 * q], e.d.value[3 * q + 1], e.d.value[3 * q + 2]), o(0.0);
+      if (offsets) {
+        std::uint64_t p = e.o.offset[r] + (q - e.d.offset[r]);
+        ASSERT_EQ(e.o.index[p], j);
+        o = glm::dvec3(e.o.value[3 * p], e.o.value[3 * p + 1], e.o.value[3 * p + 2]);
+      }
       glm::dvec3 got = (row[j] * (1.0 + d) + o) * bj;
       for (int c = 0; c < 3; ++c) EXPECT_NEAR(got[c], wanted[c], 1e-4 * (std::abs(wanted[c]) + 1e-3 * glm::length(tex1)));
       ++checked;

@@ -388,7 +388,10 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
     out.rows.push_back(rows[r]);
     out.pixels.push_back(in.views.samples[rows[r]].pixel);
     out.d.append_row(res.index, res.d);
-    out.o.append_row(res.index, res.o);
+    // An O row is stored only when some offset is nonzero (then on D's index set): scale-type and most hue edits
+    // have O = 0 everywhere, and its zeros were half of what compress-edits read.
+    bool offsets = std::any_of(res.o.begin(), res.o.end(), [](float x) { return x != 0.0f; });
+    out.o.append_row(offsets ? res.index : std::vector<std::uint32_t>{}, offsets ? res.o : std::vector<float>{});
   }
   std::sort(worst.begin(), worst.end());
   for (std::size_t k = 0; k < std::min<std::size_t>(10, worst.size()); ++k) report.worst_pixels.push_back(worst[k].second);
@@ -415,10 +418,10 @@ glm::dvec3 edited_indirect_reference(const EditData& e, std::size_t view_index, 
     if (e.wavelet) throw std::logic_error("edited_indirect_reference needs a sample-domain edit");
     for (std::uint64_t k = e.d.offset[r]; k < e.d.offset[r + 1]; ++k) {
       std::uint32_t j = e.d.index[k];
-      glm::dvec3 d(e.d.value[3 * k], e.d.value[3 * k + 1], e.d.value[3 * k + 2]);
-      glm::dvec3 o(e.o.value[3 * k], e.o.value[3 * k + 1], e.o.value[3 * k + 2]);
-      t[j] = row[j] + d * row[j] + o;
+      t[j] += glm::dvec3(e.d.value[3 * k], e.d.value[3 * k + 1], e.d.value[3 * k + 2]) * row[j];
     }
+    for (std::uint64_t k = e.o.offset[r]; k < e.o.offset[r + 1]; ++k)
+      t[e.o.index[k]] += glm::dvec3(e.o.value[3 * k], e.o.value[3 * k + 1], e.o.value[3 * k + 2]);
   }
   glm::dvec3 sum(0.0);
   for (std::size_t j = 0; j < m; ++j) sum += t[j] * bp[j];

@@ -36,7 +36,8 @@ struct EditData {
   std::vector<std::uint32_t> rows;  // edited view-sample indices, ascending
   std::vector<std::uint32_t> pixels;  // the pixel (y·width + x) of each edited row, for images
   int width = 0, height = 0;          // the shot's image
-  SparseRgbRows d, o;               // D = S − 1 and O for each edited row
+  SparseRgbRows d, o;               // D = S − 1 and O for each edited row (edit: an O row is empty when all its
+                                    // offsets are 0, else on D's entries; cedit: each culled on its own)
   // Vectors (eq. 5); empty when no edit touches them. Size n (view) or m (gather).
   std::vector<glm::vec3> view_scale, view_offset, gather_scale, gather_offset;
   nlohmann::json header;  // provenance, parameters, report
