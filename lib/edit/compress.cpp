@@ -2,6 +2,7 @@
 #include "edit/compress.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <functional>
 #include <span>
@@ -50,6 +51,7 @@ bool all_zero(const SparseRgbRows& rows, std::size_t r) {
 
 EditData compress_edit(const EditData& raw, const EditCompressOptions& options, nlohmann::json& report) {
   if (raw.wavelet) throw std::logic_error("compress_edit takes a sample-domain edit");
+  auto start = std::chrono::steady_clock::now();
   if (raw.pixels.size() != raw.rows.size()) throw std::logic_error("compress_edit: every edited row needs its pixel");
   std::size_t m = raw.gather_count, n = raw.view_count;
   EditData out;
@@ -133,6 +135,7 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
             {"storage", options.half_storage ? "half" : "float"},
             {"compressed_bytes", coefficients * (options.half_storage ? (out.haar_size <= kCeditShortIndexLimit ? 2 : 4) + 6 : 16)},
             {"max_row_error", max_err},
+            {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()},
             {"mean_row_error", err_count ? sum_err / double(err_count) : 0.0}};
   return out;
 }
