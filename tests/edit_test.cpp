@@ -169,7 +169,9 @@ TEST(EditOperations, HueEditMatchesTheOperationOnTransportedLight) {
     auto row = transport_row_dense(*s.frame, s.views.samples[e.rows[r]], s.gather);
     // A raw edit's O row is empty (all offsets 0) or on D's entries.
     bool offsets = e.o.offset[r + 1] > e.o.offset[r];
-    if (offsets) ASSERT_EQ(e.o.offset[r + 1] - e.o.offset[r], e.d.offset[r + 1] - e.d.offset[r]);
+    if (offsets) {
+      ASSERT_EQ(e.o.offset[r + 1] - e.o.offset[r], e.d.offset[r + 1] - e.d.offset[r]);
+    }
     for (std::uint64_t q = e.d.offset[r]; q < e.d.offset[r + 1]; ++q) {
       std::uint32_t j = e.d.index[q];
       glm::dvec3 bj(s.b[j]), tex1 = row[j] * bj, wanted = adjust_hsv(tex1, -100, 1.2, 1.5);
