@@ -52,6 +52,25 @@ struct Rate {
 
 double cpu_seconds() { return double(std::clock()) / CLOCKS_PER_SEC; }
 
+// Rows per wall second and per CPU second of batch(rows) after one warm-up batch: batches double from 16 rows up to
+// max_step until min_seconds have passed.
+template <class Batch>
+Rate time_batches(const Batch& batch, std::size_t warmup, double min_seconds, std::size_t max_step) {
+  batch(warmup);  // thread-local buffers grown, caches filled
+  using Clock = std::chrono::steady_clock;
+  std::size_t rows = 0, step = 16;
+  auto start = Clock::now();
+  double cpu_start = cpu_seconds(), seconds = 0;
+  while (seconds < min_seconds) {
+    batch(step);
+    rows += step;
+    step = std::min<std::size_t>(step * 2, max_step);
+    seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  }
+  return {double(rows) / seconds, double(rows) / (cpu_seconds() - cpu_start)};
+}
+
+
 Rate rows_per_second(const Config& config, const std::vector<std::vector<double>>& pool) {
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, config.threads);
   struct Worker {
@@ -71,22 +90,11 @@ Rate rows_per_second(const Config& config, const std::vector<std::vector<double>
       }
     });
   };
-  batch(16 * config.threads);  // warm up: thread-local buffers grown, caches filled
-  using Clock = std::chrono::steady_clock;
-  std::size_t rows = 0, step = 16;
-  auto start = Clock::now();
-  double cpu_start = cpu_seconds(), seconds = 0;
-  while (seconds < 0.8) {
-    batch(step);
-    rows += step;
-    step = std::min<std::size_t>(step * 2, 1024);
-    seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  }
-  double cpu = cpu_seconds() - cpu_start;
+  Rate rate = time_batches(batch, 16 * std::size_t(config.threads), 0.8, 1024);
   std::size_t kept = 0;
   for (const Worker& worker : workers) kept += worker.kept;
   if (kept == 0) std::printf("(nothing kept?)\n");
-  return {double(rows) / seconds, double(rows) / cpu};
+  return rate;
 }
 
 // ---- compress_sparse on edit-like rows: `density`·m nonzero samples of m, in `runs` contiguous ranges (a gather
@@ -146,19 +154,7 @@ Rate sparse_rows_per_second(std::size_t m, int threads, const CullOptions& optio
       }
     });
   };
-  batch(16 * std::size_t(threads));
-  using Clock = std::chrono::steady_clock;
-  std::size_t rows = 0, step = 16;
-  auto start = Clock::now();
-  double cpu_start = cpu_seconds(), seconds = 0;
-  while (seconds < 0.4) {
-    batch(step);
-    rows += step;
-    step = std::min<std::size_t>(step * 2, 4096);
-    seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  }
-  double cpu = cpu_seconds() - cpu_start;
-  return {double(rows) / seconds, double(rows) / cpu};
+  return time_batches(batch, 16 * std::size_t(threads), 0.4, 4096);
 }
 
 // Dense vs sparse path on the same rows, side by side: rows/s (rows per CPU-second), and sparse / dense per
