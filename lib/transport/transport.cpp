@@ -294,13 +294,17 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
   cull.max_error = o.max_error;
   // Rows join the output in row order as soon as every earlier row is done. Tiles finish nearly in order, so culled
   // rows wait only in a window of a few tile rows and are freed as they join: the coefficients are never held twice
-  // (at 640x480 × 65536 they are gigabytes). With --keep the output's size is bounded up front; the untouched part
-  // of the reservation is address space, not memory.
+  // (at 640x480 × 65536 they are gigabytes). With --keep the output's size is bounded up front and reserved, so it
+  // never reallocates (which would hold it twice); the untouched part of the reservation is address space, not
+  // memory. Bounds beyond kMaxReservationBytes (an address-space request the kernel may refuse) grow instead.
+  constexpr std::size_t kMaxReservationBytes = std::size_t{16} << 30;
   out.row_offset.reserve(rows + 1);
   if (o.max_error < 0 && o.keep > 0) {
-    std::size_t bound = rows * std::min<std::size_t>(o.keep, out.haar_size);
-    out.index.reserve(bound);
-    out.value.reserve(3 * bound);
+    std::size_t keep = std::min<std::size_t>(o.keep, out.haar_size);
+    if (rows <= kMaxReservationBytes / 16 / keep) {
+      out.index.reserve(rows * keep);
+      out.value.reserve(3 * rows * keep);
+    }
   }
   std::mutex output_mutex;
   std::vector<char> row_done(rows, 0);
