@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "core/rng.h"
+#include "render/lighting.h"
 #include "render/render.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
@@ -170,6 +171,44 @@ TEST(Transport, FiniteOnEveryBundledSceneIncludingDegenerateConfigurations) {
   // T ≤ f·ΔA/r_min² for the touching pair: the clamp bounds the singularity.
   double bound = 1.0 / 3.14159 * p.gather.area[1] / (p.gather.r_min * p.gather.r_min);
   EXPECT_LE(row[1].x, bound * 1.01);
+}
+
+// The vectorised kernel restates Bsdf::eval and the geometric term of DESIGN §3 lane by lane; this keeps the two
+// in agreement on every view sample of the glossy stairs and of cornell against a spread of gather samples
+// (diffuse, dielectric-layered and metal receivers, grazing and near pairs).
+TEST(Transport, LaneKernelEqualsBsdfEvalTimesGeometry) {
+  int compared = 0;
+  for (const char* name : {"stairs", "cornell"}) {
+    Pipeline p = build(scene_file(name), 256, 16, 12);
+    double r_min2 = p.gather.r_min * p.gather.r_min;
+    for (const ViewSample& v : p.views.samples) {
+      ShadingPoint sp = make_shading_point(*p.frame, v.surface, v.wo);
+      for (std::size_t j = 0; j < p.gather.size(); ++j) {
+        glm::dvec3 t;
+        float r;
+        glm::vec3 wi;
+        bool contributes = unoccluded_pair_transport(sp, p.gather, j, t, r, wi);
+        glm::vec3 d = p.gather.position[j] - sp.surface.position;
+        double dist = glm::length(glm::dvec3(d));
+        glm::vec3 w = d / float(dist);
+        double cos_i = glm::dot(sp.n, w), cos_g = glm::dot(sp.ng, w), cos_j = -glm::dot(p.gather.normal[j], w);
+        glm::dvec3 expected(0.0);
+        if (dist > 0 && cos_i > 0 && cos_g > 0 && cos_j > 0 && glm::dot(sp.n, sp.wo) > 0)
+          expected = glm::dvec3(sp.bsdf.eval(sp.n, sp.wo, w)) * cos_i * cos_j * double(p.gather.area[j]) /
+                     std::max(dist * dist, r_min2);
+        if (!contributes) {
+          EXPECT_LE(glm::length(expected), 1e-6 * glm::length(expected) + 1e-12) << name << " pair " << j;
+          continue;
+        }
+        ++compared;
+        EXPECT_NEAR(r, dist, 1e-5 * dist);
+        for (int c = 0; c < 3; ++c)
+          ASSERT_NEAR(t[c], expected[c], 1e-4 * std::abs(expected[c]) + 1e-9 * glm::length(expected))
+              << name << " view pixel " << v.pixel << " gather " << j << " channel " << c;
+      }
+    }
+  }
+  EXPECT_GT(compared, 10000);
 }
 
 TEST(TransportTool, ShardsMergeToTheSingleRunByteForByteAndThreadsDoNotMatter) {

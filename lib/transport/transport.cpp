@@ -36,7 +36,6 @@ constexpr float kInvPi = 0.318309886183790671f;
 // `count` have n_dot_o = −1 and never contribute. The arithmetic is Bsdf::eval and the
 // geometric term of DESIGN §3, term for term.
 struct ReceiverLanes {
-  int count = 0;
   bool any_specular = false;
   alignas(64) float px[kLanes], py[kLanes], pz[kLanes];     // position
   alignas(64) float nx[kLanes], ny[kLanes], nz[kLanes];     // shading normal
@@ -59,7 +58,6 @@ struct ReceiverLanes {
   }
 
   void set(int a, const ShadingPoint& p) {
-    count = std::max(count, a + 1);
     px[a] = p.surface.position.x, py[a] = p.surface.position.y, pz[a] = p.surface.position.z;
     nx[a] = p.n.x, ny[a] = p.n.y, nz[a] = p.n.z;
     gx[a] = p.ng.x, gy[a] = p.ng.y, gz[a] = p.ng.z;
