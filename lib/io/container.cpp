@@ -99,13 +99,12 @@ void ContainerWriter::add_bytes(const std::string& name, DType dtype, std::vecto
   if (p.info.count() * dtype_size(dtype) != bytes.size())
     throw std::logic_error("section " + name + ": shape " + shape_text(p.info.shape) + " does not match " +
                            std::to_string(bytes.size()) + " bytes");
-  if (borrow) {
-    p.bytes = bytes;
-  } else {
+  p.is_borrowed = borrow;
+  if (borrow)
+    p.borrowed = bytes;
+  else
     p.owned.assign(bytes.begin(), bytes.end());
-    p.bytes = p.owned;
-  }
-  p.info.checksum = hash_bytes(p.bytes);
+  p.info.checksum = hash_bytes(p.bytes());
   sections_.push_back(std::move(p));
 }
 
@@ -118,7 +117,7 @@ std::vector<std::span<const std::byte>> ContainerWriter::layout(std::vector<std:
   std::vector<std::uint64_t> offsets;
   for (auto& s : sections_) {
     offsets.push_back(cursor);
-    cursor = align_up(cursor + s.bytes.size());
+    cursor = align_up(cursor + s.bytes().size());
   }
   std::uint64_t file_size = cursor;
   std::uint64_t prefix_size = sections_.empty() ? file_size : offsets[0];
@@ -134,10 +133,10 @@ std::vector<std::span<const std::byte>> ContainerWriter::layout(std::vector<std:
     e[kOffNDim] = static_cast<std::byte>(s.info.shape.size());
     for (std::size_t d = 0; d < s.info.shape.size(); ++d) put_u64(e + kOffShape + 8 * d, s.info.shape[d]);
     put_u64(e + kOffOffset, offsets[i]);
-    put_u64(e + kOffSize, s.bytes.size());
+    put_u64(e + kOffSize, s.bytes().size());
     put_u64(e + kOffChecksum, s.info.checksum);
-    pieces.push_back(s.bytes);
-    std::uint64_t end = offsets[i] + s.bytes.size();
+    pieces.push_back(s.bytes());
+    std::uint64_t end = offsets[i] + s.bytes().size();
     pieces.push_back(std::span<const std::byte>(kZeros, align_up(end) - end));
   }
   std::memcpy(base + kOffMagic, kContainerMagic, 8);

@@ -114,8 +114,11 @@ class ContainerWriter {
  private:
   struct Pending {
     SectionInfo info;
-    std::vector<std::byte> owned;      // empty when borrowed
-    std::span<const std::byte> bytes;  // into `owned` or the caller's data
+    std::vector<std::byte> owned;         // the copy, unless borrowed
+    std::span<const std::byte> borrowed;  // the caller's data
+    bool is_borrowed = false;
+    // Resolved on use, never stored as a span into `owned`: sections_ may move its elements.
+    std::span<const std::byte> bytes() const { return is_borrowed ? borrowed : std::span<const std::byte>(owned); }
   };
   // The file as byte ranges in order: `prefix` (file header, JSON, table; filled here),
   // then each section's bytes and its zero padding.
