@@ -17,8 +17,12 @@ pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 
 set(lib ${CMAKE_CURRENT_SOURCE_DIR}/../lib)
 add_executable(container_fuzzer container_fuzzer.cpp
-  ${lib}/io/container.cpp ${lib}/io/inspect.cpp ${lib}/core/hash.cpp ${lib}/core/error.cpp ${lib}/core/atomic_file.cpp)
+  ${lib}/io/container.cpp ${lib}/io/inspect.cpp ${lib}/core/hash.cpp
+  ${lib}/core/hash_xxh3_sse2.cpp ${lib}/core/hash_xxh3_avx2.cpp ${lib}/core/hash_xxh3_avx512.cpp ${lib}/core/error.cpp ${lib}/core/atomic_file.cpp)
 target_include_directories(container_fuzzer PRIVATE ${lib})
+# As in lib/CMakeLists.txt: XXH3 per instruction set, chosen at run time.
+set_source_files_properties(${lib}/core/hash_xxh3_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+set_source_files_properties(${lib}/core/hash_xxh3_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
 target_link_libraries(container_fuzzer PRIVATE nlohmann_json::nlohmann_json Imath::Imath PkgConfig::XXHASH)
 # Any undefined behaviour is a crash, not a log line, so the fuzzer keeps a reproducer.
 set(sanitize -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)

@@ -16,3 +16,7 @@ target_compile_definitions(icheat PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIME
 # reports "control flow in loop" and the kernel stays scalar. -ffp-contract=off (above)
 # still holds, so every lane rounds exactly as the scalar code would.
 target_compile_options(icheat PRIVATE -fopenmp-simd -fno-math-errno -fno-trapping-math)
+# XXH3 built per instruction set, chosen at run time (core/hash_xxh3_impl.h says why).
+set_source_files_properties(core/hash_xxh3_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+# GCC 12's own avx512fintrin.h trips -Wmaybe-uninitialized (its _mm512_undefined idiom), not this code.
+set_source_files_properties(core/hash_xxh3_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-Wno-maybe-uninitialized")

@@ -2,6 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <random>
+#include <vector>
+#include <xxhash.h>
 
 #include "core/error.h"
 #include "core/hash.h"
@@ -96,4 +99,28 @@ TEST(Container, NonPrintableNamesAreRejected) {
   EXPECT_THROW(ContainerWriter("two words", {}), std::logic_error);
   EXPECT_THROW(w.add("bad\xff", std::vector<float>{1}), std::logic_error);
   EXPECT_THROW(w.add("", std::vector<float>{1}), std::logic_error);
+}
+
+// The checksums are XXH3-64 from xxHash's own definition whatever build hashes them: each per-instruction-set build
+// this CPU can run gives libxxhash's value, on every length class of XXH3 (0-16, 17-128, 129-240, long inputs with
+// and without a partial stripe and block) and on unaligned starts.
+TEST(Hash, EveryInstructionSetBuildEqualsLibxxhash) {
+  std::mt19937_64 rng(7);
+  std::vector<unsigned char> bytes((1 << 20) + 4096);
+  for (auto& b : bytes) b = static_cast<unsigned char>(rng());
+  std::vector<std::uint64_t (*)(const void*, std::size_t, std::uint64_t)> builds = {icheat::detail::xxh3_sse2};
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx2")) builds.push_back(icheat::detail::xxh3_avx2);
+  if (__builtin_cpu_supports("avx512f")) builds.push_back(icheat::detail::xxh3_avx512);
+  std::vector<std::size_t> sizes;
+  for (std::size_t n = 0; n <= 300; ++n) sizes.push_back(n);
+  for (std::size_t n : {1023u, 1024u, 1025u, 4096u, 65535u, 1048576u, 1048576u + 4095u}) sizes.push_back(n);
+  for (auto build : builds)
+    for (std::size_t size : sizes)
+      for (std::size_t start : {0u, 1u})
+        for (std::uint64_t seed : {0ull, 0x9e3779b97f4a7c15ull}) {
+          std::uint64_t expected = XXH3_64bits_withSeed(bytes.data() + start, size, seed);
+          ASSERT_EQ(build(bytes.data() + start, size, seed), expected) << "size " << size << " start " << start;
+        }
+  EXPECT_EQ(icheat::hash_bytes(bytes.data(), bytes.size()), XXH3_64bits(bytes.data(), bytes.size()));
 }

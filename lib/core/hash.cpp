@@ -11,8 +11,20 @@
 
 namespace icheat {
 
+namespace {
+using Xxh3 = std::uint64_t (*)(const void*, std::size_t, std::uint64_t);
+// The widest build this CPU runs; every one gives the same value.
+Xxh3 widest_xxh3() {
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx512f")) return detail::xxh3_avx512;
+  if (__builtin_cpu_supports("avx2")) return detail::xxh3_avx2;
+  return detail::xxh3_sse2;
+}
+}  // namespace
+
 std::uint64_t hash_bytes(const void* data, std::size_t size, std::uint64_t seed) {
-  return XXH3_64bits_withSeed(data, size, seed);
+  static const Xxh3 xxh3 = widest_xxh3();
+  return xxh3(data, size, seed);
 }
 
 std::uint64_t hash_bytes(std::span<const std::byte> bytes, std::uint64_t seed) {

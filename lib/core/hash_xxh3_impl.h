@@ -1,0 +1,21 @@
+// XXH3-64 compiled for one instruction set: included by hash_xxh3_{sse2,avx2,avx512}.cpp,
+// each built with its own -m flags (lib/CMakeLists.txt). xxHash picks its vector code from
+// those flags at compile time, and Debian's libxxhash is built for SSE2 only (5.5 GB/s here,
+// against 11 GB/s for the AVX-512 build), so checksums of gigabyte sections are hashed here.
+// The value does not depend on the instruction set: XXH3 is defined bit for bit.
+#define XXH_INLINE_ALL
+#define XXH_STATIC_LINKING_ONLY
+#include <xxhash.h>
+
+#include <cstddef>
+#include <cstdint>
+
+#ifndef ICHEAT_XXH3_NAME
+#error "define ICHEAT_XXH3_NAME before including hash_xxh3_impl.h"
+#endif
+
+namespace icheat::detail {
+std::uint64_t ICHEAT_XXH3_NAME(const void* data, std::size_t size, std::uint64_t seed) {
+  return XXH3_64bits_withSeed(data, size, seed);
+}
+}  // namespace icheat::detail
