@@ -540,8 +540,8 @@ TEST(RelightTool, WritesThePreviewAndRefusesMismatchedInputs) {
     e.width = 24;
     e.height = 18;
     e.view_scale.assign(e.view_count, glm::vec3(2.0f));
-    e.header["transport_file_hash"] = hex64(hash_file(dir / "f0000.transport"));
-    e.header["gather_file_hash"] = hex64(hash_file(dir / "shot.gather"));
+    e.header["transport_file_hash"] = hex64(t.content_hash());
+    e.header["gather_file_hash"] = hex64(Container::open(dir / "shot.gather", "gather").content_hash());
     write_edit_file(dir / "double.edit", e);
     e.header["transport_file_hash"] = "0123456789abcdef";
     write_edit_file(dir / "stale.edit", e);

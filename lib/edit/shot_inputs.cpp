@@ -16,8 +16,8 @@ ShotInputs load_shot_inputs(const std::string& scene, const std::string& gather,
     throw InputError(gather, "was made from another scene than " + scene + " (scene hash " +
                                  g.header_field("scene_hash").get<std::string>() + ", the scene has " +
                                  hex64(s.asset.content_hash) + ")");
-  s.gather_hash = hex64(hash_file(gather));
-  s.transport_hash = hex64(hash_file(transport));
+  s.gather_hash = hex64(g.content_hash());
+  s.transport_hash = hex64(t.content_hash());
   if (t.header_field("gather_file_hash").get<std::string>() != s.gather_hash)
     throw InputError(transport, "was computed from another gather set than " + gather + " (gather hash " +
                                     t.header_field("gather_file_hash").get<std::string>() + ", the file has " +

@@ -145,6 +145,12 @@ class Container {
   const nlohmann::json& header() const { return header_; }
   const std::vector<SectionInfo>& sections() const { return sections_; }
   std::uint64_t file_size() const { return size_; }
+  // Identifies the file's whole content without hashing it again: the file header's checksum,
+  // which covers the JSON's and the section table's checksums, and the table holds every
+  // section's. Tools record it as an input's "file hash" and compare it to match files.
+  std::uint64_t content_hash() const { return content_hash_; }
+  // What keeps the mapping alive: for arrays that borrow a section's bytes (SharedArray).
+  std::shared_ptr<const void> storage() const { return storage_; }
 
   const SectionInfo* find(std::string_view name) const;
   // Throws "missing section 'name'" when absent.
@@ -171,6 +177,7 @@ class Container {
   std::shared_ptr<void> storage_;  // keeps the mapping (or buffer) alive
   const std::byte* data_ = nullptr;
   std::uint64_t size_ = 0;
+  std::uint64_t content_hash_ = 0;
   std::string kind_;
   std::uint16_t major_ = 0, minor_ = 0;
   nlohmann::json header_;

@@ -132,8 +132,8 @@ RelightInputs load_relight_inputs(const std::string& scene_path, const std::stri
   }
   in.asset = SceneAsset::load(scene_path);
   in.scene_hash = hex64(in.asset.content_hash);
-  in.gather_hash = hex64(hash_file(gather_path));
-  in.transport_hash = hex64(hash_file(transport_path));
+  in.gather_hash = hex64(gather_file.content_hash());
+  in.transport_hash = hex64(transport_file.content_hash());
 
   std::string gather_scene = required_string(gather_file, "scene_hash");
   if (gather_scene != in.scene_hash)
@@ -196,6 +196,7 @@ RelightInputs load_relight_inputs(const std::string& scene_path, const std::stri
                                         std::to_string(e.pixels[r]) + ", in " + transport_path + " it is pixel " +
                                         std::to_string(views.samples[e.rows[r]].pixel) + " (another view set)");
     in.edit = std::move(e);
+    in.edit_hash = hex64(f.content_hash());
   }
   return in;
 }

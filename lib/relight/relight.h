@@ -34,7 +34,8 @@ struct RelightInputs {
   double time = 0.0;         // the transport's frame / fps, seconds
   int frame = 0;
   std::string scene_path, gather_path, transport_path, edit_path;
-  std::string scene_hash, gather_hash, transport_hash;  // hex64 of each file's content
+  // hex64 of each file's content (Container::content_hash for the containers); edit_hash empty without an edit.
+  std::string scene_hash, gather_hash, transport_hash, edit_hash;
 };
 
 // Opens every container first (magic, version, kind: a wrong kind is reported before any cross-check), then loads

@@ -136,7 +136,7 @@ int main(int argc, char** argv) {
                                {"icheat:seed", std::to_string(options.seed)}};
     if (in.edit) {
       metadata["icheat:edit"] = edit_path;
-      metadata["icheat:edit_file_hash"] = hex64(hash_file(edit_path));
+      metadata["icheat:edit_file_hash"] = in.edit_hash;
     }
     if (!output.empty()) {
       write_relight_exr(output, views, image, metadata);
