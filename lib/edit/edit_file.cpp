@@ -4,18 +4,20 @@
 #include <Imath/half.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 
 #include "core/error.h"
+#include "core/parallel.h"
 #include "io/container.h"
 
 namespace icheat {
 
 void SparseRgbRows::append_row(const std::vector<std::uint32_t>& idx, const std::vector<float>& rgb, glm::vec3 e) {
-  index.insert(index.end(), idx.begin(), idx.end());
-  value.insert(value.end(), rgb.begin(), rgb.end());
-  offset.push_back(index.size());
-  error.insert(error.end(), {e.x, e.y, e.z});
+  index.owned().insert(index.owned().end(), idx.begin(), idx.end());
+  value.owned().insert(value.owned().end(), rgb.begin(), rgb.end());
+  offset.owned().push_back(index.size());
+  error.owned().insert(error.owned().end(), {e.x, e.y, e.z});
 }
 
 namespace {
@@ -40,17 +42,17 @@ float storage_scale(std::span<const float> rgb) {
 // write); rounded cedit rows in the compact storage of round_row_to_storage.
 void add_rows(ContainerWriter& w, const std::string& prefix, const SparseRgbRows& r, bool compact,
               std::size_t haar_size) {
-  w.add_borrowed(prefix + "_offset", std::span<const std::uint64_t>(r.offset));
-  w.add(prefix + "_error", r.error, {r.rows(), 3});
+  w.add_borrowed(prefix + "_offset", r.offset.span());
+  w.add(prefix + "_error", r.error.span(), {r.rows(), 3});
   if (!compact) {
-    w.add_borrowed(prefix + "_index", std::span<const std::uint32_t>(r.index));
-    w.add_borrowed(prefix + "_value", std::span<const float>(r.value), {r.index.size(), 3});
+    w.add_borrowed(prefix + "_index", r.index.span());
+    w.add_borrowed(prefix + "_value", r.value.span(), {r.index.size(), 3});
     return;
   }
   if (haar_size <= kCeditShortIndexLimit)
     w.add(prefix + "_index", std::vector<std::uint16_t>(r.index.begin(), r.index.end()));
   else
-    w.add_borrowed(prefix + "_index", std::span<const std::uint32_t>(r.index));
+    w.add_borrowed(prefix + "_index", r.index.span());
   std::vector<float> scale(r.rows());
   std::vector<std::uint16_t> half(r.value.size());
   for (std::size_t row = 0; row < r.rows(); ++row) {
@@ -79,61 +81,98 @@ std::array<double, 3> round_row_to_storage(std::span<float> rgb) {
 
 namespace {
 
+// Whether every value is finite, as one branch-free pass (it runs over gigabytes).
+bool all_finite(const float* v, std::size_t n) {
+  std::uint32_t bad = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    std::uint32_t bits;
+    std::memcpy(&bits, v + k, 4);
+    bad |= std::uint32_t((bits & 0x7f800000u) == 0x7f800000u);
+  }
+  return bad == 0;
+}
+
+// Whether the indices strictly ascend and are all below `limit`.
+bool ascending_below(const std::uint32_t* index, std::size_t n, std::size_t limit) {
+  if (n == 0) return true;
+  std::uint32_t bad = std::uint32_t(index[n - 1] >= limit);
+  for (std::size_t k = 1; k < n; ++k) bad |= std::uint32_t(index[k] <= index[k - 1]);
+  return bad == 0;
+}
+
 SparseRgbRows read_rows(const Container& f, const std::string& prefix, std::size_t rows, std::size_t index_limit) {
   SparseRgbRows r;
   auto offset = f.view<std::uint64_t>(prefix + "_offset", 1);
   auto error = f.view<float>(prefix + "_error", 2);
-  // Indices as u32, or u16 (cedit with M ≤ 65536); values as f32, or f16 × a per-row scale (cedit).
-  std::vector<std::uint32_t> index;
+  // Indices as u32, or u16 (cedit with M ≤ 65536); values as f32, or f16 × a per-row scale (cedit). The u32 and
+  // f32 sections are borrowed from the mapping; the compact ones are widened.
   if (f.section(prefix + "_index").dtype == DType::U16) {
     auto short_index = f.view<std::uint16_t>(prefix + "_index", 1);
-    index.assign(short_index.begin(), short_index.end());
+    r.index = std::vector<std::uint32_t>(short_index.begin(), short_index.end());
   } else {
-    auto long_index = f.view<std::uint32_t>(prefix + "_index", 1);
-    index.assign(long_index.begin(), long_index.end());
+    r.index = SharedArray<std::uint32_t>::borrow(f.view<std::uint32_t>(prefix + "_index", 1), f.storage());
   }
-  std::vector<float> value;
   bool compact = f.section(prefix + "_value").dtype == DType::F16;
   if (!compact) {
-    auto v = f.view<float>(prefix + "_value", 2);
-    value.assign(v.begin(), v.end());
+    r.value = SharedArray<float>::borrow(f.view<float>(prefix + "_value", 2), f.storage());
   } else {
     const SectionInfo& s = f.section(prefix + "_value");
     if (s.shape.size() != 2) throw InputError(f.path(), "section '" + prefix + "_value' is not 2-dimensional");
     auto bytes = f.bytes(s);
-    value.resize(bytes.size() / 2);
+    std::vector<float> value(bytes.size() / 2);
     for (std::size_t k = 0; k < value.size(); ++k) {
       std::uint16_t h;
       std::memcpy(&h, bytes.data() + 2 * k, 2);
       value[k] = imath_half_to_float(h);
     }
+    r.value = std::move(value);
   }
-  if (offset.size() != rows + 1 || offset[0] != 0 || offset[rows] != index.size() || value.size() != 3 * index.size() ||
-      error.size() != 3 * rows)
+  if (offset.size() != rows + 1 || offset[0] != 0 || offset[rows] != r.index.size() ||
+      r.value.size() != 3 * r.index.size() || error.size() != 3 * rows)
     throw InputError(f.path(), "sections '" + prefix + "_*' disagree with the " + std::to_string(rows) + " edited rows");
+  for (std::size_t k = 0; k < rows; ++k)
+    if (offset[k + 1] < offset[k]) throw InputError(f.path(), prefix + "_offset decreases at row " + std::to_string(k));
   if (compact) {
     auto scale = f.view<float>(prefix + "_scale", 1);
     if (scale.size() != rows) throw InputError(f.path(), "section '" + prefix + "_scale' needs one entry per edited row");
+    std::vector<float>& value = r.value.owned();
     for (std::size_t k = 0; k < rows; ++k) {
       if (!(std::isfinite(scale[k]) && scale[k] > 0))
         throw InputError(f.path(), prefix + "_scale of row " + std::to_string(k) + " is not a positive finite number");
       for (std::uint64_t e = 3 * offset[k]; e < 3 * offset[k + 1]; ++e) value[e] *= scale[k];
     }
   }
-  for (std::size_t k = 0; k < rows; ++k) {
-    if (offset[k + 1] < offset[k]) throw InputError(f.path(), prefix + "_offset decreases at row " + std::to_string(k));
-    for (std::uint64_t e = offset[k] + 1; e < offset[k + 1]; ++e)
-      if (index[e] <= index[e - 1])
+  // Rows checked in parallel (a raw edit is 1 GB at paper scale); the first bad row is the one reported.
+  enum Fault : int { kNone, kOrder, kNonFinite };
+  struct FirstFault {
+    std::size_t row = SIZE_MAX;
+    Fault fault = kNone;
+  };
+  const std::uint32_t* index = r.index.data();
+  const float* value = r.value.data();
+  FirstFault first = parallel_reduce_ordered(
+      rows, 64, FirstFault{},
+      [&](std::size_t r0, std::size_t r1) {
+        for (std::size_t k = r0; k < r1; ++k) {
+          if (!ascending_below(index + offset[k], offset[k + 1] - offset[k], index_limit)) return FirstFault{k, kOrder};
+          if (!all_finite(value + 3 * offset[k], 3 * (offset[k + 1] - offset[k]))) return FirstFault{k, kNonFinite};
+        }
+        return FirstFault{};
+      },
+      [](const FirstFault& a, const FirstFault& b) { return a.fault != kNone ? a : b; });
+  if (first.fault == kNonFinite)
+    throw InputError(f.path(), prefix + "_value holds a non-finite value in row " + std::to_string(first.row));
+  if (first.fault == kOrder) {
+    std::size_t k = first.row;
+    for (std::uint64_t e = offset[k]; e < offset[k + 1]; ++e) {
+      if (index[e] >= index_limit)
+        throw InputError(f.path(), prefix + "_index " + std::to_string(index[e]) + " is out of range");
+      if (e > offset[k] && index[e] <= index[e - 1])
         throw InputError(f.path(), prefix + "_index is not ascending in row " + std::to_string(k));
+    }
   }
-  for (auto ix : index)
-    if (ix >= index_limit) throw InputError(f.path(), prefix + "_index " + std::to_string(ix) + " is out of range");
-  for (float v : value)
-    if (!std::isfinite(v)) throw InputError(f.path(), prefix + "_value holds a non-finite value");
-  r.offset.assign(offset.begin(), offset.end());
-  r.index = std::move(index);
-  r.value = std::move(value);
-  r.error.assign(error.begin(), error.end());
+  r.offset = SharedArray<std::uint64_t>::borrow(offset, f.storage());
+  r.error = SharedArray<float>::borrow(error, f.storage());
   return r;
 }
 

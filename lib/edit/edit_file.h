@@ -13,16 +13,19 @@
 #include <string>
 #include <vector>
 
+#include "core/shared_array.h"
+
 namespace icheat {
 
 class Container;
 
-// Sparse rows with RGB values: row r has entries [offset[r], offset[r+1]).
+// Sparse rows with RGB values: row r has entries [offset[r], offset[r+1]). Read from a file, the
+// u32 / f32 sections are borrowed from its mapping (a raw edit is gigabytes), not copied.
 struct SparseRgbRows {
-  std::vector<std::uint64_t> offset = {0};
-  std::vector<std::uint32_t> index;
-  std::vector<float> value;  // 3 per entry
-  std::vector<float> error;  // per row and channel: relative L2 error dropped and rounded (cedit), 0 for edit
+  SharedArray<std::uint64_t> offset = {0};
+  SharedArray<std::uint32_t> index;
+  SharedArray<float> value;  // 3 per entry
+  SharedArray<float> error;  // per row and channel: relative L2 error dropped and rounded (cedit), 0 for edit
   std::size_t rows() const { return offset.size() - 1; }
   void append_row(const std::vector<std::uint32_t>& idx, const std::vector<float>& rgb, glm::vec3 row_error = {});
 };

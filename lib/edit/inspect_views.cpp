@@ -15,8 +15,8 @@
 namespace icheat {
 namespace {
 
-CulledRow row_of(const std::vector<std::uint64_t>& offset, const std::vector<std::uint32_t>& index,
-                 const std::vector<float>& value, std::size_t r) {
+CulledRow row_of(std::span<const std::uint64_t> offset, std::span<const std::uint32_t> index,
+                 std::span<const float> value, std::size_t r) {
   CulledRow row;
   auto a = std::ptrdiff_t(offset[r]), b = std::ptrdiff_t(offset[r + 1]);
   row.index.assign(index.begin() + a, index.begin() + b);
@@ -24,7 +24,7 @@ CulledRow row_of(const std::vector<std::uint64_t>& offset, const std::vector<std
   return row;
 }
 
-glm::vec3 rms(const std::vector<float>& value, std::uint64_t a, std::uint64_t b) {
+glm::vec3 rms(std::span<const float> value, std::uint64_t a, std::uint64_t b) {
   glm::dvec3 sum(0.0);
   for (std::uint64_t k = a; k < b; ++k)
     for (int c = 0; c < 3; ++c) sum[c] += double(value[3 * k + std::size_t(c)]) * value[3 * k + std::size_t(c)];
