@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/error.h"
 #include "edit/apply.h"
 #include "edit/compress.h"
 #include "edit/spec.h"
@@ -359,7 +360,7 @@ TEST(EditCompression, HalfStorageRoundTripsExactlyAndReportsItsRounding) {
 
 // compress_edit culls rows straight from their entries (RowCompressor::compress_sparse); each must be exactly what
 // RowCompressor::compress gives on the row densified, as compress_edit did before, for every mode, and for an edit
-// built in memory with an unsorted row (a later duplicate overriding an earlier one), an all-+0 row and a row of -0.
+// built in memory with scattered entries, an all-+0 row and a row of -0. Indices that do not ascend are refused.
 TEST(EditCompression, RowsAreTheDenseCompressorsBitForBit) {
   Shot& s = cornell();
   std::vector<EditData> edits;
@@ -383,7 +384,7 @@ TEST(EditCompression, RowsAreTheDenseCompressorsBitForBit) {
     odd.o.append_row(idx, o);
   };
   std::uint32_t last = std::uint32_t(m - 1);
-  add(1, {5, 3, 9, 3}, {1, 2, 3, -4, 5, 6, 0.5f, 0, -0.0f, 7, 8, 9}, std::vector<float>(12, 0.0f));
+  add(1, {3, 5, 9}, {7, 8, 9, 1, 2, 3, 0.5f, 0, -0.0f}, std::vector<float>(9, 0.0f));
   add(2, {0, 1, 2, last}, std::vector<float>(12, 0.0f), std::vector<float>(12, -0.0f));
   add(3, {2, 4, last}, {0.25f, -0.0f, 1, 0, 0, 0, 3, 2, 1}, {-0.0f, 1, 0, 0, 0, 0, 0, 0, -2});
   edits.push_back(odd);
@@ -429,6 +430,17 @@ TEST(EditCompression, RowsAreTheDenseCompressorsBitForBit) {
       }
     }
   }
+
+  // A row whose indices repeat or descend is not an edit row: refused, not silently reordered.
+  EditData unsorted = odd;
+  unsorted.rows = {7};
+  unsorted.pixels = {7};
+  unsorted.d = SparseRgbRows{};
+  unsorted.o = SparseRgbRows{};
+  unsorted.d.append_row({5, 3, 9}, std::vector<float>(9, 1.0f));
+  unsorted.o.append_row({}, {});
+  nlohmann::json report;
+  EXPECT_THROW(compress_edit(unsorted, EditCompressOptions{}, report), RuntimeError);
 }
 
 TEST(EditTools, BadInputsExitThreeWithFileAndLineAndWriteNothing) {

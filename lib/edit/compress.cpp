@@ -15,30 +15,14 @@
 namespace icheat {
 namespace {
 
-// Row r of D or O culled: straight from its entries (RowCompressor::compress_sparse takes the sparse or the dense
-// transform by density, with the same result). Rows whose indices do not ascend (read_edit_file rejects them, but
-// EditData may be built in memory) are densified as before, a later duplicate overriding an earlier one.
-struct RowWorker {
-  RowCompressor compressor;
-  std::vector<double> dense;  // 3 × m, for unsorted rows only
-};
-
-void compress_row(RowWorker& worker, const SparseRgbRows& rows, std::size_t r, std::size_t m,
-                  const CullOptions& cull, CulledRow& out) {
+// Row r of D or O culled straight from its entries: RowCompressor::compress_sparse takes the sparse or the dense
+// transform by density, with the same result, and throws for indices that do not ascend strictly (read_edit_file
+// and apply_edit_spec never make such rows).
+void compress_row(RowCompressor& compressor, const SparseRgbRows& rows, std::size_t r, const CullOptions& cull,
+                  CulledRow& out) {
   std::uint64_t a = rows.offset[r], b = rows.offset[r + 1];
-  std::span<const std::uint32_t> index(rows.index.data() + a, b - a);
-  if (std::adjacent_find(index.begin(), index.end(), std::greater_equal<>()) == index.end()) {
-    worker.compressor.compress_sparse(index, std::span<const float>(rows.value.data() + 3 * a, 3 * (b - a)), cull,
-                                      out);
-    return;
-  }
-  worker.dense.assign(3 * m, 0.0);
-  for (std::uint64_t k = a; k < b; ++k) {
-    if (rows.index[k] >= m) throw std::out_of_range("compress_edit: gather index beyond the gather count");
-    for (int c = 0; c < 3; ++c) worker.dense[std::size_t(c) * m + rows.index[k]] = rows.value[3 * k + std::size_t(c)];
-  }
-  const double* ch[3] = {worker.dense.data(), worker.dense.data() + m, worker.dense.data() + 2 * m};
-  worker.compressor.compress(ch, cull, out);
+  compressor.compress_sparse(std::span<const std::uint32_t>(rows.index.data() + a, b - a),
+                             std::span<const float>(rows.value.data() + 3 * a, 3 * (b - a)), cull, out);
 }
 
 bool all_zero(const SparseRgbRows& rows, std::size_t r) {
@@ -94,12 +78,12 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
   cull.keep = options.keep;
   cull.max_error = options.max_error;
   // One compressor per thread, not per chunk: its buffers are several M-sized vectors.
-  PerThread<RowWorker> workers([m] { return RowWorker{RowCompressor(m, 3), {}}; });
+  PerThread<RowCompressor> compressors([m] { return RowCompressor(m, 3); });
   parallel_chunks(kept_rows.size(), 8, [&](std::size_t r0, std::size_t r1) {
-    RowWorker& worker = workers.local();
+    RowCompressor& compressor = compressors.local();
     for (std::size_t k = r0; k < r1; ++k) {
-      compress_row(worker, raw.d, kept_rows[k], m, cull, d_rows[k]);
-      compress_row(worker, raw.o, kept_rows[k], m, cull, o_rows[k]);
+      compress_row(compressor, raw.d, kept_rows[k], cull, d_rows[k]);
+      compress_row(compressor, raw.o, kept_rows[k], cull, o_rows[k]);
     }
   });
   double max_err = 0, sum_err = 0;

@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "core/error.h"
+#include "core/vector_clones.h"
 #include "core/hash.h"
 #include "core/parallel.h"
 #include "core/progress.h"
@@ -145,10 +146,8 @@ inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min
   }
 }
 
-// One clone per vector width, chosen once at load time by the CPU (machines of this
-// workplace differ: some have AVX-512, some only AVX2). Every lane computes the same IEEE
-// operations in the same order (no contraction), so all clones give identical bytes.
-#define ICHEAT_VECTOR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+// One clone per vector width (core/vector_clones.h): every lane computes the same IEEE
+// operations in the same order, so all clones give identical bytes.
 
 ICHEAT_VECTOR_CLONES void specular_pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2,
                                               PairLanes& out) {

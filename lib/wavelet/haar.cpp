@@ -9,6 +9,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/vector_clones.h"
 
 namespace icheat {
 namespace {
@@ -23,8 +24,8 @@ bool is_power_of_two(std::size_t n) { return n != 0 && (n & (n - 1)) == 0; }
 
 // One analysis level: 2·half inputs to half averages and half details. The buffers never overlap, so the loop
 // vectorizes.
-void analyze_level(const double* __restrict in, std::size_t half, double* __restrict average,
-                   double* __restrict detail) {
+inline __attribute__((always_inline)) void analyze_level(const double* __restrict in, std::size_t half,
+                                                         double* __restrict average, double* __restrict detail) {
   for (std::size_t i = 0; i < half; ++i) {
     double a = in[2 * i], b = in[2 * i + 1];
     average[i] = (a + b) * kInvSqrt2;
@@ -35,8 +36,9 @@ void analyze_level(const double* __restrict in, std::size_t half, double* __rest
 // Two analysis levels in one pass: 4·quads inputs to 2·quads fine details, quads coarse details and quads averages.
 // The same operations on the same values as two analyze_level calls (so bit-identical), without writing and
 // re-reading the intermediate averages: ~15% faster.
-void analyze_two_levels(const double* __restrict in, std::size_t quads, double* __restrict average,
-                        double* __restrict fine, double* __restrict coarse) {
+inline __attribute__((always_inline)) void analyze_two_levels(const double* __restrict in, std::size_t quads,
+                                                              double* __restrict average, double* __restrict fine,
+                                                              double* __restrict coarse) {
   for (std::size_t i = 0; i < quads; ++i) {
     double a0 = in[4 * i], a1 = in[4 * i + 1], a2 = in[4 * i + 2], a3 = in[4 * i + 3];
     double s0 = (a0 + a1) * kInvSqrt2, s1 = (a2 + a3) * kInvSqrt2;
@@ -138,8 +140,8 @@ constexpr std::size_t kTile = 2048;
 // Columns [begin, begin + tile) of a zero-padded row of `size` columns through log2(tile) levels, the first `valid`
 // of them real samples (at tile_samples[0, valid)): the details go to their final places in out, the tile's average
 // is returned. scratch holds >= tile doubles.
-double forward_tile_samples(const double* tile_samples, std::size_t valid, std::size_t size, std::size_t begin,
-                            std::size_t tile, double* out, double* scratch) {
+ICHEAT_VECTOR_CLONES double forward_tile_samples(const double* tile_samples, std::size_t valid, std::size_t size,
+                                                std::size_t begin, std::size_t tile, double* out, double* scratch) {
   std::size_t half = tile / 2;
   double* detail = out + size / 2 + begin / 2;
   if (valid == 0) {  // all padding
@@ -200,33 +202,66 @@ Double2 load2(const double* p) {
 
 // Coefficients [begin, begin + n) of C channels, whole blocks: adds their squares to the lanes and records each
 // block's largest energy sum_c coef_c², formed exactly as offer() forms it (so a block whose maximum falls short of
-// the bar holds nothing that could enter).
+// the bar holds nothing that could enter). Written in eight-double vectors, lane j = coefficient k ≡ j (mod 8), which
+// is the lanes' own layout (lanes[c][(k % 8) / 2][k % 2]): each lane adds k, then k + 8, as the two-double code did,
+// so the sums are the same bits; a maximum does not depend on the order. One op per vector in the AVX-512 clone,
+// four SSE2 ops in the default one.
+using Double8 = double __attribute__((vector_size(64)));
+
 template <int C>
-void block_energies(const double* const (&c)[3], std::size_t begin, std::size_t n, Double2 (&lanes)[3][4],
-                    double* block_max) {
-  Double2 l[3][4];  // in registers: the compiler cannot tell the stores to block_max do not alias `lanes`
+inline __attribute__((always_inline)) void block_energies_body(const double* const (&c)[3], std::size_t begin,
+                                                               std::size_t n, Double2 (&lanes)[3][4],
+                                                               double* block_max) {
+  Double8 l[3];  // in registers: the compiler cannot tell the stores to block_max do not alias `lanes`
   std::memcpy(l, lanes, sizeof l);
   for (std::size_t k = begin; k < begin + n; k += kBlock) {
-    Double2 most[2] = {};  // two chains: max has a latency of several cycles
-    for (std::size_t j = 0; j < kBlock; j += 2) {
-      Double2 x = load2(c[0] + k + j), e = x * x;
-      l[0][j / 2 % 4] += e;
+    Double8 most[2];
+    for (std::size_t j = 0; j < 2; ++j) {
+      Double8 x, y, z;  // loaded by memcpy: a vector returned by value would change the ABI between the clones
+      std::memcpy(&x, c[0] + k + 8 * j, sizeof x);
+      Double8 e = x * x;
+      l[0] += e;
       if constexpr (C > 1) {
-        Double2 y = load2(c[1] + k + j), y2 = y * y;
-        l[1][j / 2 % 4] += y2;
+        std::memcpy(&y, c[1] + k + 8 * j, sizeof y);
+        Double8 y2 = y * y;
+        l[1] += y2;
         e = e + y2;
       }
       if constexpr (C > 2) {
-        Double2 z = load2(c[2] + k + j), z2 = z * z;
-        l[2][j / 2 % 4] += z2;
+        std::memcpy(&z, c[2] + k + 8 * j, sizeof z);
+        Double8 z2 = z * z;
+        l[2] += z2;
         e = e + z2;
       }
-      most[j / 2 % 2] = e > most[j / 2 % 2] ? e : most[j / 2 % 2];
+      most[j] = e;
     }
-    Double2 both = most[0] > most[1] ? most[0] : most[1];
-    block_max[k / kBlock] = std::max(both[0], both[1]);
+    Double8 m8 = most[0] > most[1] ? most[0] : most[1];
+    double m = m8[0];
+    for (int i = 1; i < 8; ++i) m = std::max(m, m8[i]);
+    block_max[k / kBlock] = std::max(m, 0.0);
   }
   std::memcpy(lanes, l, sizeof l);
+}
+
+ICHEAT_VECTOR_CLONES void block_energies_1(const double* const (&c)[3], std::size_t begin, std::size_t n,
+                                           Double2 (&lanes)[3][4], double* block_max) {
+  block_energies_body<1>(c, begin, n, lanes, block_max);
+}
+ICHEAT_VECTOR_CLONES void block_energies_2(const double* const (&c)[3], std::size_t begin, std::size_t n,
+                                           Double2 (&lanes)[3][4], double* block_max) {
+  block_energies_body<2>(c, begin, n, lanes, block_max);
+}
+ICHEAT_VECTOR_CLONES void block_energies_3(const double* const (&c)[3], std::size_t begin, std::size_t n,
+                                           Double2 (&lanes)[3][4], double* block_max) {
+  block_energies_body<3>(c, begin, n, lanes, block_max);
+}
+
+template <int C>
+void block_energies(const double* const (&c)[3], std::size_t begin, std::size_t n, Double2 (&lanes)[3][4],
+                    double* block_max) {
+  if constexpr (C == 1) block_energies_1(c, begin, n, lanes, block_max);
+  if constexpr (C == 2) block_energies_2(c, begin, n, lanes, block_max);
+  if constexpr (C == 3) block_energies_3(c, begin, n, lanes, block_max);
 }
 
 // Deterministic sum of the squares of the coefficients whose mask is 0: eight lanes in index order, combined
@@ -374,11 +409,20 @@ void RowCompressor::compress_sparse(std::span<const std::uint32_t> index, std::s
   require(!std::isnan(options.max_error), "compress: max_error is NaN");
   std::size_t nnz = index.size(), channels = static_cast<std::size_t>(channels_);
   require(value.size() == nnz * channels, "compress_sparse: value count is not index count × channels");
-  bool descends = false;  // one branch-free pass, which also counts the runs of contiguous entries
+  // One branch-free pass, which also counts the runs of contiguous entries. It is the first to touch the row (an
+  // edit row is ~150 KB, read from a file's mapping), so it also asks for the values the transform reads next: one
+  // cache line of values per 16 indices, each of whose 64-byte lines the pass itself brings in.
+  bool descends = false;
   std::size_t runs = nnz > 0;
-  for (std::size_t i = 1; i < nnz; ++i) {
-    descends |= index[i] <= index[i - 1];
-    runs += index[i] != index[i - 1] + 1;
+  constexpr std::size_t kStep = 16;
+  const char* values = reinterpret_cast<const char*>(value.data());
+  for (std::size_t i0 = 1; i0 < nnz; i0 += kStep) {
+    for (std::size_t b = 0; b < kStep * channels * sizeof(float); b += 64)
+      __builtin_prefetch(values + i0 * channels * sizeof(float) + b);
+    for (std::size_t i = i0, i1 = std::min(nnz, i0 + kStep); i < i1; ++i) {
+      descends |= index[i] <= index[i - 1];
+      runs += index[i] != index[i - 1] + 1;
+    }
   }
   require(!descends && (nnz == 0 || index[nnz - 1] < m_),
           "compress_sparse: indices must ascend strictly and be below m");
@@ -493,13 +537,22 @@ std::array<double, 3> RowCompressor::transform_sparse(const std::uint32_t* index
   for (std::size_t i = 0; i < nnz;) {
     // The tile's entries, and the work a sparse transform of them would take: an entry `gap` columns after the
     // previous nonzero one is alone for about log2(gap) levels. Entries whose values are all +0 are absent ones.
-    std::size_t t = index[i] / tile, begin = t * tile, end = i, nodes = 0;
-    for (std::uint32_t previous = std::uint32_t(begin) - 1; end < nnz && index[end] < begin + tile; ++end) {
-      std::uint32_t bits = 0;
-      for (int c = 0; c < C; ++c) bits |= std::bit_cast<std::uint32_t>(value[end * C + c]);
-      std::uint32_t gap = index[end] - previous;
-      nodes += bits ? 1 + std::bit_width(gap - 1) : 0;
-      previous = bits ? index[end] : previous;
+    // A tile with at least dense_tile entries goes dense without counting (either path gives the same result, so
+    // this only chooses the work; counting was a third of the time on a real edit, 94% of whose entries sit in
+    // tiles that full).
+    std::size_t t = index[i] / tile, begin = t * tile, nodes = 0;
+    std::size_t end = static_cast<std::size_t>(std::lower_bound(index + i, index + nnz, begin + tile) - index);
+    if (end - i >= dense_tile) {
+      nodes = dense_tile;
+    } else {
+      std::uint32_t previous = std::uint32_t(begin) - 1;
+      for (std::size_t e = i; e < end; ++e) {
+        std::uint32_t bits = 0;
+        for (int c = 0; c < C; ++c) bits |= std::bit_cast<std::uint32_t>(value[e * C + c]);
+        std::uint32_t gap = index[e] - previous;
+        nodes += bits ? 1 + std::bit_width(gap - 1) : 0;
+        previous = bits ? index[e] : previous;
+      }
     }
     if (nodes == 0) {
       i = end;
