@@ -530,7 +530,9 @@ TEST(RelightTool, WritesThePreviewAndRefusesMismatchedInputs) {
     EXPECT_EQ(bytes, test::read_text(dir / "t.exr"));
   }
 
-  // An edit for this transport applies; one whose header names another transport is refused.
+  // An edit for this transport applies; one whose header names another transport is refused. Files of toolchains
+  // before content hashes record the legacy "<input>_file_hash", XXH3 of the whole file: still matched, and refused
+  // when it names another file.
   {
     auto t = Container::open(dir / "f0000.transport", "transport");
     EditData e;
@@ -540,12 +542,21 @@ TEST(RelightTool, WritesThePreviewAndRefusesMismatchedInputs) {
     e.width = 24;
     e.height = 18;
     e.view_scale.assign(e.view_count, glm::vec3(2.0f));
-    e.header["transport_file_hash"] = hex64(t.content_hash());
-    e.header["gather_file_hash"] = hex64(Container::open(dir / "shot.gather", "gather").content_hash());
+    e.header[content_hash_key("transport")] = content_hash_hex(t);
+    e.header[content_hash_key("gather")] = content_hash_hex(Container::open(dir / "shot.gather", "gather"));
     write_edit_file(dir / "double.edit", e);
-    e.header["transport_file_hash"] = "0123456789abcdef";
+    e.header[content_hash_key("transport")] = "0123456789abcdef";
     write_edit_file(dir / "stale.edit", e);
+    e.header.erase(content_hash_key("transport"));
+    e.header.erase(content_hash_key("gather"));
+    e.header["transport_file_hash"] = hex64(hash_file(dir / "f0000.transport"));
+    e.header["gather_file_hash"] = hex64(hash_file(dir / "shot.gather"));
+    write_edit_file(dir / "legacy.edit", e);
+    e.header["gather_file_hash"] = hex64(hash_file(dir / "other.gather"));
+    write_edit_file(dir / "legacy_stale.edit", e);
   }
+  auto legacy_run = test::run_tool("relight", with({"--edit", dir / "legacy.edit", "-o", dir / "l.exr", "--quiet"}));
+  ASSERT_EQ(legacy_run.exit_code, 0) << legacy_run.err;
   auto edited_run = test::run_tool("relight", with({"--edit", dir / "double.edit", "-o", dir / "e.exr", "--quiet"}));
   ASSERT_EQ(edited_run.exit_code, 0) << edited_run.err;
   RgbImage doubled = read_exr_rgb(dir / "e.exr", "edited_indirect"), base = read_exr_rgb(dir / "e.exr", "indirect");
@@ -566,6 +577,8 @@ TEST(RelightTool, WritesThePreviewAndRefusesMismatchedInputs) {
        dir / "shot.gather" + ": was made from another scene"},
       {with({"--edit", dir / "stale.edit", "-o", empty / "x.exr"}), 3,
        dir / "stale.edit" + ": was made for another transport"},
+      {with({"--edit", dir / "legacy_stale.edit", "-o", empty / "x.exr"}), 3,
+       dir / "legacy_stale.edit" + ": was made for another gather set (gather_file_hash"},
       {with({"--light", "moon:intensity=2", "-o", empty / "x.exr"}), 3, "no punctual light 'moon' (its lights: sun"},
       {with({"--light", "sun:intensity=bright", "-o", empty / "x.exr"}), 2, "--light 'sun:intensity=bright'"},
       {with({"--sweep", "2", "--sweep-light", "moon", "--sweep-out", empty / "s"}), 3, "no punctual light 'moon'"},

@@ -331,6 +331,8 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
           res.o.push_back(float(o[c]));
         }
       }
+      // A row without offsets stores no O row: its zeros are freed now, not held until the assembly.
+      if (std::all_of(res.o.begin(), res.o.end(), [](float x) { return x == 0.0f; })) res.o = {};
     }
     progress.advance(r1 - r0);
   });
@@ -359,17 +361,35 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
         res.index[kept] = res.index[k];
         for (int c = 0; c < 3; ++c) {
           res.d[3 * kept + std::size_t(c)] = res.d[3 * k + std::size_t(c)];
-          res.o[3 * kept + std::size_t(c)] = res.o[3 * k + std::size_t(c)];
+          if (!res.o.empty()) res.o[3 * kept + std::size_t(c)] = res.o[3 * k + std::size_t(c)];  // empty: no offsets
         }
         ++kept;
       }
       res.index.resize(kept);
       res.d.resize(3 * kept);
-      res.o.resize(3 * kept);
+      if (!res.o.empty()) res.o.resize(3 * kept);
     }
+  // The edit's rows are assembled into out in row order, each row's result freed as it joins and the output
+  // reserved once, so the entries are not held twice over (4.7 GiB at 640x480 x 65536 when they were).
+  auto has_offsets = [](const RowResult& res) {
+    return std::any_of(res.o.begin(), res.o.end(), [](float x) { return x != 0.0f; });
+  };
+  std::size_t d_entries = 0, o_entries = 0;
+  for (const RowResult& res : results) {
+    d_entries += res.index.size();
+    if (has_offsets(res)) o_entries += res.index.size();
+  }
+  out.d.index.owned().reserve(d_entries);
+  out.d.value.owned().reserve(3 * d_entries);
+  out.o.index.owned().reserve(o_entries);
+  out.o.value.owned().reserve(3 * o_entries);
   std::vector<std::pair<double, std::uint32_t>> worst;
   for (std::size_t r = 0; r < rows.size(); ++r) {
     RowResult& res = results[r];
+    struct FreeOnExit {
+      RowResult& res;
+      ~FreeOnExit() { res.index = {}, res.d = {}, res.o = {}; }
+    } free_on_exit{res};
     report.edited_pairs += res.pairs;
     report.unrepresentable_pairs += res.unrepresentable;
     report.unrepresentable_light += res.lost;
@@ -390,7 +410,7 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
     out.d.append_row(res.index, res.d);
     // An O row is stored only when some offset is nonzero (then on D's index set): scale-type and most hue edits
     // have O = 0 everywhere, and its zeros were half of what compress-edits read.
-    bool offsets = std::any_of(res.o.begin(), res.o.end(), [](float x) { return x != 0.0f; });
+    bool offsets = has_offsets(res);
     out.o.append_row(offsets ? res.index : std::vector<std::uint32_t>{}, offsets ? res.o : std::vector<float>{});
   }
   std::sort(worst.begin(), worst.end());

@@ -16,12 +16,13 @@ ShotInputs load_shot_inputs(const std::string& scene, const std::string& gather,
     throw InputError(gather, "was made from another scene than " + scene + " (scene hash " +
                                  g.header_field("scene_hash").get<std::string>() + ", the scene has " +
                                  hex64(s.asset.content_hash) + ")");
-  s.gather_hash = hex64(g.content_hash());
-  s.transport_hash = hex64(t.content_hash());
-  if (t.header_field("gather_file_hash").get<std::string>() != s.gather_hash)
-    throw InputError(transport, "was computed from another gather set than " + gather + " (gather hash " +
-                                    t.header_field("gather_file_hash").get<std::string>() + ", the file has " +
-                                    s.gather_hash + ")");
+  s.gather_hash = content_hash_hex(g);
+  s.transport_hash = content_hash_hex(t);
+  auto made_from = recorded_input(t, "gather", g);
+  if (!made_from) throw InputError(transport, "header records no gather set ('gather_content_hash')");
+  if (!made_from->matches())
+    throw InputError(transport, "was computed from another gather set than " + gather + " (" + made_from->key + " " +
+                                    made_from->recorded + ", the file has " + made_from->actual + ")");
   auto rows = t.header_field("rows").get<std::vector<std::size_t>>();
   if (rows.size() != 2 || rows[0] != 0 || rows[1] != t.header_field("view_count").get<std::size_t>())
     throw InputError(transport, "is a shard (rows " + t.header_field("rows").dump() + "); merge the shards first");

@@ -320,4 +320,21 @@ const nlohmann::json& Container::header_field(const std::string& key) const {
   return *it;
 }
 
+std::string content_hash_key(const std::string& what) { return what + "_content_hash"; }
+
+std::string content_hash_hex(const Container& input) { return hex64(input.content_hash()); }
+
+std::optional<RecordedInput> recorded_input(const Container& recorder, const std::string& what, const Container& input) {
+  const nlohmann::json& h = recorder.header();
+  auto text = [&](const std::string& key) -> std::optional<std::string> {
+    auto it = h.find(key);
+    if (it == h.end()) return std::nullopt;
+    if (!it->is_string()) throw InputError(recorder.path(), "header field '" + key + "' is not a string");
+    return it->get<std::string>();
+  };
+  if (auto v = text(content_hash_key(what))) return RecordedInput{content_hash_key(what), *v, content_hash_hex(input)};
+  if (auto v = text(what + "_file_hash")) return RecordedInput{what + "_file_hash", *v, hex64(hash_file(input.path()))};
+  return std::nullopt;
+}
+
 }  // namespace icheat

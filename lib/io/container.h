@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -183,5 +184,20 @@ class Container {
   nlohmann::json header_;
   std::vector<SectionInfo> sections_;
 };
+
+// Which input a container was made from, as its header records it: "<what>_content_hash", the input's
+// Container::content_hash (this toolchain), or the legacy "<what>_file_hash", XXH3-64 of the whole input file
+// (files made before 2026-12-16; checked by hashing the input file again, so old shots keep working).
+struct RecordedInput {
+  std::string key;       // the header key that recorded it
+  std::string recorded;  // hex, as recorded
+  std::string actual;    // hex, of `input` by the same definition
+  bool matches() const { return recorded == actual; }
+};
+// Empty when `recorder`'s header records neither key.
+std::optional<RecordedInput> recorded_input(const Container& recorder, const std::string& what, const Container& input);
+// The header key and value a tool records for an input container.
+std::string content_hash_key(const std::string& what);
+std::string content_hash_hex(const Container& input);
 
 }  // namespace icheat

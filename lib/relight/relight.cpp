@@ -132,8 +132,8 @@ RelightInputs load_relight_inputs(const std::string& scene_path, const std::stri
   }
   in.asset = SceneAsset::load(scene_path);
   in.scene_hash = hex64(in.asset.content_hash);
-  in.gather_hash = hex64(gather_file.content_hash());
-  in.transport_hash = hex64(transport_file.content_hash());
+  in.gather_hash = content_hash_hex(gather_file);
+  in.transport_hash = content_hash_hex(transport_file);
 
   std::string gather_scene = required_string(gather_file, "scene_hash");
   if (gather_scene != in.scene_hash)
@@ -142,10 +142,12 @@ RelightInputs load_relight_inputs(const std::string& scene_path, const std::stri
   if (auto s = optional_string(transport_file, "scene_hash"); s && *s != in.scene_hash)
     throw InputError(transport_path, "was made from another scene (scene hash " + *s + ", " + scene_path + " has " +
                                          in.scene_hash + ")");
-  std::string transport_gather = required_string(transport_file, "gather_file_hash");
-  if (transport_gather != in.gather_hash)
-    throw InputError(transport_path, "was made with another gather set (gather file hash " + transport_gather + ", " +
-                                         gather_path + " has " + in.gather_hash + ")");
+  auto transport_gather = recorded_input(transport_file, "gather", gather_file);
+  if (!transport_gather) throw InputError(transport_path, "header records no gather set ('gather_content_hash')");
+  if (!transport_gather->matches())
+    throw InputError(transport_path, "was made with another gather set (" + transport_gather->key + " " +
+                                         transport_gather->recorded + ", " + gather_path + " has " +
+                                         transport_gather->actual + ")");
 
   in.gather = read_gather_set(gather_file);
   in.transport = read_transport_file(transport_file);
@@ -167,12 +169,12 @@ RelightInputs load_relight_inputs(const std::string& scene_path, const std::stri
 
   if (edit_file) {
     const Container& f = *edit_file;
-    if (auto s = optional_string(f, "transport_file_hash"); s && *s != in.transport_hash)
-      throw InputError(edit_path, "was made for another transport (transport file hash " + *s + ", " + transport_path +
-                                      " has " + in.transport_hash + ")");
-    if (auto s = optional_string(f, "gather_file_hash"); s && *s != in.gather_hash)
-      throw InputError(edit_path, "was made for another gather set (gather file hash " + *s + ", " + gather_path +
-                                      " has " + in.gather_hash + ")");
+    if (auto s = recorded_input(f, "transport", transport_file); s && !s->matches())
+      throw InputError(edit_path, "was made for another transport (" + s->key + " " + s->recorded + ", " +
+                                      transport_path + " has " + s->actual + ")");
+    if (auto s = recorded_input(f, "gather", gather_file); s && !s->matches())
+      throw InputError(edit_path, "was made for another gather set (" + s->key + " " + s->recorded + ", " +
+                                      gather_path + " has " + s->actual + ")");
     if (auto s = optional_string(f, "scene_hash"); s && *s != in.scene_hash)
       throw InputError(edit_path, "was made from another scene (scene hash " + *s + ", " + scene_path + " has " +
                                       in.scene_hash + ")");
@@ -196,7 +198,7 @@ RelightInputs load_relight_inputs(const std::string& scene_path, const std::stri
                                         std::to_string(e.pixels[r]) + ", in " + transport_path + " it is pixel " +
                                         std::to_string(views.samples[e.rows[r]].pixel) + " (another view set)");
     in.edit = std::move(e);
-    in.edit_hash = hex64(f.content_hash());
+    in.edit_hash = content_hash_hex(f);
   }
   return in;
 }

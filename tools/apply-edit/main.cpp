@@ -2,6 +2,7 @@
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/hash.h"
+#include "io/container.h"
 #include "edit/apply.h"
 #include "edit/shot_inputs.h"
 
@@ -33,8 +34,8 @@ int main(int argc, char** argv) {
     edit.header["command_line"] = tool.command_line();
     edit.header["scene"] = inputs[0];
     edit.header["scene_hash"] = hex64(shot.asset.content_hash);
-    edit.header["gather_file_hash"] = shot.gather_hash;
-    edit.header["transport_file_hash"] = shot.transport_hash;
+    edit.header[content_hash_key("gather")] = shot.gather_hash;
+    edit.header[content_hash_key("transport")] = shot.transport_hash;
     edit.header["spec"] = inputs[3];
     edit.header["spec_hash"] = hex64(hash_file(inputs[3]));
     edit.header["report"] = report.to_json();

@@ -33,7 +33,7 @@ int main(int argc, char** argv) {
     EditData c = compress_edit(raw, options, report);
     c.header["tool"] = tool.name();
     c.header["command_line"] = tool.command_line();
-    c.header["raw_edit_hash"] = hex64(file.content_hash());
+    c.header[content_hash_key("raw_edit")] = content_hash_hex(file);
     c.header["compression"] = report;
     c.header["keep"] = options.keep;
     c.header["max_error"] = options.max_error;

@@ -109,7 +109,7 @@ int main(int argc, char** argv) {
     ViewSet views = trace_view_samples(frame, camera, shot.width(), shot.height());
     TransportRows rows = compute_transport(frame, views, gather, options);
     nlohmann::json header = provenance(tool, asset);
-    header["gather_file_hash"] = hex64(gather_file.content_hash());
+    header[content_hash_key("gather")] = content_hash_hex(gather_file);
     // Without --rows and -o, so shards and a single run share one header (merge is exact).
     header["command_line"] = tool.command_line_without({"--rows", "-o", "--output"});
     header["camera"] = camera.name;

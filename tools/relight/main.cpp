@@ -7,6 +7,7 @@
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/hash.h"
+#include "io/container.h"
 #include "relight/relight.h"
 
 using namespace icheat;
@@ -129,14 +130,14 @@ int main(int argc, char** argv) {
                                {"icheat:command_line", tool.command_line()},
                                {"icheat:scene", in.scene_path},
                                {"icheat:scene_hash", in.scene_hash},
-                               {"icheat:gather_file_hash", in.gather_hash},
-                               {"icheat:transport_file_hash", in.transport_hash},
+                               {"icheat:" + content_hash_key("gather"), in.gather_hash},
+                               {"icheat:" + content_hash_key("transport"), in.transport_hash},
                                {"icheat:frame", in.frame},
                                {"icheat:bounces", options.bounces},
                                {"icheat:seed", std::to_string(options.seed)}};
     if (in.edit) {
       metadata["icheat:edit"] = edit_path;
-      metadata["icheat:edit_file_hash"] = in.edit_hash;
+      metadata["icheat:" + content_hash_key("edit")] = in.edit_hash;
     }
     if (!output.empty()) {
       write_relight_exr(output, views, image, metadata);
