@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "core/error.h"
 #include "edit/apply.h"
@@ -255,6 +256,71 @@ TEST(EditStability, TinyAndHugeLightBlackChannelsAndFullMasks) {
     ones += d == 1.0f;
   }
   EXPECT_GE(double(ones), 0.95 * double(all.d.value.size()));
+}
+
+// read_edit_file checks every row of a raw edit (borrowed from the mapping, in one parallel pass) and names the
+// first bad one; a good file's rows are borrowed, not copied, and equal what was written.
+TEST(EditFile, RawRowsAreBorrowedAndTheFirstBadRowIsNamed) {
+  test::TempDir dir;
+  EditData e;
+  e.view_count = 400;
+  e.gather_count = 64;
+  e.haar_size = 64;
+  e.width = 20;
+  e.height = 20;
+  for (std::uint32_t r = 0; r < 300; ++r) {  // enough rows for several parallel chunks
+    e.rows.push_back(r);
+    e.pixels.push_back(r);
+    std::vector<std::uint32_t> index;
+    std::vector<float> rgb;
+    for (std::uint32_t j = r % 7; j < 64; j += 1 + r % 5) {
+      index.push_back(j);
+      rgb.insert(rgb.end(), {0.5f * float(j), -1.0f, float(r)});
+    }
+    e.d.append_row(index, rgb);
+    e.o.append_row({}, {});
+  }
+  write_edit_file(dir / "good.edit", e);
+  {
+    Container f = Container::open(dir / "good.edit", "edit");
+    EditData back = read_edit_file(f, "edit");
+    EXPECT_TRUE(back.d.index.borrowed());
+    EXPECT_TRUE(back.d.value.borrowed());
+    EXPECT_EQ(back.d.index, e.d.index);
+    EXPECT_EQ(back.d.value, e.d.value);
+    EXPECT_EQ(back.d.offset, e.d.offset);
+  }
+  auto failure = [&](const EditData& bad, const std::string& name) {
+    write_edit_file(dir / name, bad);
+    try {
+      Container f = Container::open(dir / name, "edit");
+      read_edit_file(f, "edit");
+    } catch (const InputError& error) {
+      return std::string(error.what());
+    }
+    return std::string("no error");
+  };
+  auto with_row = [&](std::size_t row, std::vector<std::uint32_t> index, std::vector<float> rgb) {
+    EditData bad = e;
+    bad.d = SparseRgbRows{};
+    for (std::size_t r = 0; r < e.rows.size(); ++r) {
+      std::vector<std::uint32_t> idx(e.d.index.begin() + e.d.offset[r], e.d.index.begin() + e.d.offset[r + 1]);
+      std::vector<float> val(e.d.value.begin() + 3 * e.d.offset[r], e.d.value.begin() + 3 * e.d.offset[r + 1]);
+      if (r == row || r == row + 40) idx = index, val = rgb;  // a later bad row must not be the one named
+      bad.d.append_row(idx, val);
+    }
+    return bad;
+  };
+  float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  EXPECT_NE(failure(with_row(217, {3, 9}, {1, 2, 3, 4, nan, 6}), "nan.edit").find("d_value holds a non-finite value in row 217"),
+            std::string::npos);
+  EXPECT_NE(failure(with_row(5, {3}, {1, -inf, 3}), "inf.edit").find("non-finite value in row 5"), std::string::npos);
+  EXPECT_NE(failure(with_row(123, {9, 3}, {1, 2, 3, 4, 5, 6}), "order.edit").find("d_index is not ascending in row 123"),
+            std::string::npos);
+  EXPECT_NE(failure(with_row(250, {3, 3}, {1, 2, 3, 4, 5, 6}), "repeat.edit").find("not ascending in row 250"),
+            std::string::npos);
+  EXPECT_NE(failure(with_row(77, {3, 64}, {1, 2, 3, 4, 5, 6}), "range.edit").find("d_index 64 is out of range"),
+            std::string::npos);
 }
 
 // Eq. 5: a matrix edit that is the same for every view sample is a gather vector, and one that is the same for
