@@ -182,6 +182,27 @@ ICHEAT_VECTOR_CLONES double forward_tile_samples(const double* tile_samples, std
   return a[0];
 }
 
+// n entries of C interleaved float channels (in[k·C + c]) into C planes of doubles `stride` apart (out[c·stride +
+// k]): the dense tile path's scatter for a run of contiguous columns, vectorised in the clones.
+template <int C>
+inline __attribute__((always_inline)) void spread_run_body(const float* __restrict in, std::size_t n,
+                                                           double* __restrict out, std::size_t stride) {
+  for (std::size_t k = 0; k < n; ++k)
+    for (int c = 0; c < C; ++c) out[std::size_t(c) * stride + k] = static_cast<double>(in[k * C + c]);
+}
+ICHEAT_VECTOR_CLONES void spread_run_3(const float* __restrict in, std::size_t n, double* __restrict out,
+                                       std::size_t stride) {
+  spread_run_body<3>(in, n, out, stride);
+}
+template <int C>
+void spread_run(const float* in, std::size_t n, double* out, std::size_t stride) {
+  if constexpr (C == 3) {
+    spread_run_3(in, n, out, stride);
+  } else {
+    spread_run_body<C>(in, n, out, stride);
+  }
+}
+
 // The same for a row of m samples.
 double forward_tile(const double* samples, std::size_t m, std::size_t size, std::size_t begin, std::size_t tile,
                     double* out, double* scratch) {
@@ -564,8 +585,12 @@ std::array<double, 3> RowCompressor::transform_sparse(const std::uint32_t* index
       // tile_samples_ is all 0 between uses: the entries are scattered in, and their span cleared again.
       std::size_t valid = std::min(m_ - begin, tile), lo = index[i] - begin, hi = index[end - 1] - begin + 1;
       double* samples = tile_samples_.data();
-      for (std::size_t e = i; e < end; ++e)
-        for (int c = 0; c < C; ++c) samples[std::size_t(c) * tile + index[e] - begin] = double(value[e * C + c]);
+      for (std::size_t e = i; e < end;) {  // run by run of contiguous columns: most entries sit in long runs
+        std::size_t f = e + 1;
+        while (f < end && index[f] == index[f - 1] + 1) ++f;
+        spread_run<C>(value + e * C, f - e, samples + (index[e] - begin), tile);
+        e = f;
+      }
       for (int c = 0; c < C; ++c) {
         average[c] = forward_tile_samples(samples + std::size_t(c) * tile, valid, size_, begin, tile, co[c],
                                           scratch_.data());
