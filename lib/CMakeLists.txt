@@ -9,6 +9,8 @@ target_link_libraries(icheat PUBLIC
   embree TBB::tbb OpenImageIO::OpenImageIO OpenEXR::OpenEXR TinyGLTF::TinyGLTF glm::glm
   CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::XXHASH Threads::Threads)
 target_compile_definitions(icheat PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIMENTAL)
+# Every symbol the library uses must resolve when it is linked, not first when a tool is.
+target_link_options(icheat PRIVATE -Wl,--no-undefined)
 # `#pragma omp simd` marks the loops written to vectorise across lanes (the transport
 # kernel); only the SIMD directives, no OpenMP runtime. -fno-math-errno lets sqrt be one
 # instruction (nothing here reads errno) and -fno-trapping-math lets a select guard a
