@@ -431,15 +431,17 @@ void RowCompressor::compress_sparse(std::span<const std::uint32_t> index, std::s
   std::size_t nnz = index.size(), channels = static_cast<std::size_t>(channels_);
   require(value.size() == nnz * channels, "compress_sparse: value count is not index count × channels");
   // One branch-free pass, which also counts the runs of contiguous entries. It is the first to touch the row (an
-  // edit row is ~150 KB, read from a file's mapping), so it also asks for the values the transform reads next: one
-  // cache line of values per 16 indices, each of whose 64-byte lines the pass itself brings in.
+  // edit row is ~150 KB, read from a file's mapping), so it also asks for the values the transform reads next: for
+  // each cache line of 16 indices, the lines holding their values (three for RGB). Measured on a real edit: the
+  // compression 0.315 s -> 0.269 s.
   bool descends = false;
   std::size_t runs = nnz > 0;
   constexpr std::size_t kStep = 16;
   const char* values = reinterpret_cast<const char*>(value.data());
+  const std::size_t value_bytes = value.size() * sizeof(float);
   for (std::size_t i0 = 1; i0 < nnz; i0 += kStep) {
-    for (std::size_t b = 0; b < kStep * channels * sizeof(float); b += 64)
-      __builtin_prefetch(values + i0 * channels * sizeof(float) + b);
+    for (std::size_t at = i0 * channels * sizeof(float), b = 0; b < kStep * channels * sizeof(float); b += 64)
+      if (at + b < value_bytes) __builtin_prefetch(values + at + b);
     for (std::size_t i = i0, i1 = std::min(nnz, i0 + kStep); i < i1; ++i) {
       descends |= index[i] <= index[i - 1];
       runs += index[i] != index[i - 1] + 1;
@@ -559,8 +561,8 @@ std::array<double, 3> RowCompressor::transform_sparse(const std::uint32_t* index
     // The tile's entries, and the work a sparse transform of them would take: an entry `gap` columns after the
     // previous nonzero one is alone for about log2(gap) levels. Entries whose values are all +0 are absent ones.
     // A tile with at least dense_tile entries goes dense without counting (either path gives the same result, so
-    // this only chooses the work; counting was a third of the time on a real edit, 94% of whose entries sit in
-    // tiles that full).
+    // this only chooses the work; counting was a third of transform_sparse's time on a real edit, 94% of whose
+    // entries sit in tiles that full).
     std::size_t t = index[i] / tile, begin = t * tile, nodes = 0;
     std::size_t end = static_cast<std::size_t>(std::lower_bound(index + i, index + nnz, begin + tile) - index);
     if (end - i >= dense_tile) {
