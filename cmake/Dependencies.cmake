@@ -12,6 +12,7 @@ find_package(nlohmann_json REQUIRED)
 find_package(GTest REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 
 # Debian's OpenImageIO 2.4 config lists /usr/include/opencv4 as an include directory
 # although no OpenCV is installed; CMake refuses a missing include directory of an

@@ -38,6 +38,94 @@ TEST(Container, WrongDTypeOrMissingSectionIsInvalidInput) {
   EXPECT_THROW(c.view<float>("x", 2), InputError);
 }
 
+// Compressed sections (1.1) read back bit for bit, smaller; a corrupt payload is caught by the checksum, and a
+// payload whose checksum matches but which is not the zstd frame the shape needs is refused, not decoded into a
+// wrong size. A 1.0 file (no codec byte) still reads; a codec byte in a 1.0 file is refused.
+TEST(Container, CompressedSectionsRoundTripAndBadFramesAreRefused) {
+  using namespace icheat::container_layout;
+  std::vector<float> regular(20000);
+  for (std::size_t k = 0; k < regular.size(); ++k) regular[k] = float(k % 37) * 0.25f;
+  std::vector<std::uint16_t> noise(4096);
+  std::mt19937 rng(3);
+  for (auto& v : noise) v = static_cast<std::uint16_t>(rng());
+  ContainerWriter w("cedit", {{"k", 1}});
+  w.add_compressed("regular", regular, {10000, 2});
+  w.add_compressed("noise", noise);  // incompressible: kept raw
+  w.add("plain", std::vector<double>{1, 2, 3});
+  auto bytes = w.serialize();
+  EXPECT_LT(bytes.size(), regular.size() * sizeof(float) / 4);
+  Container c = Container::from_bytes(bytes, "mem", "cedit");
+  EXPECT_EQ(c.version_minor(), 1);
+  const SectionInfo& r = c.section("regular");
+  EXPECT_EQ(r.codec, Codec::kZstd);
+  EXPECT_EQ(r.size, regular.size() * sizeof(float));
+  EXPECT_LT(r.stored_size, r.size / 10);
+  auto back = c.view<float>("regular", 2);
+  ASSERT_EQ(back.size(), regular.size());
+  EXPECT_TRUE(std::equal(back.begin(), back.end(), regular.begin()));
+  EXPECT_EQ(c.section("noise").codec, Codec::kRaw);
+  auto noise_back = c.view<std::uint16_t>("noise");
+  EXPECT_TRUE(std::equal(noise_back.begin(), noise_back.end(), noise.begin()));
+
+  auto message = [](const std::vector<std::byte>& image) {
+    try {
+      Container::from_bytes(image, "mem");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  auto u64 = [](const std::byte* p) { std::uint64_t v; std::memcpy(&v, p, 8); return v; };
+  auto put = [](std::byte* p, std::uint64_t v) { std::memcpy(p, &v, 8); };
+  std::size_t table = u64(bytes.data() + kOffTableOffset);
+  // "regular" is the first section: its entry is at the start of the table.
+  // A corrupt payload byte: the checksum of the stored bytes.
+  auto corrupt = bytes;
+  corrupt[r.offset + r.stored_size / 2] ^= std::byte{0x21};
+  EXPECT_NE(message(corrupt).find("section 'regular': checksum mismatch"), std::string::npos) << message(corrupt);
+  // Rechecksummed tampering (what a buggy writer could produce): the entry, table and header checksums made to
+  // match, so only the codec's own checks stand.
+  auto rechecksum = [&](std::vector<std::byte>& image) {
+    std::byte* e = image.data() + table;
+    put(e + kOffChecksum, hash_bytes(image.data() + r.offset, u64(e + kOffSize)));
+    std::size_t count = 3;
+    put(image.data() + kOffTableChecksum, hash_bytes(image.data() + table, count * kSectionEntrySize));
+    put(image.data() + kOffHeaderChecksum, hash_bytes(image.data(), kOffHeaderChecksum));
+  };
+  auto garbage = bytes;
+  for (std::size_t k = 0; k < r.stored_size; ++k) garbage[r.offset + k] = std::byte{0x42};
+  rechecksum(garbage);
+  EXPECT_NE(message(garbage).find("section 'regular': zstd frame declares no valid size"), std::string::npos)
+      << message(garbage);
+  auto truncated = bytes;
+  put(truncated.data() + table + kOffSize, r.stored_size - 8);
+  rechecksum(truncated);
+  EXPECT_NE(message(truncated).find("section 'regular': zstd data do not decode"), std::string::npos)
+      << message(truncated);
+  auto reshaped = bytes;
+  put(reshaped.data() + table + kOffShape, 9999);  // the frame holds 10000 x 2 floats
+  rechecksum(reshaped);
+  EXPECT_NE(message(reshaped).find("zstd frame declares 80000 bytes, the shape needs 79992"), std::string::npos)
+      << message(reshaped);
+  auto codec = bytes;
+  codec[table + kOffCodec] = std::byte{7};
+  rechecksum(codec);
+  EXPECT_NE(message(codec).find("section 'regular': unknown codec 7"), std::string::npos) << message(codec);
+  // Version 1.0: the codec byte was padding. Raw sections read as ever; a zstd one is refused.
+  auto v10 = bytes;
+  v10[kOffMinor] = std::byte{0};
+  rechecksum(v10);
+  EXPECT_NE(message(v10).find("unknown codec 1"), std::string::npos) << message(v10);
+  ContainerWriter old_writer("gather", {{"k", 2}});
+  old_writer.add("plain", std::vector<double>{4, 5});
+  auto old_bytes = old_writer.serialize();
+  old_bytes[kOffMinor] = std::byte{0};
+  put(old_bytes.data() + kOffHeaderChecksum, hash_bytes(old_bytes.data(), kOffHeaderChecksum));
+  Container old = Container::from_bytes(old_bytes, "old", "gather");
+  EXPECT_EQ(old.version_minor(), 0);
+  EXPECT_EQ(old.view<double>("plain")[1], 5.0);
+}
+
 TEST(Container, EveryCorruptedByteIsDetected) {
   ContainerWriter w("cedit", {{"k", 1}});
   w.add("x", std::vector<double>{1, 2, 3});

@@ -115,9 +115,11 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
             {"coefficients", coefficients},
             {"coefficients_per_row", out.rows.empty() ? 0.0 : double(coefficients) / double(2 * out.rows.size())},
             {"raw_entries", raw_entries},
-            {"raw_bytes", raw_entries * (4 + 2 * 12)},
+            // Index and RGB floats of every D and O entry: the raw edit's rows (O rows are stored only when nonzero).
+            {"raw_bytes", (raw.d.index.size() + raw.o.index.size()) * (4 + 12)},
             {"storage", options.half_storage ? "half" : "float"},
-            {"compressed_bytes", coefficients * (options.half_storage ? (out.haar_size <= kCeditShortIndexLimit ? 2 : 4) + 6 : 16)},
+            // The coefficients as stored before the file's zstd layer (file_bytes, from compress-edits, is the file).
+            {"coefficient_bytes", coefficients * (options.half_storage ? (out.haar_size <= kCeditShortIndexLimit ? 2 : 4) + 6 : 16)},
             {"max_row_error", max_err},
             {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()},
             {"mean_row_error", err_count ? sum_err / double(err_count) : 0.0}};

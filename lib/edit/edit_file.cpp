@@ -39,20 +39,28 @@ float storage_scale(std::span<const float> rgb) {
 }
 
 // Raw edit rows as float, borrowed (they are gigabytes at 640x480 × 65536; `r` outlives the
-// write); rounded cedit rows in the compact storage of round_row_to_storage.
-void add_rows(ContainerWriter& w, const std::string& prefix, const SparseRgbRows& r, bool compact,
+// write). Cedit rows zstd-compressed (their indices and values are regular: 3.2x smaller at
+// paper scale), in the compact storage of round_row_to_storage when `compact`.
+void add_rows(ContainerWriter& w, const std::string& prefix, const SparseRgbRows& r, bool cedit, bool compact,
               std::size_t haar_size) {
-  w.add_borrowed(prefix + "_offset", r.offset.span());
-  w.add(prefix + "_error", r.error.span(), {r.rows(), 3});
-  if (!compact) {
+  if (!cedit) {
+    w.add_borrowed(prefix + "_offset", r.offset.span());
+    w.add(prefix + "_error", r.error.span(), {r.rows(), 3});
     w.add_borrowed(prefix + "_index", r.index.span());
     w.add_borrowed(prefix + "_value", r.value.span(), {r.index.size(), 3});
     return;
   }
+  w.add_compressed(prefix + "_offset", r.offset.span());
+  w.add_compressed(prefix + "_error", r.error.span(), {r.rows(), 3});
+  if (!compact) {
+    w.add_compressed(prefix + "_index", r.index.span());
+    w.add_compressed(prefix + "_value", r.value.span(), {r.index.size(), 3});
+    return;
+  }
   if (haar_size <= kCeditShortIndexLimit)
-    w.add(prefix + "_index", std::vector<std::uint16_t>(r.index.begin(), r.index.end()));
+    w.add_compressed(prefix + "_index", std::vector<std::uint16_t>(r.index.begin(), r.index.end()));
   else
-    w.add_borrowed(prefix + "_index", r.index.span());
+    w.add_compressed(prefix + "_index", r.index.span());
   std::vector<float> scale(r.rows());
   std::vector<std::uint16_t> half(r.value.size());
   for (std::size_t row = 0; row < r.rows(); ++row) {
@@ -61,8 +69,9 @@ void add_rows(ContainerWriter& w, const std::string& prefix, const SparseRgbRows
     for (std::size_t k = 0; k < rgb.size(); ++k)
       half[3 * r.offset[row] + k] = imath_float_to_half(rgb[k] / scale[row]);
   }
-  w.add(prefix + "_scale", scale);
-  w.add_bytes(prefix + "_value", DType::F16, {r.index.size(), 3}, std::as_bytes(std::span<const std::uint16_t>(half)));
+  w.add_compressed(prefix + "_scale", scale);
+  w.add_compressed_bytes(prefix + "_value", DType::F16, {r.index.size(), 3},
+                         std::as_bytes(std::span<const std::uint16_t>(half)));
 }
 
 }  // namespace
@@ -203,8 +212,8 @@ void write_edit_file(const std::string& path, const EditData& e) {
   w.add("rows", e.rows);
   w.add("pixels", e.pixels);
   if (e.half_storage && !e.wavelet) throw std::logic_error("half storage is for cedit rows");
-  add_rows(w, "d", e.d, e.half_storage, e.haar_size);
-  add_rows(w, "o", e.o, e.half_storage, e.haar_size);
+  add_rows(w, "d", e.d, e.wavelet, e.half_storage, e.haar_size);
+  add_rows(w, "o", e.o, e.wavelet, e.half_storage, e.haar_size);
   auto vec = [&](const char* name, const std::vector<glm::vec3>& v) {
     if (!v.empty()) w.add(name, flat(v), {v.size(), 3});
   };

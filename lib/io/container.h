@@ -6,8 +6,10 @@
 //   json_offset    UTF-8 JSON header, json_size bytes
 //   table_offset   section_count × SectionEntry (128 bytes each)
 //   sections       each at a 64-byte aligned offset
-// Checksums are XXH3-64 of the bytes they cover; the file header's own checksum covers
-// its first 88 bytes.
+// Checksums are XXH3-64 of the bytes they cover (a section's as stored); the file header's
+// own checksum covers its first 88 bytes. Since 1.1 a section may be stored zstd-compressed
+// (its entry's codec byte; 1.0 files have 0 there): the entry's size is then the stored
+// size and the shape gives the decoded one. Readers decode such sections once, on open.
 #pragma once
 
 #include <cstddef>
@@ -25,7 +27,7 @@ namespace icheat {
 // Magic and version in one place (OpenEXR ImfVersion.h style).
 inline constexpr unsigned char kContainerMagic[8] = {0x89, 'I', 'C', 'H', 'E', 'A', 'T', '\n'};
 inline constexpr std::uint16_t kContainerMajor = 1;
-inline constexpr std::uint16_t kContainerMinor = 0;
+inline constexpr std::uint16_t kContainerMinor = 1;
 inline constexpr std::size_t kFileHeaderSize = 96;
 inline constexpr std::size_t kSectionEntrySize = 128;
 inline constexpr std::size_t kSectionAlignment = 64;
@@ -43,11 +45,16 @@ enum : std::size_t {
   kOffJsonChecksum = 72, kOffTableChecksum = 80, kOffHeaderChecksum = 88,
 };
 // A section entry.
-enum : std::size_t { kOffName = 0, kOffDType = 64, kOffNDim = 65, kOffShape = 72, kOffOffset = 104, kOffSize = 112,
-                     kOffChecksum = 120 };
+enum : std::size_t { kOffName = 0, kOffDType = 64, kOffNDim = 65, kOffCodec = 66, kOffShape = 72, kOffOffset = 104,
+                     kOffSize = 112, kOffChecksum = 120 };
 }  // namespace container_layout
 
 enum class DType : std::uint8_t { U8 = 1, I8, U16, I16, U32, I32, U64, I64, F16, F32, F64 };
+// How a section's bytes are stored.
+enum class Codec : std::uint8_t { kRaw = 0, kZstd = 1 };
+const char* codec_name(Codec codec);
+// The largest decoded size of a compressed section a reader accepts (it is allocated on open).
+inline constexpr std::uint64_t kMaxDecodedSectionBytes = std::uint64_t{1} << 30;
 
 std::size_t dtype_size(DType dtype);
 const char* dtype_name(DType dtype);
@@ -76,8 +83,10 @@ struct SectionInfo {
   DType dtype = DType::U8;
   std::vector<std::uint64_t> shape;
   std::uint64_t offset = 0;
-  std::uint64_t size = 0;
-  std::uint64_t checksum = 0;
+  std::uint64_t size = 0;         // decoded bytes: count() × dtype size
+  Codec codec = Codec::kRaw;
+  std::uint64_t stored_size = 0;  // bytes in the file (== size when raw)
+  std::uint64_t checksum = 0;     // of the stored bytes
   std::uint64_t count() const;  // product of the shape
 };
 
@@ -106,6 +115,19 @@ class ContainerWriter {
   }
   void add_bytes(const std::string& name, DType dtype, std::vector<std::uint64_t> shape,
                  std::span<const std::byte> bytes, bool borrow = false);
+  // ...or compressed with zstd now (kept raw when that is not smaller): for small, regular
+  // sections such as a cedit's culled rows (5.85 MB raw, 1.8 MB compressed at paper scale).
+  template <class T>
+  void add_compressed(const std::string& name, std::span<const T> values, std::vector<std::uint64_t> shape = {}) {
+    if (shape.empty()) shape = {values.size()};
+    add_compressed_bytes(name, dtype_of<T>(), std::move(shape), std::as_bytes(values));
+  }
+  template <class T>
+  void add_compressed(const std::string& name, const std::vector<T>& values, std::vector<std::uint64_t> shape = {}) {
+    add_compressed(name, std::span<const T>(values), std::move(shape));
+  }
+  void add_compressed_bytes(const std::string& name, DType dtype, std::vector<std::uint64_t> shape,
+                            std::span<const std::byte> bytes);
 
   std::vector<std::byte> serialize() const;
   // Atomic: temporary name, then rename (core/atomic_file.h). Streams the sections to the
@@ -150,7 +172,8 @@ class Container {
   // which covers the JSON's and the section table's checksums, and the table holds every
   // section's. Tools record it as an input's "file hash" and compare it to match files.
   std::uint64_t content_hash() const { return content_hash_; }
-  // What keeps the mapping alive: for arrays that borrow a section's bytes (SharedArray).
+  // What keeps the mapping and the decoded sections alive: for arrays that borrow a
+  // section's bytes (SharedArray).
   std::shared_ptr<const void> storage() const { return storage_; }
 
   const SectionInfo* find(std::string_view name) const;
@@ -166,7 +189,7 @@ class Container {
   std::span<const T> view(std::string_view name, int ndim = -1) const& {
     const SectionInfo& s = section(name);
     check_view(s, dtype_of<T>(), ndim);
-    return {reinterpret_cast<const T*>(data_ + s.offset), static_cast<std::size_t>(s.count())};
+    return {reinterpret_cast<const T*>(bytes(s).data()), static_cast<std::size_t>(s.count())};
   }
   // A required header field; throws "header has no 'key'" when absent.
   const nlohmann::json& header_field(const std::string& key) const;
@@ -174,8 +197,13 @@ class Container {
  private:
   void verify(std::string_view expected_kind);
   void check_view(const SectionInfo& s, DType dtype, int ndim) const;
+  struct Storage {
+    std::shared_ptr<void> file;                           // the mapping (or buffer)
+    std::vector<std::unique_ptr<std::byte[]>> decoded;  // the compressed sections, decoded
+  };
   std::string path_;
-  std::shared_ptr<void> storage_;  // keeps the mapping (or buffer) alive
+  std::shared_ptr<Storage> storage_;
+  std::vector<const std::byte*> section_data_;  // each section's (decoded) bytes, parallel to sections_
   const std::byte* data_ = nullptr;
   std::uint64_t size_ = 0;
   std::uint64_t content_hash_ = 0;

@@ -206,6 +206,8 @@ nlohmann::json summary_json(const Container& container) {
                         {"shape", info.shape},
                         {"offset", info.offset},
                         {"bytes", info.size},
+                        {"codec", codec_name(info.codec)},
+                        {"stored_bytes", info.stored_size},
                         {"checksum", hex64(info.checksum)},
                         {"stats", stats}});
   }
@@ -234,18 +236,20 @@ void print_summary(std::ostream& out, const Container& container) {
   out << "sections: " << container.sections().size() << '\n';
   if (container.sections().empty()) return;
   std::vector<std::vector<std::string>> rows = {
-      {"name", "dtype", "shape", "offset", "bytes", "checksum", "min", "max", "mean", "nan", "inf", "zeros"}};
+      {"name", "dtype", "shape", "offset", "bytes", "stored", "checksum", "min", "max", "mean", "nan", "inf", "zeros"}};
   for (const SectionInfo& info : container.sections()) {
     ValueStats st = compute_stats(section_view(container, info.name));
     bool is_float = dtype_is_float(info.dtype), any = st.finite > 0;
     // Integer extremes in full: an index or a count rounded to 6 digits would mislead.
     auto extreme = [&](double v) { return !any ? "-" : is_float ? short_number(v) : integer_text(v); };
     rows.push_back({info.name, dtype_name(info.dtype), shape_text(info.shape), std::to_string(info.offset),
-                    std::to_string(info.size), hex64(info.checksum), extreme(st.min), extreme(st.max),
+                    std::to_string(info.size),
+                    info.codec == Codec::kRaw ? "raw" : std::to_string(info.stored_size) + " " + codec_name(info.codec),
+                    hex64(info.checksum), extreme(st.min), extreme(st.max),
                     any ? short_number(st.mean) : "-", is_float ? std::to_string(st.nan) : "-",
                     is_float ? std::to_string(st.inf) : "-", std::to_string(st.zeros)});
   }
-  print_table(out, rows, {false, false, false, true, true, false, true, true, true, true, true, true}, "  ");
+  print_table(out, rows, {false, false, false, true, true, true, false, true, true, true, true, true, true}, "  ");
 }
 
 void print_values(std::ostream& out, const ArrayView& view, std::uint64_t limit) {

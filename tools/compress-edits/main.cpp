@@ -1,4 +1,5 @@
 // compress-edits: a raw edit's rows into the gather set's Haar basis, culled → cedit.
+#include <filesystem>
 #include <map>
 
 #include "core/cli.h"
@@ -41,9 +42,10 @@ int main(int argc, char** argv) {
       throw CheckError(input, "row error " + std::to_string(report["max_row_error"].get<double>()) +
                                   " exceeds the budget " + std::to_string(budget));
     write_edit_file(output, c);
+    report["file_bytes"] = std::filesystem::file_size(output);
     tool.info("wrote " + output + ": " + std::to_string(c.rows.size()) + " rows, " +
-              std::to_string(report["coefficients"].get<std::size_t>()) + " coefficients (" +
-              std::to_string(report["compressed_bytes"].get<std::size_t>() / 1024) + " KiB, raw " +
+              std::to_string(report["coefficients"].get<std::size_t>()) + " coefficients, " +
+              std::to_string(report["file_bytes"].get<std::size_t>() / 1024) + " KiB (the raw edit's rows: " +
               std::to_string(report["raw_bytes"].get<std::size_t>() / 1024) + " KiB), max row error " +
               std::to_string(report["max_row_error"].get<double>()));
     report["output"] = output;
