@@ -212,3 +212,29 @@ TEST(Hash, EveryInstructionSetBuildEqualsLibxxhash) {
         }
   EXPECT_EQ(icheat::hash_bytes(bytes.data(), bytes.size()), XXH3_64bits(bytes.data(), bytes.size()));
 }
+
+// check_made_from: a matching content hash passes; another is refused naming the key, both values and the input;
+// a header that records none is refused only where the record is required.
+TEST(Container, MadeFromChecksNameTheKeyBothHashesAndTheInput) {
+  ContainerWriter gather_writer("gather", {{"n", 1}});
+  gather_writer.add("x", std::vector<double>{1});
+  Container gather = Container::from_bytes(gather_writer.serialize(), "g.gather", "gather");
+  auto recorder = [&](nlohmann::json header) {
+    ContainerWriter w("transport", std::move(header));
+    w.add("y", std::vector<double>{2});
+    return Container::from_bytes(w.serialize(), "t.transport", "transport");
+  };
+  Container good = recorder({{content_hash_key("gather"), content_hash_hex(gather)}});
+  EXPECT_NO_THROW(check_made_from(good, "gather", gather, "was made with another gather set", true));
+  Container other = recorder({{content_hash_key("gather"), "0123456789abcdef"}});
+  try {
+    check_made_from(other, "gather", gather, "was made with another gather set", false);
+    ADD_FAILURE() << "another gather set accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.describe(), "t.transport: was made with another gather set (gather_content_hash "
+                                     "0123456789abcdef, g.gather has " + content_hash_hex(gather) + ")");
+  }
+  Container none = recorder({{"n", 2}});
+  EXPECT_NO_THROW(check_made_from(none, "gather", gather, "was made with another gather set", false));
+  EXPECT_THROW(check_made_from(none, "gather", gather, "was made with another gather set", true), InputError);
+}

@@ -371,13 +371,12 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
     }
   // The edit's rows are assembled into out in row order, each row's result freed as it joins and the output
   // reserved once, so the entries are not held twice over (4.7 GiB at 640x480 x 65536 when they were).
-  auto has_offsets = [](const RowResult& res) {
-    return std::any_of(res.o.begin(), res.o.end(), [](float x) { return x != 0.0f; });
-  };
+  // A row's offsets were dropped above when all were 0 (folding drops only columns whose O is 0), so a nonempty
+  // res.o holds some nonzero offset.
   std::size_t d_entries = 0, o_entries = 0;
   for (const RowResult& res : results) {
     d_entries += res.index.size();
-    if (has_offsets(res)) o_entries += res.index.size();
+    if (!res.o.empty()) o_entries += res.index.size();
   }
   out.d.index.owned().reserve(d_entries);
   out.d.value.owned().reserve(3 * d_entries);
@@ -410,7 +409,7 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
     out.d.append_row(res.index, res.d);
     // An O row is stored only when some offset is nonzero (then on D's index set): scale-type and most hue edits
     // have O = 0 everywhere, and its zeros were half of what compress-edits read.
-    bool offsets = has_offsets(res);
+    bool offsets = !res.o.empty();
     out.o.append_row(offsets ? res.index : std::vector<std::uint32_t>{}, offsets ? res.o : std::vector<float>{});
   }
   std::sort(worst.begin(), worst.end());

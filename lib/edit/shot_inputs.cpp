@@ -18,11 +18,7 @@ ShotInputs load_shot_inputs(const std::string& scene, const std::string& gather,
                                  hex64(s.asset.content_hash) + ")");
   s.gather_hash = content_hash_hex(g);
   s.transport_hash = content_hash_hex(t);
-  auto made_from = recorded_input(t, "gather", g);
-  if (!made_from) throw InputError(transport, "header records no gather set ('gather_content_hash')");
-  if (!made_from->matches())
-    throw InputError(transport, "was computed from another gather set than " + gather + " (" + made_from->key + " " +
-                                    made_from->recorded + ", the file has " + made_from->actual + ")");
+  check_made_from(t, "gather", g, "was computed from another gather set", true);
   auto rows = t.header_field("rows").get<std::vector<std::size_t>>();
   if (rows.size() != 2 || rows[0] != 0 || rows[1] != t.header_field("view_count").get<std::size_t>())
     throw InputError(transport, "is a shard (rows " + t.header_field("rows").dump() + "); merge the shards first");

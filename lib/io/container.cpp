@@ -122,13 +122,9 @@ void ContainerWriter::add_compressed_bytes(const std::string& name, DType dtype,
   // 0.11 s; level 19: 3.8x in 2.2 s), so compress-edits stays well under a second.
   std::size_t n = ZSTD_compress(packed.data(), packed.size(), bytes.data(), bytes.size(), 3);
   if (ZSTD_isError(n)) throw RuntimeError("", std::string("zstd: ") + ZSTD_getErrorName(n));
-  add_bytes(name, dtype, std::move(shape), bytes, true);  // checks the name and shape
-  if (n >= bytes.size()) {  // incompressible: raw is smaller
-    Pending& p = sections_.back();
-    p.owned.assign(bytes.begin(), bytes.end());
-    p.is_borrowed = false;
-    return;
-  }
+  bool smaller = n < bytes.size();  // else incompressible: stored raw
+  add_bytes(name, dtype, std::move(shape), bytes, smaller);  // checks the name and shape; a copy when raw
+  if (!smaller) return;
   packed.resize(n);
   Pending& p = sections_.back();
   p.owned = std::move(packed);
@@ -398,6 +394,18 @@ std::optional<RecordedInput> recorded_input(const Container& recorder, const std
   if (auto v = text(content_hash_key(what))) return RecordedInput{content_hash_key(what), *v, content_hash_hex(input)};
   if (auto v = text(what + "_file_hash")) return RecordedInput{what + "_file_hash", *v, hex64(hash_file(input.path()))};
   return std::nullopt;
+}
+
+void check_made_from(const Container& recorder, const std::string& what, const Container& input,
+                     const std::string& fact, bool required) {
+  auto made_from = recorded_input(recorder, what, input);
+  if (!made_from) {
+    if (required) throw InputError(recorder.path(), "header records no " + what + " ('" + content_hash_key(what) + "')");
+    return;
+  }
+  if (!made_from->matches())
+    throw InputError(recorder.path(), fact + " (" + made_from->key + " " + made_from->recorded + ", " + input.path() +
+                                          " has " + made_from->actual + ")");
 }
 
 }  // namespace icheat

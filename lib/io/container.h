@@ -224,6 +224,10 @@ struct RecordedInput {
 };
 // Empty when `recorder`'s header records neither key.
 std::optional<RecordedInput> recorded_input(const Container& recorder, const std::string& what, const Container& input);
+// Throws InputError naming `recorder` when its header records another `what` than `input`:
+// "<fact> (<key> <recorded>, <input> has <actual>)"; also when it records none and `required`.
+void check_made_from(const Container& recorder, const std::string& what, const Container& input,
+                     const std::string& fact, bool required);
 // The header key and value a tool records for an input container.
 std::string content_hash_key(const std::string& what);
 std::string content_hash_hex(const Container& input);

@@ -142,12 +142,7 @@ RelightInputs load_relight_inputs(const std::string& scene_path, const std::stri
   if (auto s = optional_string(transport_file, "scene_hash"); s && *s != in.scene_hash)
     throw InputError(transport_path, "was made from another scene (scene hash " + *s + ", " + scene_path + " has " +
                                          in.scene_hash + ")");
-  auto transport_gather = recorded_input(transport_file, "gather", gather_file);
-  if (!transport_gather) throw InputError(transport_path, "header records no gather set ('gather_content_hash')");
-  if (!transport_gather->matches())
-    throw InputError(transport_path, "was made with another gather set (" + transport_gather->key + " " +
-                                         transport_gather->recorded + ", " + gather_path + " has " +
-                                         transport_gather->actual + ")");
+  check_made_from(transport_file, "gather", gather_file, "was made with another gather set", true);
 
   in.gather = read_gather_set(gather_file);
   in.transport = read_transport_file(transport_file);
@@ -169,12 +164,8 @@ RelightInputs load_relight_inputs(const std::string& scene_path, const std::stri
 
   if (edit_file) {
     const Container& f = *edit_file;
-    if (auto s = recorded_input(f, "transport", transport_file); s && !s->matches())
-      throw InputError(edit_path, "was made for another transport (" + s->key + " " + s->recorded + ", " +
-                                      transport_path + " has " + s->actual + ")");
-    if (auto s = recorded_input(f, "gather", gather_file); s && !s->matches())
-      throw InputError(edit_path, "was made for another gather set (" + s->key + " " + s->recorded + ", " +
-                                      gather_path + " has " + s->actual + ")");
+    check_made_from(f, "transport", transport_file, "was made for another transport", false);
+    check_made_from(f, "gather", gather_file, "was made for another gather set", false);
     if (auto s = optional_string(f, "scene_hash"); s && *s != in.scene_hash)
       throw InputError(edit_path, "was made from another scene (scene hash " + *s + ", " + scene_path + " has " +
                                       in.scene_hash + ")");
