@@ -24,7 +24,9 @@ bool is_power_of_two(std::size_t n) { return n != 0 && (n & (n - 1)) == 0; }
 
 // One analysis level: 2·half inputs to half averages and half details. The buffers never overlap, so the loop
 // vectorizes.
-inline __attribute__((always_inline)) void analyze_level(const double* __restrict in, std::size_t half,
+// The input may be float (a sparse row's dense tile): each value is widened exactly to double first.
+template <class T>
+inline __attribute__((always_inline)) void analyze_level(const T* __restrict in, std::size_t half,
                                                          double* __restrict average, double* __restrict detail) {
   for (std::size_t i = 0; i < half; ++i) {
     double a = in[2 * i], b = in[2 * i + 1];
@@ -36,7 +38,8 @@ inline __attribute__((always_inline)) void analyze_level(const double* __restric
 // Two analysis levels in one pass: 4·quads inputs to 2·quads fine details, quads coarse details and quads averages.
 // The same operations on the same values as two analyze_level calls (so bit-identical), without writing and
 // re-reading the intermediate averages: ~15% faster.
-inline __attribute__((always_inline)) void analyze_two_levels(const double* __restrict in, std::size_t quads,
+template <class T>
+inline __attribute__((always_inline)) void analyze_two_levels(const T* __restrict in, std::size_t quads,
                                                               double* __restrict average, double* __restrict fine,
                                                               double* __restrict coarse) {
   for (std::size_t i = 0; i < quads; ++i) {
@@ -139,9 +142,14 @@ constexpr std::size_t kTile = 2048;
 
 // Columns [begin, begin + tile) of a zero-padded row of `size` columns through log2(tile) levels, the first `valid`
 // of them real samples (at tile_samples[0, valid)): the details go to their final places in out, the tile's average
-// is returned. scratch holds >= tile doubles.
-ICHEAT_VECTOR_CLONES double forward_tile_samples(const double* tile_samples, std::size_t valid, std::size_t size,
-                                                std::size_t begin, std::size_t tile, double* out, double* scratch) {
+// is returned. scratch holds >= tile doubles. The samples are doubles (dense rows) or floats (a sparse row's dense
+// tiles); either way the same operations on the same values. Floats halve the bytes the dense tile path spreads,
+// reads and clears again, which is what it waits on: the Fig. 2(b) edit at 640x480 x 65536 compresses with 18% less
+// CPU than from double tiles (one thread, 0.43 s against 0.53 s, medians of 5, 3 interleaved runs).
+template <class T>
+inline __attribute__((always_inline)) double forward_tile_body(const T* tile_samples, std::size_t valid,
+                                                               std::size_t size, std::size_t begin, std::size_t tile,
+                                                               double* out, double* scratch) {
   std::size_t half = tile / 2;
   double* detail = out + size / 2 + begin / 2;
   if (valid == 0) {  // all padding
@@ -162,7 +170,7 @@ ICHEAT_VECTOR_CLONES double forward_tile_samples(const double* tile_samples, std
     std::size_t pairs = valid / 2, i = pairs;
     analyze_level(tile_samples, pairs, a, detail);
     if (valid % 2) {  // the last sample pairs with a zero column
-      a[i] = detail[i] = tile_samples[valid - 1] * kInvSqrt2;
+      a[i] = detail[i] = double(tile_samples[valid - 1]) * kInvSqrt2;
       ++i;
     }
     std::fill(a + i, a + half, 0.0);
@@ -181,21 +189,29 @@ ICHEAT_VECTOR_CLONES double forward_tile_samples(const double* tile_samples, std
   }
   return a[0];
 }
+ICHEAT_VECTOR_CLONES double forward_tile_samples(const double* tile_samples, std::size_t valid, std::size_t size,
+                                                std::size_t begin, std::size_t tile, double* out, double* scratch) {
+  return forward_tile_body(tile_samples, valid, size, begin, tile, out, scratch);
+}
+ICHEAT_VECTOR_CLONES double forward_tile_samples(const float* tile_samples, std::size_t valid, std::size_t size,
+                                                std::size_t begin, std::size_t tile, double* out, double* scratch) {
+  return forward_tile_body(tile_samples, valid, size, begin, tile, out, scratch);
+}
 
-// n entries of C interleaved float channels (in[k·C + c]) into C planes of doubles `stride` apart (out[c·stride +
-// k]): the dense tile path's scatter for a run of contiguous columns, vectorised in the clones.
+// n entries of C interleaved float channels (in[k·C + c]) into C float planes `stride` apart (out[c·stride + k]):
+// the dense tile path's scatter for a run of contiguous columns, vectorised in the clones.
 template <int C>
 inline __attribute__((always_inline)) void spread_run_body(const float* __restrict in, std::size_t n,
-                                                           double* __restrict out, std::size_t stride) {
+                                                           float* __restrict out, std::size_t stride) {
   for (std::size_t k = 0; k < n; ++k)
-    for (int c = 0; c < C; ++c) out[std::size_t(c) * stride + k] = static_cast<double>(in[k * C + c]);
+    for (int c = 0; c < C; ++c) out[std::size_t(c) * stride + k] = in[k * C + c];
 }
-ICHEAT_VECTOR_CLONES void spread_run_3(const float* __restrict in, std::size_t n, double* __restrict out,
+ICHEAT_VECTOR_CLONES void spread_run_3(const float* __restrict in, std::size_t n, float* __restrict out,
                                        std::size_t stride) {
   spread_run_body<3>(in, n, out, stride);
 }
 template <int C>
-void spread_run(const float* in, std::size_t n, double* out, std::size_t stride) {
+void spread_run(const float* in, std::size_t n, float* out, std::size_t stride) {
   if constexpr (C == 3) {
     spread_run_3(in, n, out, stride);
   } else {
@@ -405,7 +421,7 @@ RowCompressor::RowCompressor(std::size_t m, int channels) : m_(m), size_(haar_si
   kept_mask_.assign(size_, 0);
   node_pos_.resize(tile);
   node_value_.resize(tile * static_cast<std::size_t>(channels));
-  tile_samples_.assign(tile * static_cast<std::size_t>(channels), 0.0);
+  tile_samples_.assign(tile * static_cast<std::size_t>(channels), 0.0f);
 }
 
 void RowCompressor::compress(const double* const* rows, const CullOptions& options, CulledRow& out) {
@@ -430,11 +446,16 @@ void RowCompressor::compress_sparse(std::span<const std::uint32_t> index, std::s
   require(!std::isnan(options.max_error), "compress: max_error is NaN");
   std::size_t nnz = index.size(), channels = static_cast<std::size_t>(channels_);
   require(value.size() == nnz * channels, "compress_sparse: value count is not index count × channels");
-  // One branch-free pass, which also counts the runs of contiguous entries. It is the first to touch the row (an
-  // edit row is ~150 KB, read from a file's mapping), so it also asks for the values the transform reads next: for
-  // each cache line of 16 indices, the lines holding their values (three for RGB). Measured on a real edit: the
-  // compression 0.315 s -> 0.269 s.
+  // One branch-free pass, which also finds the runs of contiguous entries (run_start_[r], the first entry of run r,
+  // then nnz). It is the first to touch the row (an edit row is ~150 KB, read from a file's mapping) and waits on
+  // memory, so it also asks for the values the transform reads next: for each cache line of 16 indices, the lines
+  // holding their values (three for RGB). Measured on a real edit: the compression 0.315 s -> 0.269 s. Recording
+  // the runs here, where the loop waits on memory anyway, rather than finding them again per dense tile: 7% less
+  // CPU (one thread, fastest of 5: 0.39-0.42 s against 0.43-0.45 s over 4 interleaved runs).
   bool descends = false;
+  if (run_start_.size() < nnz + 2) run_start_.resize(nnz + 2);
+  std::uint32_t* run_start = run_start_.data();
+  run_start[0] = 0;
   std::size_t runs = nnz > 0;
   constexpr std::size_t kStep = 16;
   const char* values = reinterpret_cast<const char*>(value.data());
@@ -444,9 +465,11 @@ void RowCompressor::compress_sparse(std::span<const std::uint32_t> index, std::s
       if (at + b < value_bytes) __builtin_prefetch(values + at + b);
     for (std::size_t i = i0, i1 = std::min(nnz, i0 + kStep); i < i1; ++i) {
       descends |= index[i] <= index[i - 1];
+      run_start[runs] = static_cast<std::uint32_t>(i);
       runs += index[i] != index[i - 1] + 1;
     }
   }
+  run_start[runs] = static_cast<std::uint32_t>(nnz);
   require(!descends && (nnz == 0 || index[nnz - 1] < m_),
           "compress_sparse: indices must ascend strictly and be below m");
   if (path == SparsePath::kAuto)
@@ -557,6 +580,7 @@ std::array<double, 3> RowCompressor::transform_sparse(const std::uint32_t* index
   tile_value_.clear();
   std::uint32_t* pos = node_pos_.data();
   double* val = node_value_.data();
+  std::size_t run = 0;  // the run (run_start_, from compress_sparse) holding the current dense tile's entry
   for (std::size_t i = 0; i < nnz;) {
     // The tile's entries, and the work a sparse transform of them would take: an entry `gap` columns after the
     // previous nonzero one is alone for about log2(gap) levels. Entries whose values are all +0 are absent ones.
@@ -586,17 +610,17 @@ std::array<double, 3> RowCompressor::transform_sparse(const std::uint32_t* index
     if (nodes >= dense_tile) {
       // tile_samples_ is all 0 between uses: the entries are scattered in, and their span cleared again.
       std::size_t valid = std::min(m_ - begin, tile), lo = index[i] - begin, hi = index[end - 1] - begin + 1;
-      double* samples = tile_samples_.data();
+      float* samples = tile_samples_.data();
       for (std::size_t e = i; e < end;) {  // run by run of contiguous columns: most entries sit in long runs
-        std::size_t f = e + 1;
-        while (f < end && index[f] == index[f - 1] + 1) ++f;
+        while (run_start_[run + 1] <= e) ++run;
+        std::size_t f = std::min<std::size_t>(run_start_[run + 1], end);
         spread_run<C>(value + e * C, f - e, samples + (index[e] - begin), tile);
         e = f;
       }
       for (int c = 0; c < C; ++c) {
         average[c] = forward_tile_samples(samples + std::size_t(c) * tile, valid, size_, begin, tile, co[c],
                                           scratch_.data());
-        std::fill(samples + std::size_t(c) * tile + lo, samples + std::size_t(c) * tile + hi, 0.0);
+        std::fill(samples + std::size_t(c) * tile + lo, samples + std::size_t(c) * tile + hi, 0.0f);
       }
       for (int j = 0; j < tile_levels; ++j, n /= 2, offset /= 2, position /= 2) {
         std::size_t a = offset + position;

@@ -161,10 +161,13 @@ class RowCompressor {
   std::vector<std::uint32_t> removed_;  // max-error mode: pruned indices
   View view_{};
   // Sparse path: one sparse tile's nodes of the current level (analysed in place); the tile averages; the indices
-  // of the coefficients sparse tiles and the levels over the tile averages wrote; segments as made and ordered;
-  // a dense tile's samples (C × tile, all 0 between uses); dense_rows_ (C × m) for kDense, on first use.
-  std::vector<std::uint32_t> node_pos_, tile_pos_, sparse_index_, support_;
-  std::vector<double> node_value_, tile_value_, tile_samples_, dense_rows_;
+  // of the coefficients sparse tiles and the levels over the tile averages wrote; the support in ascending order;
+  // the first entry of each run of contiguous entries, then nnz (compress_sparse's index pass); segments as made
+  // and ordered; a dense tile's samples (C × tile floats, all 0 between uses); dense_rows_ (C × m) for kDense, on
+  // first use.
+  std::vector<std::uint32_t> node_pos_, tile_pos_, sparse_index_, support_, run_start_;
+  std::vector<double> node_value_, tile_value_, dense_rows_;
+  std::vector<float> tile_samples_;
   std::vector<Segment> segments_, ordered_;
   std::vector<std::size_t> bucket_start_;
   bool support_built_ = false;
