@@ -477,6 +477,31 @@ TEST(WaveletCull, TiesGoToLowerIndexDeterministically) {
   options.max_error = std::sqrt(27.5 / 32.0);  // 5 of the 32 equal coefficients must stay
   EXPECT_EQ(compress({row}, options).index, (std::vector<std::uint32_t>{32, 33, 34, 35, 36}));
 
+  // 2048 ties offered through many cuts of the candidate buffer (each cut keeps 100 of 200): the first 100 stay,
+  // on the dense path and on the sparse one (every other sample absent: ties of half the energy, after the average
+  // coefficient 0, which is now far larger).
+  std::vector<double> wide(4096);
+  for (std::size_t i = 0; i < wide.size(); ++i) wide[i] = i % 2 ? -1.0 : 1.0;
+  std::vector<std::uint32_t> first100(100);
+  std::iota(first100.begin(), first100.end(), 2048u);
+  for (CullMethod method : {CullMethod::kStreaming, CullMethod::kNthElement}) {
+    CullOptions o;
+    o.keep = 100;
+    o.method = method;
+    EXPECT_EQ(compress({wide}, o).index, first100);
+  }
+  RowCompressor sparse(wide.size(), 1);
+  std::vector<std::uint32_t> even;
+  std::vector<float> ones;
+  for (std::uint32_t i = 0; i < wide.size(); i += 2) even.push_back(i), ones.push_back(1.0f);
+  CulledRow culled;
+  CullOptions o;
+  o.keep = 100;
+  sparse.compress_sparse(even, ones, o, culled, SparsePath::kSparse);
+  std::vector<std::uint32_t> average_and_first99 = {0};
+  average_and_first99.insert(average_and_first99.end(), first100.begin(), first100.end() - 1);
+  EXPECT_EQ(culled.index, average_and_first99);
+
   // Reusing one compressor gives the same bytes as fresh ones.
   std::vector<double> a = transport_row(4096, 1), b = transport_row(4096, 2);
   RowCompressor reused(4096, 2);

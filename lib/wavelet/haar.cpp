@@ -5,6 +5,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <string>
 
@@ -819,12 +820,32 @@ inline __attribute__((always_inline)) void RowCompressor::offer(std::size_t k, s
   if (entries_.size() >= 2 * keep) bar = cut_offers(keep);
 }
 
+// Entries are offered in ascending index (coarse to fine, segment by segment), so entries_ holds them so; the cut
+// keeps that order, and the kept set needs no sort afterwards. The keep-th largest key comes from nth_element over
+// a copy of the keys (plain doubles: cheaper to move and compare than entries), then one branch-free pass takes
+// every entry above it and, of those equal to it, the lowest indices: exactly the keep best by ranks_above. Returns
+// the lowest ranked of them.
 RowCompressor::Entry RowCompressor::cut_offers(std::size_t keep) {
-  auto nth = entries_.begin() + static_cast<std::ptrdiff_t>(keep - 1);
-  std::nth_element(entries_.begin(), nth, entries_.end(),
-                   [](const Entry& a, const Entry& b) { return ranks_above(a.key, a.index, b.key, b.index); });
+  std::size_t n = entries_.size();
+  cut_keys_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) cut_keys_[i] = entries_[i].key;
+  auto nth = cut_keys_.begin() + static_cast<std::ptrdiff_t>(keep - 1);
+  std::nth_element(cut_keys_.begin(), nth, cut_keys_.end(), std::greater<double>());
+  const double v = *nth;
+  std::size_t above = 0;
+  for (auto it = cut_keys_.begin(); it != nth; ++it) above += *it > v;
+  std::size_t ties = keep - above, kept = 0;  // ties: how many entries of key v still to take
+  std::uint32_t last_tie = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    Entry e = entries_[i];
+    bool tie = e.key == v, take = (e.key > v) | (tie & (ties > 0));
+    ties -= tie & take;
+    last_tie = tie & take ? e.index : last_tie;
+    entries_[kept] = e;  // kept <= i
+    kept += take;
+  }
   entries_.resize(keep);
-  return entries_.back();
+  return {v, last_tie};
 }
 
 void RowCompressor::select_all_nonzero() {
@@ -1065,6 +1086,7 @@ void RowCompressor::prune(double max_error, const std::array<double, 3>& total, 
 
 // Puts kept_ in ascending order: a sort for a few, a pass over a bitmap of the view's coefficients for many.
 void RowCompressor::sort_kept() {
+  if (std::is_sorted(kept_.begin(), kept_.end())) return;  // the top-K selections keep the offers' order
   if (kept_.size() < view_.n / 64) {
     std::sort(kept_.begin(), kept_.end());
     return;

@@ -157,6 +157,7 @@ class RowCompressor {
   double kth_energy_fraction_ = 0.0;     // half the last streamed row's K-th energy / its total: a starting bar
   std::vector<std::uint32_t> kept_;
   std::vector<Entry> entries_;          // top-K candidates; nth_element's entries; prune candidates
+  std::vector<double> cut_keys_;        // cut_offers' copy of the candidates' keys
   std::vector<Entry> candidates_;       // max-error mode: 2M entries (candidates, partition space), on first use
   std::vector<std::uint32_t> removed_;  // max-error mode: pruned indices
   View view_{};
