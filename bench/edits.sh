@@ -37,9 +37,22 @@ echo "scene,res,gather,storage,keep,rows,coefficients,cedit_bytes,seconds,rows_p
 for storage in half float; do
   for k in $ks; do
     cedit="$out/${tag}_${storage}_k$k.cedit"
-    t0=$(date +%s.%N)
-    json=$("$build/compress-edits" "$out/$tag.edit" --keep "$k" --storage "$storage" -o "$cedit" --quiet --json)
-    wall=$(python3 -c "print($(date +%s.%N) - $t0)")
+    # Three runs (the machine is shared): the compression's and the tool's times are the medians.
+    runs=()
+    walls=()
+    for run in 1 2 3; do
+      t0=$(date +%s.%N)
+      runs+=("$("$build/compress-edits" "$out/$tag.edit" --keep "$k" --storage "$storage" -o "$cedit" --quiet --json)")
+      walls+=("$(python3 -c "print($(date +%s.%N) - $t0)")")
+    done
+    json=$(python3 - "${runs[@]}" <<'PY'
+import json, statistics, sys
+runs = [json.loads(r) for r in sys.argv[1:]]
+median = statistics.median(r["seconds"] for r in runs)
+print(json.dumps(next(r for r in runs if r["seconds"] == median)))
+PY
+)
+    wall=$(python3 -c "import statistics, sys; print(statistics.median(map(float, sys.argv[1:])))" "${walls[@]}")
     "$build/relight" "$file" "$out/$tag.gather" "$out/$tag.transport" --edit "$cedit" -o "$out/${tag}_k$k.exr" --quiet
     err=$("$build/image-error" "$out/${tag}_k$k.exr" "$out/${tag}_exact.exr" --layer edited_indirect --json)
     python3 - "$scene" "$res" "$gather" "$storage" "$k" "$json" "$err" "$(stat -c %s "$cedit")" "$wall" "$verify_s" >> "$csv" <<'PY'
@@ -61,8 +74,8 @@ base = {r["storage"]: r for r in rows if r["keep"] == "100"}
 r0 = rows[0]
 print(f"compress-edits bench: {r0['scene']} {r0['res']} m={r0['gather']}, {r0['rows']} edited rows, raw edit {sys.argv[2]} MiB;")
 print("  error = relit edited indirect against the uncompressed edit; size and compression time as ratios against K=100")
-print("  with the same storage; rows/s = edited rows (RGB rows of D) per second of compression, x3 per channel matrix;")
-print(f"  wall = the whole tool, against the baseline of the same run: inspect --verify of the raw edit, {float(r0['verify_seconds']):.3f} s")
+print("  with the same storage; rows/s = edited rows (RGB rows of D) per second of compression (median of 3 runs), x3 per channel matrix;")
+print(f"  wall = the whole tool (median of 3), against the baseline of the same run: inspect --verify of the raw edit, {float(r0['verify_seconds']):.3f} s")
 print(f"  {'storage':>7} {'K':>5} {'KiB':>9} {'size/K100':>9} {'seconds':>8} {'t/K100':>7} {'rows/s':>8} {'ch-rows/s':>9} "
       f"{'wall':>6} {'/verify':>7} {'MiB':>6} {'mean row err':>12} {'image RMSE':>11}")
 for r in rows:
