@@ -10,7 +10,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "edit/selection.h"
-#include "render/lighting.h"
+#include "shading/lighting.h"
 #include "transport/transport.h"
 
 namespace icheat {

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "core/error.h"
+#include "core/math.h"
 #include "io/image_compare.h"
 
 namespace icheat {
@@ -37,7 +38,7 @@ Mask load_mask(const std::string& path, const std::string& spec) {
   for (std::size_t p = 0; p < m.value.size(); ++p) {
     // Grey level: the first channel, or Rec.709 luminance of RGB (painted masks).
     const float* px = &img.pixels[p * k];
-    float v = k >= 3 ? 0.2126f * px[0] + 0.7152f * px[1] + 0.0722f * px[2] : px[0];
+    float v = k >= 3 ? luminance(glm::vec3(px[0], px[1], px[2])) : px[0];
     if (!std::isfinite(v)) throw InputError(path, "mask holds a non-finite value at pixel " + std::to_string(p));
     m.value[p] = std::clamp(v, 0.0f, 1.0f);
   }

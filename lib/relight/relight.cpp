@@ -10,7 +10,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <numbers>
 #include <stdexcept>
 
 #if defined(__x86_64__) || defined(__i386__)
@@ -18,13 +17,14 @@
 #endif
 
 #include "core/error.h"
+#include "core/math.h"
 #include "core/hash.h"
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rng.h"
 #include "io/container.h"
 #include "io/image.h"
-#include "render/lighting.h"
+#include "shading/lighting.h"
 
 namespace icheat {
 namespace {
@@ -408,7 +408,7 @@ TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& 
   CullOptions cull;
   cull.keep = keep;
   double r_min2 = g.r_min * g.r_min;
-  constexpr double kInvPi = 1.0 / std::numbers::pi;
+  constexpr double kInvPi = 1.0 / kPiD;
   Progress progress("gather-to-gather transfer", m);
   // Receivers in tiles of 16 consecutive gather samples: neighbours in the cluster order, so the 16 rays to one
   // sender are coherent (DESIGN §9).
@@ -853,7 +853,7 @@ PunctualLight swept_light(const PunctualLight& base, glm::vec3 centre, SweepMode
     l.intensity = float(double(base.intensity) * (0.1 + 1.9 * t));
     return l;
   }
-  double angle = 2.0 * std::numbers::pi * double(f) / double(std::max(frames, 1));
+  double angle = 2.0 * kPiD * double(f) / double(std::max(frames, 1));
   float c = float(std::cos(angle)), s = float(std::sin(angle));
   auto rotate = [&](glm::vec3 v) { return glm::vec3(c * v.x + s * v.z, v.y, -s * v.x + c * v.z); };
   l.position = centre + rotate(base.position - centre);

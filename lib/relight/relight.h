@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "edit/edit_file.h"
-#include "render/lighting.h"
+#include "shading/lighting.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
 #include "scene/scene.h"

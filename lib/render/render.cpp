@@ -10,8 +10,8 @@
 #include "core/progress.h"
 #include "core/rng.h"
 #include "io/image.h"
-#include "render/bsdf_sampling.h"
-#include "render/lighting.h"
+#include "shading/bsdf_sampling.h"
+#include "shading/lighting.h"
 
 namespace icheat {
 namespace {

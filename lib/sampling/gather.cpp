@@ -10,11 +10,12 @@
 #include <optional>
 
 #include "core/error.h"
+#include "core/math.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "io/container.h"
-#include "render/bsdf_sampling.h"
-#include "render/lighting.h"
+#include "shading/bsdf_sampling.h"
+#include "shading/lighting.h"
 
 namespace icheat {
 namespace {
@@ -270,7 +271,7 @@ std::vector<glm::vec3> gather_direct_radiance(const SceneFrame& frame, const Gat
       o.emitter_samples = samples;
       b[j] = direct_lighting_with(frame, s.position[j], n, rng, o, [&](glm::vec3 wi) {
         float cos_i = std::max(0.0f, glm::dot(n, wi));
-        return table.at(cos_i) * (cos_i / 3.14159265358979f);
+        return table.at(cos_i) * (cos_i / kPi);
       });
     }
   });

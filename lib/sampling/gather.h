@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "scene/scene.h"
+#include "shading/bsdf.h"
 
 namespace icheat {
 

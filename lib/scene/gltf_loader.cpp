@@ -13,6 +13,7 @@
 #include <functional>
 
 #include "core/error.h"
+#include "core/math.h"
 #include "core/hash.h"
 #include "scene/scene.h"
 
@@ -325,7 +326,7 @@ class Loader {
       if (c.type == "perspective") {
         def.yfov = float(c.perspective.yfov);
         def.aspect_ratio = float(c.perspective.aspectRatio);
-        if (!(def.yfov > 0.0f && def.yfov < 3.14159f))
+        if (!(def.yfov > 0.0f && def.yfov < kPi))
           fail("camera " + std::to_string(i) + " ('" + c.name + "'): yfov " + std::to_string(def.yfov) + " out of (0, π)");
       } else {
         // Orthographic cameras cannot define view samples through a pinhole; keep the

@@ -9,6 +9,7 @@
 #include <mutex>
 
 #include "core/error.h"
+#include "core/math.h"
 #include "scene/scene.h"
 
 namespace icheat {

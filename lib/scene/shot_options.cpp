@@ -5,6 +5,7 @@
 #include <regex>
 
 #include "core/error.h"
+#include "core/math.h"
 
 namespace icheat {
 
@@ -44,7 +45,7 @@ void validate_shot_options(const ShotOptions& o) {
 
 Camera resolve_camera(const SceneAsset& asset, const SceneFrame& frame, const ShotOptions& o) {
   validate_shot_options(o);
-  constexpr float kDegrees = 3.14159265358979f / 180.0f;
+  constexpr float kDegrees = kPi / 180.0f;
   if (!o.eye.empty()) {
     return look_at_camera({o.eye[0], o.eye[1], o.eye[2]}, {o.target[0], o.target[1], o.target[2]},
                           {o.up[0], o.up[1], o.up[2]}, o.fov_degrees * kDegrees);

@@ -8,12 +8,13 @@
 #include <mutex>
 
 #include "core/error.h"
+#include "core/math.h"
 #include "core/vector_clones.h"
 #include "core/hash.h"
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "io/container.h"
-#include "render/lighting.h"
+#include "shading/lighting.h"
 #include "wavelet/haar.h"
 
 namespace icheat {
@@ -119,7 +120,7 @@ inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min
       float n_dot_h = L.nx[a] * hx + L.ny[a] * hy + L.nz[a] * hz;
       float a2 = L.alpha2[a];
       float dd = n_dot_h * n_dot_h * (a2 - 1.0f) + 1.0f;
-      float ggx = n_dot_h > 0.0f ? a2 / (3.14159265358979f * dd * dd) : 0.0f;
+      float ggx = n_dot_h > 0.0f ? a2 / (kPi * dd * dd) : 0.0f;
       float ci = std::max(cos_i, 1e-30f);
       float g1_i = 2.0f * ci / (ci + std::sqrt(a2 + (1.0f - a2) * ci * ci));
       float no = std::max(L.n_dot_o[a], 1e-30f);

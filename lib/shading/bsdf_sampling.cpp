@@ -1,12 +1,13 @@
 // BRDF sampling.
-#include "render/bsdf_sampling.h"
+#include "shading/bsdf_sampling.h"
 
 #include <algorithm>
 #include <cmath>
 
+#include "core/math.h"
+
 namespace icheat {
 namespace {
-constexpr float kPi = 3.14159265358979323846f;
 
 // Probability of choosing the specular lobe: its Fresnel-weighted share at normal-ish
 // incidence, kept away from 0 and 1 when both lobes exist so neither is starved.

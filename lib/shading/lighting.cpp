@@ -1,5 +1,5 @@
 // Direct lighting estimators.
-#include "render/lighting.h"
+#include "shading/lighting.h"
 
 #include <algorithm>
 #include <cmath>

@@ -6,7 +6,7 @@
 #include <glm/glm.hpp>
 
 #include "core/rng.h"
-#include "scene/material.h"
+#include "shading/bsdf.h"
 #include "scene/scene.h"
 
 namespace icheat {

@@ -1,10 +1,10 @@
-// Importance sampling of the shared BRDF (scene/material.h): cosine-weighted diffuse and
+// Importance sampling of the shared BRDF (shading/bsdf.h): cosine-weighted diffuse and
 // GGX visible-normal sampling (Heitz 2018), mixed by an estimate of each lobe's weight.
 #pragma once
 
 #include <glm/glm.hpp>
 
-#include "scene/material.h"
+#include "shading/bsdf.h"
 
 namespace icheat {
 
