@@ -19,10 +19,11 @@ include(cmake/Dependencies.cmake)
 enable_testing()
 add_subdirectory(lib)
 
-# add_tool(NAME): tools/NAME/main.cpp becomes executable NAME linked to the library.
+# add_tool(NAME [LIBRARIES...]): tools/NAME/main.cpp becomes executable NAME linked to
+# the library and to the further LIBRARIES it needs (icheat_image for image I/O).
 function(add_tool name)
   add_executable(${name} tools/${name}/main.cpp)
-  target_link_libraries(${name} PRIVATE icheat)
+  target_link_libraries(${name} PRIVATE icheat ${ARGN})
   list(APPEND ICHEAT_TOOLS ${name})
   set(ICHEAT_TOOLS ${ICHEAT_TOOLS} PARENT_SCOPE)
 endfunction()
@@ -30,12 +31,12 @@ endfunction()
 # An empty value, not set(ICHEAT_TOOLS): unsetting would expose the cached list of the
 # previous configure and every re-configure would append the tools again.
 set(ICHEAT_TOOLS "")
-add_tool(inspect)
-add_tool(render-final)
+add_tool(inspect icheat_inspect)
+add_tool(render-final icheat_image)
 add_tool(precompute-transport)
-add_tool(apply-edit)
+add_tool(apply-edit icheat_image)
 add_tool(compress-edits)
-add_tool(relight)
+add_tool(relight icheat_image)
 set(ICHEAT_TOOLS ${ICHEAT_TOOLS} CACHE INTERNAL "all tools")
 
 add_subdirectory(tests)

@@ -4,7 +4,7 @@ target_link_libraries(wavelet_bench PRIVATE icheat)
 
 # The error measure of the benchmark scripts (bench/*.sh).
 add_executable(image-error image_error.cpp)
-target_link_libraries(image-error PRIVATE icheat)
+target_link_libraries(image-error PRIVATE icheat_image)
 set_target_properties(image-error PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 
 # The memory-bandwidth baseline of bench/relight.sh, measured in the same run.

@@ -2,7 +2,7 @@
 // the error measure every benchmark reports next to its time.
 #include "core/cli.h"
 #include "core/error.h"
-#include "io/image_compare.h"
+#include "image/image_compare.h"
 
 using namespace icheat;
 

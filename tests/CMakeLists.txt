@@ -7,7 +7,7 @@ if(ICHEAT_TEST_EXCLUDE)
   list(FILTER TEST_SOURCES EXCLUDE REGEX "${ICHEAT_TEST_EXCLUDE}")
 endif()
 add_executable(icheat_tests ${TEST_SOURCES} tool_runner.cpp)
-target_link_libraries(icheat_tests PRIVATE icheat GTest::gtest GTest::gtest_main)
+target_link_libraries(icheat_tests PRIVATE icheat icheat_image OpenImageIO::OpenImageIO GTest::gtest GTest::gtest_main)
 
 # Writes tests/fixtures/broken/; built, never run by the build (see the file's banner).
 add_executable(make_broken_fixtures fixtures/make_broken_fixtures.cpp)
@@ -39,3 +39,6 @@ if(ICHEAT_CLANGXX)
     LABELS fuzz TIMEOUT 900 SKIP_RETURN_CODE 77
     ENVIRONMENT "ICHEAT_FUZZ_BUILD_DIR=${PROJECT_BINARY_DIR}/fuzz;ICHEAT_FUZZ_CXX=${ICHEAT_CLANGXX}")
 endif()
+
+# lib/ modules include one another in one direction only (cmake/check_layering.cmake).
+add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DLIB_DIR=${PROJECT_SOURCE_DIR}/lib -P ${PROJECT_SOURCE_DIR}/cmake/check_layering.cmake)

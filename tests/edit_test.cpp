@@ -12,6 +12,7 @@
 #include "edit/apply.h"
 #include "edit/compress.h"
 #include "edit/spec.h"
+#include "image/image_compare.h"
 #include "io/container.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
@@ -56,7 +57,7 @@ EditData apply_text(const std::string& json, ApplyReport* report_out = nullptr, 
                     const std::string& path = "test.json") {
   Shot& s = cornell();
   EditSpec spec = parse_edit_spec_text(json, path);
-  ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, b ? *b : s.b, path};
+  ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, b ? *b : s.b, path, read_image};
   ApplyReport report;
   EditData e = apply_edit_spec(spec, in, report);
   if (report_out) *report_out = report;
@@ -363,7 +364,7 @@ TEST(EditCompression, EditedIndirectWithinOnePercentAtK100) {
     std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/" + name + ".json";
     EditSpec spec = parse_edit_spec(path);
     if (std::string(name) == "fig2d_bleeding") continue;  // its mask is painted at 320x240, the test shot is 32x24
-    ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path};
+    ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path, read_image};
     ApplyReport report;
     EditData raw = apply_edit_spec(spec, in, report);
     ASSERT_FALSE(raw.rows.empty()) << name;
@@ -386,7 +387,7 @@ TEST(EditCompression, EditedIndirectWithinOnePercentAtK100) {
 TEST(EditCompression, HalfStorageRoundTripsExactlyAndReportsItsRounding) {
   Shot& s = cornell();
   std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json";
-  ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path};
+  ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path, read_image};
   ApplyReport report;
   EditData raw = apply_edit_spec(parse_edit_spec(path), in, report);
   ASSERT_FALSE(raw.rows.empty());
@@ -432,7 +433,7 @@ TEST(EditCompression, RowsAreTheDenseCompressorsBitForBit) {
   std::vector<EditData> edits;
   for (const char* name : {"fig2b_hue", "fig2c_falloff"}) {
     std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/" + name + ".json";
-    ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path};
+    ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path, read_image};
     ApplyReport report;
     edits.push_back(apply_edit_spec(parse_edit_spec(path), in, report));
     ASSERT_FALSE(edits.back().rows.empty()) << name;

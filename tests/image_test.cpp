@@ -1,5 +1,5 @@
 // EXR and PNG writers: channels and layers, metadata, determinism, tone map, atomicity.
-#include "io/image.h"
+#include "image/image.h"
 
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>

@@ -12,8 +12,9 @@
 #include "edit/compress.h"
 #include "edit/edit_file.h"
 #include "io/container.h"
-#include "io/image_compare.h"
+#include "image/image_compare.h"
 #include "relight/relight.h"
+#include "wavelet/haar.h"
 #include "render/render.h"
 #include "tool_runner.h"
 

@@ -7,7 +7,7 @@
 #include <filesystem>
 
 #include "core/rng.h"
-#include "render/lighting.h"
+#include "shading/lighting.h"
 #include "render/render.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"

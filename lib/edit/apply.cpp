@@ -112,7 +112,7 @@ nlohmann::json ApplyReport::to_json() const {
 
 EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyReport& report) {
   std::size_t n = in.views.samples.size(), m = in.gather.size();
-  SelectionContext context{in.asset, in.frame, in.camera, in.frame.time(), spec.path};
+  SelectionContext context{in.asset, in.frame, in.camera, in.frame.time(), spec.path, in.read_image};
   EditData out;
   out.view_count = n;
   out.gather_count = m;

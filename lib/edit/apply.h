@@ -7,6 +7,7 @@
 
 #include "edit/edit_file.h"
 #include "edit/spec.h"
+#include "io/float_image.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
 #include "scene/scene.h"
@@ -21,6 +22,7 @@ struct ApplyInputs {
   const ViewSet& views;        // surfaces restored
   std::vector<glm::vec3> b;    // B(g_j): needed by lighting-dependent operations
   std::string spec_path;
+  ImageReader read_image;      // painted masks (image/image_compare.h read_image)
 };
 
 // Per-edit and total figures, including the change no per-channel transport can express

@@ -6,10 +6,10 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "core/math.h"
-#include "io/image_compare.h"
 
 namespace icheat {
 namespace {
@@ -28,8 +28,9 @@ struct Mask {
   std::vector<float> value;
 };
 
-Mask load_mask(const std::string& path, const std::string& spec) {
-  FloatImage img = read_image(path, spec);
+Mask load_mask(const std::string& path, const SelectionContext& c) {
+  if (!c.read_image) throw std::logic_error("a painted-mask selection needs SelectionContext::read_image");
+  FloatImage img = c.read_image(path, c.spec_path);
   Mask m;
   m.width = img.width;
   m.height = img.height;
@@ -96,7 +97,7 @@ std::vector<float> evaluate(const Selection& s, const SelectionContext& c, const
       for (std::size_t i = 0; i < n; ++i) w[i] = pts.material[i] >= 0 && chosen[std::size_t(pts.material[i])] ? 1.0f : 0.0f;
     } break;
     case Selection::Kind::Mask: {
-      Mask mask = load_mask(s.mask_path, c.spec_path);
+      Mask mask = load_mask(s.mask_path, c);
       if (!pts.is_gather) {
         if (mask.width != pts.width || mask.height != pts.height)
           throw InputError(s.mask_path, "mask is " + std::to_string(mask.width) + "x" + std::to_string(mask.height) +

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "edit/spec.h"
+#include "io/float_image.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
 #include "scene/scene.h"
@@ -17,6 +18,7 @@ struct SelectionContext {
   const Camera& shot_camera;
   double time = 0.0;
   std::string spec_path;  // names the spec in errors
+  ImageReader read_image;  // painted masks; a spec with a mask needs one
 };
 
 std::vector<float> view_weights(const Selection& s, const SelectionContext& context, const ViewSet& views);

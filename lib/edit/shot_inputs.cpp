@@ -1,40 +1,106 @@
-// Keyframe input loading with the belongs-together checks.
+// The one loader of a frame's shot files and its belongs-together checks.
 #include "edit/shot_inputs.h"
+
+#include <filesystem>
 
 #include "core/error.h"
 #include "core/hash.h"
+#include "io/container.h"
+#include "wavelet/haar.h"
 
 namespace icheat {
+namespace {
 
-ShotInputs load_shot_inputs(const std::string& scene, const std::string& gather, const std::string& transport) {
-  ShotInputs s;
-  s.asset = SceneAsset::load(scene);
-  // Kinds first, so a wrong file gets "expected kind", not a hash mismatch.
-  Container g = Container::open(gather, "gather");
-  Container t = Container::open(transport, "transport");
-  if (g.header_field("scene_hash").get<std::string>() != hex64(s.asset.content_hash))
-    throw InputError(gather, "was made from another scene than " + scene + " (scene hash " +
-                                 g.header_field("scene_hash").get<std::string>() + ", the scene has " +
-                                 hex64(s.asset.content_hash) + ")");
-  s.gather_hash = content_hash_hex(g);
-  s.transport_hash = content_hash_hex(t);
-  check_made_from(t, "gather", g, "was computed from another gather set", true);
-  auto rows = t.header_field("rows").get<std::vector<std::size_t>>();
-  if (rows.size() != 2 || rows[0] != 0 || rows[1] != t.header_field("view_count").get<std::size_t>())
-    throw InputError(transport, "is a shard (rows " + t.header_field("rows").dump() + "); merge the shards first");
-  s.gather = read_gather_set(g);
-  s.transport = read_transport_file(t);
-  double fps = t.header_field("fps").get<double>();
-  int frame = t.header_field("frame").get<int>();
-  s.frame = std::make_unique<SceneFrame>(s.asset, double(frame) / fps);
-  evaluate_gather_set(s.gather, *s.frame);
-  restore_view_surfaces(s.transport.views, *s.frame, transport);
-  auto m = t.header_field("camera_to_world").get<std::vector<float>>();
-  if (m.size() != 16) throw InputError(transport, "header camera_to_world needs 16 numbers");
-  for (int k = 0; k < 16; ++k) s.camera.camera_to_world[k / 4][k % 4] = m[std::size_t(k)];
-  s.camera.yfov = t.header_field("yfov").get<float>();
-  s.camera.name = t.header_field("camera").get<std::string>();
-  return s;
+// The shot camera a transport was traced with, as precompute-transport records it.
+Camera recorded_camera(const Container& transport) {
+  Camera camera;
+  auto m = transport.header_field("camera_to_world").get<std::vector<float>>();
+  if (m.size() != 16) throw InputError(transport.path(), "header camera_to_world needs 16 numbers");
+  for (int k = 0; k < 16; ++k) camera.camera_to_world[k / 4][k % 4] = m[std::size_t(k)];
+  camera.yfov = transport.header_field("yfov").get<float>();
+  camera.name = transport.header_field("camera").get<std::string>();
+  return camera;
+}
+
+}  // namespace
+
+ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
+                            const std::string& transport_path, const std::string& edit_path) {
+  ShotInputs in;
+  in.scene_path = scene_path;
+  in.gather_path = gather_path;
+  in.transport_path = transport_path;
+  in.edit_path = edit_path;
+  // Kinds first: a .gather passed as the transport is "the wrong kind", not "another gather set".
+  Container gather_file = Container::open(gather_path, "gather");
+  Container transport_file = Container::open(transport_path, "transport");
+  std::optional<Container> edit_file;
+  if (!edit_path.empty()) {
+    std::error_code ec;
+    if (!std::filesystem::exists(edit_path, ec)) throw InputError(edit_path, "no such file");
+    edit_file.emplace(Container::open(edit_path));
+    if (edit_file->kind() != "edit" && edit_file->kind() != "cedit")
+      throw InputError(edit_path, "is of kind '" + edit_file->kind() + "', expected kind 'edit' or 'cedit'");
+  }
+  in.asset = SceneAsset::load(scene_path);
+  in.scene_hash = hex64(in.asset.content_hash);
+  in.gather_hash = content_hash_hex(gather_file);
+  in.transport_hash = content_hash_hex(transport_file);
+
+  check_made_from_scene(gather_file, in.asset.content_hash, scene_path, true);
+  check_made_from_scene(transport_file, in.asset.content_hash, scene_path, false);
+  check_made_from(transport_file, "gather", gather_file, "was made with another gather set", true);
+
+  in.gather = read_gather_set(gather_file);
+  in.transport = read_transport_file(transport_file);
+  const TransportRows& rows = in.transport.rows;
+  std::size_t n = in.transport.views.samples.size();
+  if (rows.row_begin != 0 || rows.rows() != n)
+    throw InputError(transport_path, "holds rows " + std::to_string(rows.row_begin) + ":" +
+                                         std::to_string(rows.row_begin + rows.rows()) + " of " + std::to_string(n) +
+                                         " only (a shard); merge the shards first");
+  if (rows.gather_count != in.gather.size() || rows.haar_size != haar_size(in.gather.size()))
+    throw InputError(transport_path, "has " + std::to_string(rows.gather_count) + " gather columns, " + gather_path +
+                                         " has " + std::to_string(in.gather.size()) + " samples");
+  const auto& frame = transport_file.header_field("frame");
+  const auto& fps = transport_file.header_field("fps");
+  if (!frame.is_number_integer() || !fps.is_number() || !(fps.get<double>() > 0))
+    throw InputError(transport_path, "header 'frame' / 'fps' are not an integer frame and a positive rate");
+  in.frame_number = frame.get<int>();
+  in.time = double(in.frame_number) / fps.get<double>();
+  in.frame = std::make_unique<SceneFrame>(in.asset, in.time);
+  evaluate_gather_set(in.gather, *in.frame);
+  restore_view_surfaces(in.transport.views, *in.frame, transport_path);
+  in.camera = recorded_camera(transport_file);
+
+  if (edit_file) {
+    const Container& f = *edit_file;
+    check_made_from(f, "transport", transport_file, "was made for another transport", false);
+    check_made_from(f, "gather", gather_file, "was made for another gather set", false);
+    check_made_from_scene(f, in.asset.content_hash, scene_path, false);
+    EditData e = read_edit_file(f);
+    if (e.view_count != n)
+      throw InputError(edit_path, "was made for " + std::to_string(e.view_count) + " view samples, " + transport_path +
+                                      " has " + std::to_string(n));
+    if (e.gather_count != rows.gather_count || e.haar_size != rows.haar_size)
+      throw InputError(edit_path, "was made for " + std::to_string(e.gather_count) + " gather samples (basis " +
+                                      std::to_string(e.haar_size) + "), " + transport_path + " has " +
+                                      std::to_string(rows.gather_count) + " (basis " + std::to_string(rows.haar_size) +
+                                      ")");
+    const ViewSet& views = in.transport.views;
+    if (e.width != views.width || e.height != views.height)
+      throw InputError(edit_path, "was made for a " + std::to_string(e.width) + "x" + std::to_string(e.height) +
+                                      " image, " + transport_path + " is " + std::to_string(views.width) + "x" +
+                                      std::to_string(views.height));
+    for (std::size_t r = 0; r < e.rows.size(); ++r)
+      if (r < e.pixels.size() && e.pixels[r] != views.samples[e.rows[r]].pixel)
+        throw InputError(edit_path, "edited row " + std::to_string(e.rows[r]) + " is pixel " +
+                                        std::to_string(e.pixels[r]) + ", in " + transport_path + " it is pixel " +
+                                        std::to_string(views.samples[e.rows[r]].pixel) + " (another view set)");
+    in.edit = std::move(e);
+    in.edit_hash = content_hash_hex(f);
+  }
+  return in;
 }
 
 }  // namespace icheat

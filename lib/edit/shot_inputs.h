@@ -1,11 +1,13 @@
-// Loading the inputs of a keyframe consistently for apply-edit and relight: the scene,
-// its gather set and a frame's transport, checked to belong together (DESIGN §6).
+// The one loader of a frame's shot files — scene, gather set, transport and optionally an
+// edit — with every check that they belong together (DESIGN §6), for the tools that read
+// them (apply-edit, relight).
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 
-#include "io/container.h"
+#include "edit/edit_file.h"
 #include "sampling/gather.h"
 #include "scene/scene.h"
 #include "transport/transport.h"
@@ -14,15 +16,24 @@ namespace icheat {
 
 struct ShotInputs {
   SceneAsset asset;
-  std::unique_ptr<SceneFrame> frame;
-  GatherSet gather;
-  TransportFile transport;  // view surfaces restored on `frame`
-  Camera camera;
-  std::string gather_hash, transport_hash;  // hex content hashes of the two files
+  std::unique_ptr<SceneFrame> frame;  // at the transport's time, the scene's own lights
+  GatherSet gather;                   // evaluated at `frame`
+  TransportFile transport;            // all rows of the frame; view surfaces restored on `frame`
+  Camera camera;                      // the transport's shot camera
+  std::optional<EditData> edit;
+  int frame_number = 0;
+  double time = 0.0;  // frame_number / fps, seconds
+  std::string scene_path, gather_path, transport_path, edit_path;
+  // hex64 of each file's content (Container::content_hash for the containers); edit_hash empty without an edit.
+  std::string scene_hash, gather_hash, transport_hash, edit_hash;
 };
 
-// InputError naming the file when the gather set was made from another scene or the
-// transport from another gather set.
-ShotInputs load_shot_inputs(const std::string& scene, const std::string& gather, const std::string& transport);
+// Opens every container first (magic, version, kind: a wrong kind is reported before any
+// cross-check), then loads the scene and checks that the gather set was made from this
+// scene, the transport from this gather set (and scene) and holds every row, and the edit
+// (if `edit_path` is not empty; .edit or .cedit) for this transport, gather set and view
+// set. Every mismatch is an InputError naming the file and the fact.
+ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
+                            const std::string& transport_path, const std::string& edit_path = "");
 
 }  // namespace icheat

@@ -408,4 +408,18 @@ void check_made_from(const Container& recorder, const std::string& what, const C
                                           " has " + made_from->actual + ")");
 }
 
+void check_made_from_scene(const Container& recorder, std::uint64_t scene_hash, const std::string& scene_path,
+                           bool required) {
+  auto it = recorder.header().find("scene_hash");
+  if (it == recorder.header().end()) {
+    if (required) throw InputError(recorder.path(), "header records no scene ('scene_hash')");
+    return;
+  }
+  if (!it->is_string()) throw InputError(recorder.path(), "header field 'scene_hash' is not a string");
+  std::string actual = hex64(scene_hash), recorded = it->get<std::string>();
+  if (recorded != actual)
+    throw InputError(recorder.path(), "was made from another scene (scene hash " + recorded + ", " + scene_path +
+                                          " has " + actual + ")");
+}
+
 }  // namespace icheat

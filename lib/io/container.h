@@ -226,6 +226,10 @@ struct RecordedInput {
 std::optional<RecordedInput> recorded_input(const Container& recorder, const std::string& what, const Container& input);
 // Throws InputError naming `recorder` when its header records another `what` than `input`:
 // "<fact> (<key> <recorded>, <input> has <actual>)"; also when it records none and `required`.
+// The same for the scene a file was made from (its header's "scene_hash", hex64 of the scene
+// file's content): "was made from another scene (scene hash <recorded>, <scene> has <actual>)".
+void check_made_from_scene(const Container& recorder, std::uint64_t scene_hash, const std::string& scene_path,
+                           bool required);
 void check_made_from(const Container& recorder, const std::string& what, const Container& input,
                      const std::string& fact, bool required);
 // The header key and value a tool records for an input container.

@@ -9,7 +9,6 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rng.h"
-#include "io/image.h"
 #include "shading/bsdf_sampling.h"
 #include "shading/lighting.h"
 
@@ -185,31 +184,6 @@ RenderResult render(const SceneFrame& frame, const Camera& camera, int width, in
   r.nonfinite_samples = nonfinite;
   r.primary_rays = std::uint64_t(n) * std::uint64_t(o.integrator == Integrator::Path ? spp : 1);
   return r;
-}
-
-void write_render_exr(const std::string& path, const RenderResult& r, const nlohmann::json& metadata) {
-  std::vector<std::string> names = {"R", "G", "B"};
-  for (const char* layer : {"direct", "indirect", "albedo"})
-    for (const char* c : {"R", "G", "B"}) names.push_back(std::string(layer) + "." + c);
-  for (const char* c : {"X", "Y", "Z"}) names.push_back(std::string("normal.") + c);
-  names.push_back("depth.Z");
-  std::size_t n = std::size_t(r.width) * r.height, k = names.size();
-  std::vector<float> pixels(n * k);
-  for (std::size_t i = 0; i < n; ++i) {
-    float* p = &pixels[i * k];
-    const glm::vec3* layers[] = {&r.beauty[i], &r.direct[i], &r.indirect[i], &r.albedo[i], &r.normal[i]};
-    for (int l = 0; l < 5; ++l)
-      for (int c = 0; c < 3; ++c) p[3 * l + c] = (*layers[l])[c];
-    p[15] = r.depth[i];
-  }
-  write_exr(path, r.width, r.height, names, pixels, metadata);
-}
-
-void write_render_png(const std::string& path, const RenderResult& r, float exposure_stops) {
-  std::vector<float> rgb(std::size_t(r.width) * r.height * 3);
-  for (std::size_t i = 0; i < r.beauty.size(); ++i)
-    for (int c = 0; c < 3; ++c) rgb[3 * i + c] = r.beauty[i][c];
-  write_png(path, r.width, r.height, 3, rgb, exposure_stops);
 }
 
 }  // namespace icheat

@@ -38,9 +38,4 @@ struct RenderResult {
 
 RenderResult render(const SceneFrame& frame, const Camera& camera, int width, int height, const RenderOptions& options);
 
-// Writes the layers as one EXR: beauty as R,G,B plus direct.*, indirect.*, albedo.*,
-// normal.* (X,Y,Z) and depth.Z; `metadata` goes into the header.
-void write_render_exr(const std::string& path, const RenderResult& result, const nlohmann::json& metadata);
-void write_render_png(const std::string& path, const RenderResult& result, float exposure_stops);
-
 }  // namespace icheat

@@ -1,10 +1,7 @@
-// glTF 2.0 loading through tinygltf (the Debian shared library; images decoded by
-// OpenImageIO through tinygltf's image callback): nodes, meshes, materials, textures,
+// glTF 2.0 loading through tinygltf (the Debian shared library; images decoded by its
+// own stb_image, so loading a scene needs no image library): nodes, meshes, materials, textures,
 // KHR_lights_punctual, cameras and animations into a SceneAsset.
 #include <tiny_gltf.h>
-
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
 
 #include <cmath>
 #include <cstring>
@@ -19,44 +16,6 @@
 
 namespace icheat {
 namespace {
-
-// Decodes an image (file or embedded bytes, tinygltf hands us the bytes either way)
-// with OpenImageIO into 8-bit RGBA in tinygltf's Image, keeping linear decoding for later.
-bool decode_image_with_oiio(tinygltf::Image* image, const int index, std::string* err, std::string* warn, int,
-                            int, const unsigned char* bytes, int size, void*) {
-  OIIO::Filesystem::IOMemReader reader(bytes, std::size_t(size));
-  auto input = OIIO::ImageInput::open("memory." + (image->mimeType == "image/jpeg" ? std::string("jpg") : "png"),
-                                      nullptr, &reader);
-  if (!input) {
-    // The mime type may be absent or wrong: let OIIO sniff the format by trying both.
-    input = OIIO::ImageInput::open("memory.jpg", nullptr, &reader);
-  }
-  if (!input) {
-    if (err) *err += "image " + std::to_string(index) + " ('" + image->name + "'): cannot decode: " +
-                     OIIO::geterror() + "\n";
-    return false;
-  }
-  const OIIO::ImageSpec& spec = input->spec();
-  image->width = spec.width;
-  image->height = spec.height;
-  image->component = 4;
-  image->bits = 8;
-  image->pixel_type = TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
-  std::vector<unsigned char> pixels(std::size_t(spec.width) * spec.height * spec.nchannels);
-  if (!input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT8, pixels.data())) {
-    if (err) *err += "image " + std::to_string(index) + ": read failed: " + input->geterror() + "\n";
-    return false;
-  }
-  image->image.assign(std::size_t(spec.width) * spec.height * 4, 255);
-  for (std::size_t p = 0; p < std::size_t(spec.width) * spec.height; ++p) {
-    for (int c = 0; c < 4; ++c) {
-      int src = spec.nchannels >= 3 ? std::min(c, spec.nchannels - 1) : 0;  // grey → RGB
-      if (c == 3) src = spec.nchannels == 4 ? 3 : (spec.nchannels == 2 ? 1 : -1);
-      if (src >= 0) image->image[p * 4 + c] = pixels[p * spec.nchannels + src];
-    }
-  }
-  return true;
-}
 
 class Loader {
  public:
@@ -179,13 +138,28 @@ class Loader {
       const auto& img = m_.images[tex.source];
       if (img.image.empty() || img.width <= 0 || img.height <= 0)
         fail("image " + std::to_string(tex.source) + " ('" + img.uri + "'): no pixels were decoded");
+      // tinygltf hands every image over as RGBA, 8 or 16 bits per channel.
+      std::size_t texels = std::size_t(img.width) * img.height;
+      if (img.component != 4 || (img.bits != 8 && img.bits != 16) ||
+          img.image.size() != texels * 4 * std::size_t(img.bits / 8))
+        fail("image " + std::to_string(tex.source) + " ('" + img.uri + "'): decoded to an unexpected layout (" +
+             std::to_string(img.component) + " channels of " + std::to_string(img.bits) + " bits)");
       out.width = img.width;
       out.height = img.height;
-      out.texels.resize(std::size_t(img.width) * img.height);
-      float lut[256];
-      for (int i = 0; i < 256; ++i) lut[i] = srgb_to_linear(i / 255.0f);
-      for (std::size_t p = 0; p < out.texels.size(); ++p)
-        out.texels[p] = {lut[img.image[p * 4]], lut[img.image[p * 4 + 1]], lut[img.image[p * 4 + 2]]};
+      out.texels.resize(texels);
+      if (img.bits == 8) {
+        float lut[256];
+        for (int i = 0; i < 256; ++i) lut[i] = srgb_to_linear(i / 255.0f);
+        for (std::size_t p = 0; p < texels; ++p)
+          out.texels[p] = {lut[img.image[p * 4]], lut[img.image[p * 4 + 1]], lut[img.image[p * 4 + 2]]};
+      } else {
+        auto channel = [&](std::size_t p, int c) {
+          std::uint16_t v;
+          std::memcpy(&v, &img.image[(p * 4 + c) * 2], 2);
+          return srgb_to_linear(float(v) / 65535.0f);
+        };
+        for (std::size_t p = 0; p < texels; ++p) out.texels[p] = {channel(p, 0), channel(p, 1), channel(p, 2)};
+      }
       out_.textures.push_back(std::move(out));
     }
   }
@@ -517,7 +491,6 @@ SceneAsset SceneAsset::load(const std::string& path) {
     ext = glb ? ".glb" : ".gltf";
   }
   tinygltf::TinyGLTF gltf;
-  gltf.SetImageLoader(&decode_image_with_oiio, nullptr);
   tinygltf::Model model;
   std::string err, warning;
   bool ok = ext == ".glb" ? gltf.LoadBinaryFromFile(&model, &err, &warning, path)

@@ -273,6 +273,30 @@ std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewS
   return row;
 }
 
+void append_culled_row(TransportRows& rows, CulledRow& row) {
+  rows.index.insert(rows.index.end(), row.index.begin(), row.index.end());
+  rows.value.insert(rows.value.end(), row.value.begin(), row.value.end());
+  rows.row_offset.push_back(rows.index.size());
+  for (int ch = 0; ch < 3; ++ch) {
+    rows.row_error.push_back(float(row.relative_error[std::size_t(ch)]));
+    rows.row_energy.push_back(float(row.total_energy[std::size_t(ch)]));
+  }
+  row = CulledRow{};
+}
+
+TransportRows assemble_culled_rows(std::vector<CulledRow>& culled, std::size_t gather_count, std::size_t haar_size) {
+  TransportRows out;
+  out.gather_count = gather_count;
+  out.haar_size = haar_size;
+  out.row_offset.reserve(culled.size() + 1);
+  std::size_t total = 0;
+  for (const auto& c : culled) total += c.index.size();
+  out.index.reserve(total);
+  out.value.reserve(3 * total);
+  for (auto& c : culled) append_culled_row(out, c);
+  return out;
+}
+
 TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
                                 const TransportOptions& o) {
   std::size_t n = views.samples.size();
@@ -311,15 +335,7 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
     std::lock_guard lock(output_mutex);
     for (std::size_t v : tile) row_done[v - begin] = 1;
     for (; next_row < rows && row_done[next_row]; ++next_row) {
-      CulledRow& c = culled[next_row];
-      out.index.insert(out.index.end(), c.index.begin(), c.index.end());
-      out.value.insert(out.value.end(), c.value.begin(), c.value.end());
-      out.row_offset.push_back(out.index.size());
-      for (int ch = 0; ch < 3; ++ch) {
-        out.row_error.push_back(float(c.relative_error[ch]));
-        out.row_energy.push_back(float(c.total_energy[ch]));
-      }
-      c = CulledRow{};
+      append_culled_row(out, culled[next_row]);
     }
   };
   Progress progress("transport rows", rows);

@@ -58,6 +58,12 @@ struct ShadingPoint;
 bool unoccluded_pair_transport(const ShadingPoint& p, const GatherSet& g, std::size_t j, glm::dvec3& t, float& r,
                                glm::vec3& wi);
 
+// Appends a culled row to `rows` and releases it (rows may be gigabytes: none is held twice).
+struct CulledRow;
+void append_culled_row(TransportRows& rows, CulledRow& row);
+// Culled rows, in row order, as one TransportRows of rows 0..culled.size(), each released as it joins.
+TransportRows assemble_culled_rows(std::vector<CulledRow>& culled, std::size_t gather_count, std::size_t haar_size);
+
 // Computes rows [row_begin, row_end) of the view set (clamped to its size).
 TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
                                 const TransportOptions& options);

@@ -5,6 +5,7 @@
 #include "io/container.h"
 #include "edit/apply.h"
 #include "edit/shot_inputs.h"
+#include "image/image_compare.h"
 
 using namespace icheat;
 
@@ -26,7 +27,8 @@ int main(int argc, char** argv) {
     EditSpec spec = parse_edit_spec(inputs[3]);
     ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2]);
     ApplyInputs in{shot.asset, *shot.frame, shot.camera, shot.gather, shot.transport.views,
-                   gather_direct_radiance(*shot.frame, shot.gather, light_samples, tool.seed()), inputs[3]};
+                   gather_direct_radiance(*shot.frame, shot.gather, light_samples, tool.seed()), inputs[3],
+                   read_image};
     ApplyReport report;
     EditData edit = apply_edit_spec(spec, in, report);
     edit.header["tool"] = tool.name();

@@ -35,7 +35,9 @@ int main(int argc, char** argv) {
     c.header["tool"] = tool.name();
     c.header["command_line"] = tool.command_line();
     c.header[content_hash_key("raw_edit")] = content_hash_hex(file);
+    // The header holds what the file is, not how long it took: equal inputs, equal bytes.
     c.header["compression"] = report;
+    c.header["compression"].erase("seconds");
     c.header["keep"] = options.keep;
     c.header["max_error"] = options.max_error;
     if (budget >= 0 && report["max_row_error"].get<double>() > budget)

@@ -1,7 +1,7 @@
 // inspect: summarise, verify, dump and export any iCheat container file (DESIGN §6).
 #include "core/cli.h"
 #include "core/error.h"
-#include "io/inspect_command.h"
+#include "inspect/command.h"
 
 int main(int argc, char** argv) {
   icheat::Tool tool("inspect",

@@ -98,10 +98,7 @@ int main(int argc, char** argv) {
     if (!rows_text.empty()) std::tie(options.row_begin, options.row_end) = parse_rows(rows_text);
     SceneAsset asset = SceneAsset::load(inputs[0]);
     Container gather_file = Container::open(inputs[1], "gather");
-    if (gather_file.header_field("scene_hash").get<std::string>() != hex64(asset.content_hash))
-      throw InputError(inputs[1], "was made from another scene (scene hash " +
-                                      gather_file.header_field("scene_hash").get<std::string>() + ", " + inputs[0] +
-                                      " has " + hex64(asset.content_hash) + ")");
+    check_made_from_scene(gather_file, asset.content_hash, inputs[0], true);
     GatherSet gather = read_gather_set(gather_file);
     SceneFrame frame(asset, shot.time());
     evaluate_gather_set(gather, frame);

@@ -7,16 +7,15 @@
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/hash.h"
+#include "core/stopwatch.h"
+#include "image/relight_output.h"
+#include "edit/shot_inputs.h"
 #include "io/container.h"
 #include "relight/relight.h"
 
 using namespace icheat;
 
 namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
 
 nlohmann::json bandwidth_json(std::uint64_t coefficients, double bytes, double seconds) {
   double rate = seconds > 0 ? bytes / seconds : 0.0;
@@ -103,9 +102,9 @@ int main(int argc, char** argv) {
     std::vector<LightOverride> overrides;
     for (const auto& text : light_texts) overrides.push_back(parse_light_override(text));
 
-    auto start = std::chrono::steady_clock::now();
-    RelightInputs in = load_relight_inputs(inputs[0], inputs[1], inputs[2], edit_path);
-    SceneFrame frame(in.asset, in.time);
+    auto start = Clock::now();
+    ShotInputs in = load_shot_inputs(inputs[0], inputs[1], inputs[2], edit_path);
+    SceneFrame& frame = *in.frame;
     apply_light_overrides(frame.lights, overrides, in.scene_path);
     std::size_t swept = 0;
     if (sweep > 0) {
@@ -116,8 +115,6 @@ int main(int argc, char** argv) {
     if (in.edit && in.edit->header.value("lighting_dependent", false) && (!overrides.empty() || sweep > 0))
       warn(edit_path + ": has lighting-dependent operations derived under the scene's own lights; with --light or "
            "--sweep they are not recomputed (re-run apply-edit under the new lighting for the exact edit)");
-    evaluate_gather_set(in.gather, frame);
-    restore_view_surfaces(in.transport.views, frame, in.transport_path);
     double load_seconds = seconds_since(start);
 
     Relighter relighter(frame, in.gather, in.transport.views, in.transport.rows, in.edit ? &*in.edit : nullptr,
@@ -132,7 +129,7 @@ int main(int argc, char** argv) {
                                {"icheat:scene_hash", in.scene_hash},
                                {"icheat:" + content_hash_key("gather"), in.gather_hash},
                                {"icheat:" + content_hash_key("transport"), in.transport_hash},
-                               {"icheat:frame", in.frame},
+                               {"icheat:frame", in.frame_number},
                                {"icheat:bounces", options.bounces},
                                {"icheat:seed", std::to_string(options.seed)}};
     if (in.edit) {
@@ -203,7 +200,7 @@ int main(int argc, char** argv) {
       double write_seconds = 0;
       auto on_frame = [&](int f, const RelightImage& img) {
         if (sweep_out.empty()) return;
-        auto t = std::chrono::steady_clock::now();
+        auto t = Clock::now();
         char name[32];
         std::snprintf(name, sizeof name, "/f%04d.exr", f);
         nlohmann::json m = metadata;

@@ -5,6 +5,7 @@
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/hash.h"
+#include "image/render_output.h"
 #include "render/render.h"
 #include "scene/scene.h"
 #include "scene/shot_options.h"

@@ -1,5 +1,5 @@
 // inspect: summaries, verification, dumps and CSV / NPY / EXR exports of container files.
-#include "io/inspect_command.h"
+#include "inspect/command.h"
 
 #include <fstream>
 #include <iostream>
@@ -8,9 +8,9 @@
 #include "core/atomic_file.h"
 #include "core/cli.h"
 #include "core/error.h"
-#include "edit/inspect_views.h"
+#include "inspect/views.h"
 #include "io/container.h"
-#include "io/image.h"
+#include "image/image.h"
 #include "io/inspect.h"
 #include "io/npy.h"
 

@@ -1,5 +1,5 @@
 // EXR and PNG writers over OpenImageIO, through AtomicOutput.
-#include "io/image.h"
+#include "image/image.h"
 
 #include <OpenImageIO/imageio.h>
 

@@ -1,5 +1,5 @@
 // Per-pixel images and decoded rows of transport and edit files.
-#include "edit/inspect_views.h"
+#include "inspect/views.h"
 
 #include <cmath>
 #include <fstream>
@@ -8,7 +8,7 @@
 #include "core/error.h"
 #include "edit/edit_file.h"
 #include "io/container.h"
-#include "io/image.h"
+#include "image/image.h"
 #include "transport/transport.h"
 #include "wavelet/haar.h"
 

@@ -1,5 +1,5 @@
 // EXR layer reading (OpenImageIO) and image error measures.
-#include "io/image_compare.h"
+#include "image/image_compare.h"
 
 #include <OpenImageIO/imageio.h>
 

@@ -6,14 +6,11 @@
 #include <string>
 #include <vector>
 
+#include "io/float_image.h"
+
 namespace icheat {
 
 // Any image OpenImageIO reads, all channels as float, interleaved: the one image reader.
-struct FloatImage {
-  int width = 0, height = 0, channels = 0;
-  std::vector<std::string> channel_names;
-  std::vector<float> pixels;
-};
 // InputError naming the file (and `context`, e.g. the spec that named it) on failure.
 FloatImage read_image(const std::string& path, const std::string& context = "");
 

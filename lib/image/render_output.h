@@ -1,0 +1,16 @@
+// render-final's images: a RenderResult's layers as EXR, its beauty as an sRGB PNG.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "render/render.h"
+
+namespace icheat {
+
+// Writes the layers as one EXR: beauty as R,G,B plus direct.*, indirect.*, albedo.*,
+// normal.* (X,Y,Z) and depth.Z; `metadata` goes into the header.
+void write_render_exr(const std::string& path, const RenderResult& result, const nlohmann::json& metadata);
+void write_render_png(const std::string& path, const RenderResult& result, float exposure_stops);
+
+}  // namespace icheat

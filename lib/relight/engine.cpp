@@ -1,0 +1,200 @@
+// Relighter: shading points made once, direct light, B(g) and its bounces, the products and the edit.
+#include "relight/engine.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "core/stopwatch.h"
+#include "relight/gather_transfer.h"
+#include "wavelet/haar.h"
+
+namespace icheat {
+namespace {
+
+// Restores frame.lights when a scope that swapped in a subset of the lights ends (also on exceptions).
+class LightsSwap {
+ public:
+  LightsSwap(SceneFrame& frame, std::vector<PunctualLight> lights) : frame_(frame), saved_(std::move(frame.lights)) {
+    frame_.lights = std::move(lights);
+  }
+  ~LightsSwap() { frame_.lights = std::move(saved_); }
+  LightsSwap(const LightsSwap&) = delete;
+  LightsSwap& operator=(const LightsSwap&) = delete;
+
+ private:
+  SceneFrame& frame_;
+  std::vector<PunctualLight> saved_;
+};
+
+}  // namespace
+
+Relighter::Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& views, const TransportRows& rows,
+                     const EditData* edit, const RelightOptions& options)
+    : frame_(frame), gather_(gather), views_(views), rows_(rows), edit_(edit), options_(options) {
+  if (rows.row_begin != 0 || rows.rows() != views.samples.size() || rows.gather_count != gather.size())
+    throw std::invalid_argument("Relighter: the transport rows do not cover the view set and gather set");
+  if (edit && (edit->view_count != views.samples.size() || edit->gather_count != gather.size()))
+    throw std::invalid_argument("Relighter: the edit does not fit the view set and gather set");
+  std::size_t n = views.samples.size();
+  points_.resize(n);
+  emitted_.resize(n);
+  parallel_chunks(n, 1024, [&](std::size_t i0, std::size_t i1) {
+    for (std::size_t i = i0; i < i1; ++i) {
+      points_[i] = make_shading_point(frame_, views_.samples[i].surface, views_.samples[i].wo);
+      emitted_[i] = emitted_radiance(frame_, points_[i]);
+    }
+  });
+  if (edit && !edit->rows.empty()) edit_update_ = compute_edit_update(rows, *edit, options.edit_keep);
+  if (options.bounces > 0) {
+    auto start = Clock::now();
+    transfer_ = compute_gather_transfer(frame, gather, options.bounce_keep);
+    transfer_seconds_ = seconds_since(start);
+  }
+  // Compact rows are made from the exact ones (the matrix update reads float T), once.
+  if (options.compact && rows.haar_size <= kCompactMaxHaarSize) {
+    compact_t_ = compact_rows(rows);
+    if (edit_update_) compact_e_ = compact_rows(edit_update_->e);
+    if (transfer_) compact_f_ = compact_rows(*transfer_);
+  }
+}
+
+Relighter::Direct Relighter::direct_from(const std::vector<PunctualLight>& lights, bool emitters,
+                                         RelightTimings& timings) {
+  LightsSwap swap(frame_, lights);
+  Direct d;
+  auto start = Clock::now();
+  std::size_t n = views_.samples.size();
+  d.view.resize(n);
+  DirectOptions o;
+  o.emitter_samples = options_.view_samples;
+  o.include_emitters = emitters;
+  parallel_chunks(n, 256, [&](std::size_t i0, std::size_t i1) {
+    for (std::size_t i = i0; i < i1; ++i) {
+      // Keyed by pixel, so a view sample draws the same numbers whatever else the view set holds.
+      Rng rng(options_.seed ^ 0x76696577646972ull, views_.samples[i].pixel);
+      d.view[i] = direct_lighting(frame_, points_[i], rng, o);
+    }
+  });
+  auto gathered = Clock::now();
+  timings.direct += std::chrono::duration<double>(gathered - start).count();
+  // With no area-light samples gather_direct_radiance sums the punctual lights alone.
+  d.gather = gather_direct_radiance(frame_, gather_, emitters ? options_.gather_samples : 0, options_.seed);
+  timings.gather += seconds_since(gathered);
+  return d;
+}
+
+RelightImage Relighter::shade(const Direct& direct, RelightTimings timings) {
+  auto product = [](const TransportRows& rows, const std::optional<CompactRows>& compact,
+                    const std::vector<PackedCoefficient>& w) {
+    return compact ? sparse_product(*compact, w) : sparse_product(rows, w);
+  };
+  RelightImage img;
+  img.coefficient_bytes = coefficient_bytes();
+  img.emitted = emitted_;
+  img.direct = direct.view;
+  std::size_t M = rows_.haar_size, m = gather_.size();
+  // Multi-bounce at the gather samples: B_{k+1} = B_d + F·B_k (HPB06's v = v_d + F·(I + M)·g_d, iterated).
+  std::vector<glm::vec3> b = direct.gather;
+  if (transfer_) {
+    auto start = Clock::now();
+    for (int k = 0; k < options_.bounces; ++k) {
+      auto w = pack_coefficients(gather_vector_coefficients(b, M));
+      auto fb = product(*transfer_, compact_f_, w);
+      for (std::size_t j = 0; j < m; ++j) b[j] = direct.gather[j] + fb[j];
+      img.coefficients_read += transfer_->index.size();
+    }
+    timings.bounces += seconds_since(start);
+  }
+  img.gather_radiance = b;
+
+  // B' = s^g∘B + o^g: the last bounce's source, the one the artist controls.
+  auto start = Clock::now();
+  bool gather_vectors = edit_ && (!edit_->gather_scale.empty() || !edit_->gather_offset.empty());
+  auto wb = pack_coefficients(gather_vector_coefficients(b, M));
+  std::vector<PackedCoefficient> wb_edited;
+  if (gather_vectors) {
+    std::vector<glm::vec3> edited = b;
+    for (std::size_t j = 0; j < m; ++j) {
+      if (!edit_->gather_scale.empty()) edited[j] *= edit_->gather_scale[j];
+      if (!edit_->gather_offset.empty()) edited[j] += edit_->gather_offset[j];
+    }
+    wb_edited = pack_coefficients(gather_vector_coefficients(edited, M));
+  }
+  const std::vector<PackedCoefficient>& wb_prime = gather_vectors ? wb_edited : wb;
+  auto transformed = Clock::now();
+  timings.transform += std::chrono::duration<double>(transformed - start).count();
+
+  img.indirect = product(rows_, compact_t_, wb);
+  img.coefficients_read += rows_.index.size();
+  if (gather_vectors) {
+    img.edited_indirect = product(rows_, compact_t_, wb_prime);
+    img.coefficients_read += rows_.index.size();
+  } else {
+    img.edited_indirect = img.indirect;
+  }
+  auto multiplied = Clock::now();
+  timings.product += std::chrono::duration<double>(multiplied - transformed).count();
+
+  if (edit_) {
+    if (edit_update_) {
+      auto e = product(edit_update_->e, compact_e_, wb_prime);
+      img.coefficients_read += edit_update_->e.index.size();
+      for (std::size_t r = 0; r < e.size(); ++r) img.edited_indirect[edit_update_->view_rows[r]] += e[r];
+    }
+    if (!edit_->view_scale.empty())
+      for (std::size_t i = 0; i < img.edited_indirect.size(); ++i) img.edited_indirect[i] *= edit_->view_scale[i];
+    if (!edit_->view_offset.empty())
+      for (std::size_t i = 0; i < img.edited_indirect.size(); ++i) img.edited_indirect[i] += edit_->view_offset[i];
+  }
+  timings.edit_product += seconds_since(multiplied);
+  img.timings = timings;
+  return img;
+}
+
+RelightImage Relighter::relight() {
+  RelightTimings timings;
+  Direct d = direct_from(frame_.lights, true, timings);
+  return shade(d, timings);
+}
+
+void Relighter::hold_all_lights_but(std::size_t light) {
+  if (light >= frame_.lights.size()) throw std::invalid_argument("hold_all_lights_but: no such light");
+  std::vector<PunctualLight> others;
+  for (std::size_t k = 0; k < frame_.lights.size(); ++k)
+    if (k != light) others.push_back(frame_.lights[k]);
+  RelightTimings unused;
+  held_ = direct_from(others, true, unused);
+  swept_ = light;
+}
+
+RelightImage Relighter::relight_swept() {
+  if (!swept_) throw std::logic_error("relight_swept: call hold_all_lights_but first");
+  RelightTimings timings;
+  Direct d = direct_from({frame_.lights[*swept_]}, false, timings);
+  // Summing cached and fresh parts is part of B(g) and direct light: time it with them.
+  auto start = Clock::now();
+  for (std::size_t i = 0; i < d.view.size(); ++i) d.view[i] += held_.view[i];
+  for (std::size_t j = 0; j < d.gather.size(); ++j) d.gather[j] += held_.gather[j];
+  timings.gather += seconds_since(start);
+  return shade(d, timings);
+}
+
+
+nlohmann::json relight_image_means(const RelightImage& img) {
+  auto mean = [](const std::vector<glm::vec3>& v) {
+    double s = 0;
+    for (const auto& x : v) s += double(x.x) + double(x.y) + double(x.z);
+    return v.empty() ? 0.0 : s / (3.0 * double(v.size()));
+  };
+  double beauty = mean(img.emitted) + mean(img.direct) + mean(img.edited_indirect);
+  return {{"beauty", beauty},
+          {"emitted", mean(img.emitted)},
+          {"direct", mean(img.direct)},
+          {"indirect", mean(img.indirect)},
+          {"edited_indirect", mean(img.edited_indirect)}};
+}
+
+}  // namespace icheat

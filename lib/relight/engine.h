@@ -1,0 +1,110 @@
+// The relighting engine (Hašan et al. 2006) with iCheat edits in the wavelet domain, DESIGN §4:
+// B'_ind(v_i) = s^v_i ∘ (T_i + E_i)·W(s^g∘B + o^g) + o^v_i.
+#pragma once
+
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <vector>
+
+#include "edit/edit_file.h"
+#include "relight/edit_update.h"
+#include "relight/products.h"
+#include "sampling/gather.h"
+#include "sampling/view_samples.h"
+#include "scene/scene.h"
+#include "shading/lighting.h"
+#include "transport/transport.h"
+
+namespace icheat {
+
+struct RelightOptions {
+  int bounces = 0;                // gather-to-gather bounces on top of T's one: B_{k+1} = B_d + F·B_k, k < bounces
+  int gather_samples = 16;        // shadow rays to area lights per gather sample for B(g)
+  int view_samples = 16;          // shadow rays to area lights per view sample for the direct layer
+  std::size_t edit_keep = 256;    // coefficients per E row (0 = every nonzero)
+  std::size_t bounce_keep = 256;  // coefficients per F row (0 = every nonzero)
+  bool compact = false;           // products over CompactRows (half the bytes; M ≤ 65536) instead of float rows
+  std::uint64_t seed = 1;
+};
+
+struct RelightTimings {
+  double direct = 0.0;        // direct light at view samples
+  double gather = 0.0;        // B_d(g): direct light at gather samples
+  double bounces = 0.0;       // the F iterations
+  double transform = 0.0;     // W(B), W(B')
+  double product = 0.0;       // T·W(B) (and T·W(B') when gather vectors change B)
+  double edit_product = 0.0;  // E·W(B'), view vectors
+  double total() const { return direct + gather + bounces + transform + product + edit_product; }
+};
+
+// Per view sample (in the view set's order). `indirect` is the unedited T·W(B); `edited_indirect` the edited
+// B'_ind; with no edit they are equal.
+struct RelightImage {
+  std::vector<glm::vec3> emitted, direct, indirect, edited_indirect;
+  std::vector<glm::vec3> gather_radiance;  // B(g) after the bounces, before the gather vectors
+  RelightTimings timings;
+  std::uint64_t coefficients_read = 0;     // T, E and F coefficients the products read
+  double coefficient_bytes = 16.0;         // bytes each of them takes (8 with compact rows)
+  double product_seconds() const { return timings.product + timings.edit_product + timings.bounces; }
+  double bytes_read() const { return double(coefficients_read) * coefficient_bytes; }
+};
+
+// STREAM triad of the development machine (DESIGN §9), the ceiling the sparse product is compared against.
+inline constexpr double kStreamBytesPerSecond = 40e9;
+
+class Relighter {
+ public:
+  // `frame` is at the transport's time with any light overrides applied; `gather` evaluated at that frame; `views`
+  // restored (restore_view_surfaces); `rows` all rows of the view set; `edit` may be null. The edit's matrix update
+  // and, with bounces, F are computed here, once. The references must outlive the Relighter.
+  Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& views, const TransportRows& rows,
+            const EditData* edit, const RelightOptions& options);
+
+  // Everything under the frame's current lights.
+  RelightImage relight();
+
+  // For sweeps: caches the direct light of every light but `light` (and of the emitters), so relight_swept()
+  // recomputes only frame.lights[light]'s contribution (shadow rays at view and gather samples) and the products.
+  void hold_all_lights_but(std::size_t light);
+  RelightImage relight_swept();
+
+  const EditUpdate* edit_update() const { return edit_update_ ? &*edit_update_ : nullptr; }
+  // The rows the products read when options.compact (T, then E and F when present); null otherwise.
+  const CompactRows* compact_transport() const { return compact_t_ ? &*compact_t_ : nullptr; }
+  const CompactRows* compact_edit() const { return compact_e_ ? &*compact_e_ : nullptr; }
+  // Bytes per coefficient the products stream: 8 compact, 16 float.
+  double coefficient_bytes() const { return compact_t_ ? 8.0 : 16.0; }
+  const TransportRows* gather_transfer() const { return transfer_ ? &*transfer_ : nullptr; }
+  double transfer_seconds() const { return transfer_seconds_; }
+  SceneFrame& frame() { return frame_; }
+
+ private:
+  struct Direct {
+    std::vector<glm::vec3> view, gather;
+  };
+  // Direct light from `lights` (and the emitters if `emitters`) at view and gather samples.
+  Direct direct_from(const std::vector<PunctualLight>& lights, bool emitters, RelightTimings& timings);
+  RelightImage shade(const Direct& direct, RelightTimings timings);
+
+  SceneFrame& frame_;
+  const GatherSet& gather_;
+  const ViewSet& views_;
+  const TransportRows& rows_;
+  const EditData* edit_;
+  RelightOptions options_;
+  std::vector<ShadingPoint> points_;  // the view samples ready for shading, made once (textures looked up)
+  std::vector<glm::vec3> emitted_;
+  std::optional<EditUpdate> edit_update_;
+  std::optional<TransportRows> transfer_;
+  std::optional<CompactRows> compact_t_, compact_e_, compact_f_;
+  double transfer_seconds_ = 0.0;
+  std::optional<std::size_t> swept_;
+  Direct held_;
+};
+
+// Mean over view samples of each layer (RGB average), for summaries and tests.
+nlohmann::json relight_image_means(const RelightImage& image);
+
+}  // namespace icheat
