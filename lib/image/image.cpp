@@ -56,6 +56,16 @@ void write_exr(const std::string& path, int width, int height, const std::vector
   std::set<std::string> unique(channel_names.begin(), channel_names.end());
   if (unique.size() != channel_names.size() || unique.count("")) throw std::logic_error("write_exr: bad channel names");
   check_dimensions(width, height, channel_names.size(), pixels.size());
+  // No tool writes a non-finite value: a NaN or an overflow is reported where it arose, with the channel and the
+  // first pixel, instead of reaching a compositor.
+  std::size_t k = channel_names.size(), bad = 0, first = 0;
+  for (std::size_t i = 0; i < pixels.size(); ++i)
+    if (!std::isfinite(pixels[i]) && bad++ == 0) first = i;
+  if (bad)
+    throw RuntimeError(path, std::to_string(bad) + " values are not finite (first: channel '" + channel_names[first % k] +
+                                 "' at pixel " + std::to_string(first / k % std::size_t(width)) + "," +
+                                 std::to_string(first / k / std::size_t(width)) +
+                                 "; radiance beyond single precision, or NaN); nothing written");
 
   OIIO::ImageSpec spec(width, height, static_cast<int>(channel_names.size()), OIIO::TypeDesc::FLOAT);
   spec.channelnames = channel_names;

@@ -21,7 +21,8 @@ namespace icheat {
 // No DateTime is written unless `metadata` has one, so equal inputs give equal bytes.
 //
 // Throws std::logic_error for inconsistent arguments (a programming error) and
-// RuntimeError naming `path` if the file cannot be written; nothing is left behind then.
+// RuntimeError naming `path` if any value is not finite (NaN, ±Inf: the count, the first
+// channel and pixel) or the file cannot be written; nothing is left behind then.
 void write_exr(const std::string& path, int width, int height, const std::vector<std::string>& channel_names,
                std::span<const float> pixels, const nlohmann::json& metadata = nlohmann::json::object());
 
