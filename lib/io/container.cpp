@@ -206,8 +206,7 @@ Container Container::open(const std::string& path, std::string_view expected_kin
   c.size_ = static_cast<std::uint64_t>(st.st_size);
   if (c.size_ > 0) {
     // Populated at once: every byte is read by the verification below, and the kernel maps
-    // the pages in bulk faster than a fault per page (measured here: 0.20 s against 0.22 s to map and
-    // hash 1 GB).
+    // the pages in bulk faster than a fault per page.
     void* map = ::mmap(nullptr, c.size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
     ::close(fd);
     if (map == MAP_FAILED) throw RuntimeError(path, "cannot map file into memory");

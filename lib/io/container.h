@@ -215,7 +215,7 @@ class Container {
 
 // Which input a container was made from, as its header records it: "<what>_content_hash", the input's
 // Container::content_hash (this toolchain), or the legacy "<what>_file_hash", XXH3-64 of the whole input file
-// (files made before 2026-12-16; checked by hashing the input file again, so old shots keep working).
+// (container 1.0 files and early 1.1 ones; checked by hashing the input file again, so old shots keep working).
 struct RecordedInput {
   std::string key;       // the header key that recorded it
   std::string recorded;  // hex, as recorded

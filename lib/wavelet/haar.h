@@ -91,17 +91,13 @@ class RowCompressor {
                        CulledRow& out, SparsePath path = SparsePath::kAuto);
 
   // kAuto takes the sparse path below this fraction nnz / M of entries, or when the entries' runs of contiguous
-  // columns are kSparseMinRun long on average; else the dense one (densify, compress()). Measured with
-  // `wavelet_bench --sparse` at M = 65536, C = 3, K = 100 (sparse / dense rows per second): in 4 runs 49x at 0.1%,
-  // 17x at 1%, 3.6x at 10%, 1.5-2.1x at 30-50%, 1.3x at 100%; scattered 13x at 0.1%, 3.3x at 1%, 1.2x at 10%,
-  // 1.0x at 30%, 0.8-0.97x at 50%. (max_error 0.01: 0.9-1.15x from 10% on.) Since the dense tiles are spread as
-  // floats, in 2 runs: runs 4.0-5.7x at 10%, 2.9-3.0x at 30%, 1.8x at 50%, 1.7-1.8x at 100%; scattered 1.2-1.3x at
-  // 10%, 0.9-1.0x at 30%, 0.9-1.1x at 50%: the crossover still holds.
+  // columns are kSparseMinRun long on average; else the dense one (densify, compress()). The crossover is where
+  // scattered entries stop gaining from the sparse path (`wavelet_bench --sparse` measures it; figures in the README).
   static constexpr double kSparseCrossover = 0.3;
   static constexpr std::size_t kSparseMinRun = 16;
   // Within the sparse path, a tile goes through the dense tile transform when the sparse one's estimated work,
   // sum over its nonzero entries of 1 + bit_width(gap to the previous one − 1), is at least this fraction of its
-  // columns (measured: 0.15-0.6 are within noise of each other on runs, scattered entries and a real edit).
+  // columns (the speed is flat between 0.15 and 0.6 on runs, scattered entries and real edits).
   static constexpr double kDenseTileFraction = 0.25;
 
   std::size_t samples() const { return m_; }

@@ -9,8 +9,7 @@ namespace icheat::haar_kernels {
 // of them real samples (at tile_samples[0, valid)): the details go to their final places in out, the tile's average
 // is returned. scratch holds >= tile doubles. The samples are doubles (dense rows) or floats (a sparse row's dense
 // tiles); either way the same operations on the same values. Floats halve the bytes the dense tile path spreads,
-// reads and clears again, which is what it waits on: the Fig. 2(b) edit at 640x480 x 65536 compresses with 18% less
-// CPU than from double tiles (one thread, 0.43 s against 0.53 s, medians of 5, 3 interleaved runs).
+// reads and clears again, which is what it waits on.
 template <class T>
 inline __attribute__((always_inline)) double forward_tile_body(const T* tile_samples, std::size_t valid,
                                                                std::size_t size, std::size_t begin, std::size_t tile,

@@ -39,7 +39,7 @@ inline __attribute__((always_inline)) void analyze_level(const T* __restrict in,
 
 // Two analysis levels in one pass: 4·quads inputs to 2·quads fine details, quads coarse details and quads averages.
 // The same operations on the same values as two analyze_level calls (so bit-identical), without writing and
-// re-reading the intermediate averages: ~15% faster.
+// re-reading the intermediate averages.
 template <class T>
 inline __attribute__((always_inline)) void analyze_two_levels(const T* __restrict in, std::size_t quads,
                                                               double* __restrict average, double* __restrict fine,

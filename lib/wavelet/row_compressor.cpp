@@ -54,9 +54,8 @@ void RowCompressor::compress_sparse(std::span<const std::uint32_t> index, std::s
   // One branch-free pass, which also finds the runs of contiguous entries (run_start_[r], the first entry of run r,
   // then nnz). It is the first to touch the row (an edit row is ~150 KB, read from a file's mapping) and waits on
   // memory, so it also asks for the values the transform reads next: for each cache line of 16 indices, the lines
-  // holding their values (three for RGB). Measured on a real edit: the compression 0.315 s -> 0.269 s. Recording
-  // the runs here, where the loop waits on memory anyway, rather than finding them again per dense tile: 7% less
-  // CPU (one thread, fastest of 5: 0.39-0.42 s against 0.43-0.45 s over 4 interleaved runs).
+  // holding their values (three for RGB). The runs are recorded here, where the loop waits on memory anyway, rather
+  // than found again per dense tile.
   bool descends = false;
   if (run_start_.size() < nnz + 2) run_start_.resize(nnz + 2);
   std::uint32_t* run_start = run_start_.data();
