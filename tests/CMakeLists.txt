@@ -26,8 +26,7 @@ target_compile_definitions(icheat_tests PRIVATE
   ICHEAT_FIXTURE_GENERATOR="$<TARGET_FILE:make_broken_fixtures>")
 target_compile_definitions(icheat_tests PRIVATE
   ICHEAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  ICHEAT_BINARY_DIR="${PROJECT_BINARY_DIR}"
-  ICHEAT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  ICHEAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
 gtest_discover_tests(icheat_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # A bounded libFuzzer run of the container reader, when clang is installed. fuzz/ is its

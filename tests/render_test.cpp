@@ -143,7 +143,7 @@ TEST(PathTracer, NoNonFiniteSamplesOnAnyBundledScene) {
   std::vector<std::string> files;
   for (const char* name : {"cornell", "room", "stairs", "anim"})
     files.push_back(std::string(ICHEAT_SOURCE_DIR) + "/scenes/" + name + "/" + name + ".gltf");
-  files.push_back(std::string(ICHEAT_SHARED_DIR) + "/scenes/vinc3r-cornell/cornellBox-2.80-Eevee-gltf.gltf");
+  files.push_back(std::string(ICHEAT_SOURCE_DIR) + "/scenes/vinc3r-cornell/cornellBox-2.80-Eevee-gltf.gltf");
   for (const auto& file : files) {
     SceneAsset a = SceneAsset::load(file);
     SceneFrame f(a, 0.0);

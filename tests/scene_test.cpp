@@ -81,7 +81,7 @@ INSTANTIATE_TEST_SUITE_P(All, BundledScene, ::testing::ValuesIn(bundled_scenes()
                          [](const auto& info) { return fs::path(info.param).filename().string(); });
 
 TEST(Vinc3rCornell, LoadsWithTexturesEmissionAndNoCamera) {
-  std::string path = std::string(ICHEAT_SHARED_DIR) + "/scenes/vinc3r-cornell/cornellBox-2.80-Eevee-gltf.gltf";
+  std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/vinc3r-cornell/cornellBox-2.80-Eevee-gltf.gltf";
   SceneAsset a = SceneAsset::load(path);
   // Independent count straight from the JSON: triangles = index count / 3 per mesh node.
   auto doc = read_json(path);
