@@ -2,12 +2,15 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "core/rng.h"
+#include "render/lighting.h"
 #include "render/render.h"
 #include "scene/scene.h"
 
@@ -60,6 +63,49 @@ TEST(DirectLighting, DirectionalLightGivesRhoOverPiTimesECosTheta) {
   auto r = render_scene(scene_dir("directional_plane") + "/directional_plane.glb", 33, 33, o);
   double expected = rho / kPi * e * std::cos(theta);
   EXPECT_NEAR(centre(r).y, expected, 1e-3 * expected);
+}
+
+TEST(DirectLighting, SpotLightFollowsTheGltfSmoothConeFalloff) {
+  // point_plane's Lambert plane (y = 0) under a spot at its light's place, aimed straight down. KHR_lights_punctual's
+  // cone falloff, written out here in double: t = clamp((cos φ − cos outer) / (cos inner − cos outer), 0, 1), the
+  // intensity scaled by t², φ the angle from the spot's axis. Points at φ inside the inner cone (t = 1), in the
+  // penumbra (at φ = 0.45, t² = 0.33 where a linear t would give 0.58), and outside the outer cone (dark).
+  auto ref = analytic("point_plane");
+  double rho = ref["albedo"], intensity = ref["I"], h = ref["h"];
+  SceneAsset a = SceneAsset::load(scene_dir("point_plane") + "/point_plane.gltf");
+  SceneFrame f(a, 0.0);
+  PunctualLight spot;
+  spot.type = LightType::Spot;
+  spot.intensity = float(intensity);
+  spot.color = glm::vec3(1.0f, 0.5f, 0.25f);
+  spot.inner_cone = 0.3f;
+  spot.outer_cone = 0.6f;
+  spot.position = glm::vec3(0.0f, float(h), 0.0f);
+  spot.direction = glm::vec3(0.0f, -1.0f, 0.0f);
+  f.lights = {spot};
+  const double cos_inner = std::cos(0.3), cos_outer = std::cos(0.6);
+  for (double phi : {0.0, 0.2, 0.4, 0.45, 0.55, 0.65, 0.9}) {
+    // A point on the plane at angle φ from the axis, in a direction off the x axis.
+    double rho_xz = h * std::tan(phi);
+    glm::vec3 x(float(rho_xz * 0.6), 0.0f, float(rho_xz * 0.8));
+    double r2 = rho_xz * rho_xz + h * h;
+    double t = std::clamp((std::cos(phi) - cos_outer) / (cos_inner - cos_outer), 0.0, 1.0);
+    double expected = intensity / r2 * t * t;  // W/m² at normal incidence, per unit colour
+    PunctualIncidence inc = punctual_incidence(f, spot, x, glm::vec3(0, 1, 0));
+    EXPECT_NEAR(inc.radiance.x, expected, 1e-5 * intensity / r2) << "phi " << phi;
+    EXPECT_NEAR(inc.radiance.z, 0.25 * expected, 1e-5 * intensity / r2) << "phi " << phi;
+    // The same through the shading the direct integrator runs: the plane's hit point, its BSDF and the cosine,
+    // ρ/π · E · cos θ with cos θ = cos φ on this plane.
+    auto hit = f.intersect(Ray{x + glm::vec3(0, 1, 0), glm::vec3(0, -1, 0)}, 0.0f, 10.0f);
+    ASSERT_TRUE(hit) << "phi " << phi;
+    ShadingPoint p = make_shading_point(f, f.surface(hit->triangle, hit->b1, hit->b2), glm::vec3(0, 1, 0));
+    Rng rng(1, 0);
+    DirectOptions only_punctual;
+    only_punctual.include_emitters = false;
+    glm::vec3 lo = direct_lighting(f, p, rng, only_punctual);
+    double radiance = rho / kPi * expected * std::cos(phi);
+    EXPECT_NEAR(lo.x, radiance, 1e-4 * rho / kPi * intensity / r2) << "phi " << phi;
+  }
 }
 
 TEST(PathTracer, WhiteFurnaceMatchesGeometricSeriesPerBounceCount) {
