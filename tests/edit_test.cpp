@@ -16,6 +16,7 @@
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
 #include "scene/scene.h"
+#include "shot_fixture.h"
 #include "tool_runner.h"
 #include "transport/transport.h"
 #include "wavelet/haar.h"
@@ -25,27 +26,16 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string scene_file(const std::string& name) {
-  return std::string(ICHEAT_SOURCE_DIR) + "/scenes/" + name + "/" + name + ".gltf";
-}
+using test::scene_file;
 
-struct Shot {
-  SceneAsset asset;
-  std::unique_ptr<SceneFrame> frame;
-  Camera camera;
-  GatherSet gather;
-  ViewSet views;
+struct Shot : test::Shot {
   std::vector<glm::vec3> b;
 };
 
 Shot& cornell() {
   static Shot* shot = [] {
     auto* s = new Shot;
-    s->asset = SceneAsset::load(scene_file("cornell"));
-    s->frame = std::make_unique<SceneFrame>(s->asset, 0.0);
-    s->camera = *s->asset.camera("", 0.0);
-    s->gather = make_gather_set(*s->frame, 1024, 5);
-    s->views = trace_view_samples(*s->frame, s->camera, 32, 24);
+    test::load_shot(*s, scene_file("cornell"), 1024, 32, 24, 5);
     s->b = gather_direct_radiance(*s->frame, s->gather, 16, 9);
     return s;
   }();
@@ -374,8 +364,6 @@ TEST(EditCompression, EditedIndirectWithinOnePercentAtK100) {
     EditData back = decompress_edit(c);
     auto exact = edited_image(raw), compressed = edited_image(back);
     double err = relative_l2(compressed, exact);
-    std::printf("%s: edited indirect relative L2 error at K=100: %.5f (%zu coefficients)\n", name, err,
-                creport["coefficients"].get<std::size_t>());
     EXPECT_LE(err, 0.01) << name;
   }
 }
@@ -408,7 +396,6 @@ TEST(EditCompression, HalfStorageRoundTripsExactlyAndReportsItsRounding) {
     for (std::size_t k = 0; k < read->value.size(); ++k) ASSERT_EQ(read->value[k], kept->value[k]) << "value " << k;
   }
   double size_ratio = double(fs::file_size(dir / "half.cedit")) / double(fs::file_size(dir / "float.cedit"));
-  std::printf("half storage: %.3f of the float file's bytes\n", size_ratio);
   EXPECT_LT(size_ratio, 0.6);
   double largest_rounding = 0;
   for (std::size_t k = 0; k < half.d.error.size(); ++k) {
@@ -417,8 +404,6 @@ TEST(EditCompression, HalfStorageRoundTripsExactlyAndReportsItsRounding) {
   }
   EXPECT_LT(largest_rounding, 2e-3);
   double image = relative_l2(edited_image(decompress_edit(half)), edited_image(decompress_edit(exact)));
-  std::printf("half storage: edited indirect %.2e from float storage, largest row-error increase %.2e\n", image,
-              largest_rounding);
   EXPECT_LT(image, 1e-3);
   EXPECT_GT(image, 0.0);  // the rounding is real: the comparison can fail
   fs::remove_all(dir);

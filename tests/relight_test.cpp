@@ -15,6 +15,7 @@
 #include "io/image_compare.h"
 #include "relight/relight.h"
 #include "render/render.h"
+#include "shot_fixture.h"
 #include "tool_runner.h"
 
 using namespace icheat;
@@ -22,28 +23,17 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string scene_file(const std::string& name) {
-  return std::string(ICHEAT_SOURCE_DIR) + "/scenes/" + name + "/" + name + ".gltf";
-}
-std::string test_scene_file(const std::string& name) {
-  return std::string(ICHEAT_SOURCE_DIR) + "/tests/scenes/" + name + "/" + name + ".gltf";
-}
+using test::scene_file;
+using test::test_scene_file;
 
-struct Pipeline {
-  SceneAsset asset;
-  std::unique_ptr<SceneFrame> frame;
-  GatherSet gather;
-  ViewSet views;
+struct Pipeline : test::Shot {
   TransportRows rows;
 };
 
 // keep = 0: no culling.
 std::unique_ptr<Pipeline> build(const std::string& file, std::size_t m, int w, int h, std::size_t keep) {
   auto p = std::make_unique<Pipeline>();
-  p->asset = SceneAsset::load(file);
-  p->frame = std::make_unique<SceneFrame>(p->asset, 0.0);
-  p->gather = make_gather_set(*p->frame, m, 7);
-  p->views = trace_view_samples(*p->frame, *p->asset.camera("", 0.0), w, h);
+  test::load_shot(*p, file, m, w, h);
   TransportOptions o;
   o.keep = keep;
   p->rows = compute_transport(*p->frame, p->views, p->gather, o);
@@ -202,7 +192,6 @@ TEST(Relight, UneditedEqualsDenseTransportTimesGatherRadiance) {
   auto b = gather_direct_radiance(*p->frame, p->gather, o.gather_samples, o.seed);
   ASSERT_EQ(img.gather_radiance.size(), b.size());
   for (std::size_t j = 0; j < b.size(); ++j) ASSERT_EQ(img.gather_radiance[j], b[j]) << j;
-  double worst = 0;
   for (std::size_t i = 0; i < p->views.samples.size(); ++i) {
     auto row = transport_row_dense(*p->frame, p->views.samples[i], p->gather);
     glm::dvec3 sum(0.0), scale(0.0);
@@ -212,12 +201,10 @@ TEST(Relight, UneditedEqualsDenseTransportTimesGatherRadiance) {
     }
     for (int c = 0; c < 3; ++c) {
       double err = std::abs(double(img.indirect[i][c]) - sum[c]);
-      worst = std::max(worst, err / std::max(scale[c], 1e-12));
       ASSERT_LE(err, 1e-5 * scale[c] + 1e-9) << "row " << i << " channel " << c;
     }
     ASSERT_EQ(img.edited_indirect[i], img.indirect[i]);  // no edit
   }
-  std::printf("unedited relight vs dense T·B: worst relative error %.2e\n", worst);
   EXPECT_GT(mean3(img.indirect), 0.0);
   // Compact rows: within their measured rounding error (|Δ| ≤ ε·||T_i||·||B||), and they were used.
   o.compact = true;
@@ -260,12 +247,9 @@ TEST_P(RelightAgainstPathTracer, UneditedMatchesOneBounceIndirectAtDefaultCullin
     relit_direct += img.direct[i].x + img.direct[i].y + img.direct[i].z;
     path_direct += ref.direct[pix].x + ref.direct[pix].y + ref.direct[pix].z;
   }
-  double relative = (relit - path) / path;
-  std::printf("%s 40x30 m=16384 keep 1024: indirect mean %.5f (relight) vs %.5f (path, 1 bounce) %+.2f%%; "
-              "direct %+.2f%%\n",
-              scene.c_str(), relit / (3.0 * double(p->views.samples.size())), path / (3.0 * double(p->views.samples.size())),
-              100 * relative, 100 * (relit_direct - path_direct) / path_direct);
-  EXPECT_LT(std::abs(relative), 0.02);
+  double relative = (relit - path) / path, relative_direct = (relit_direct - path_direct) / path_direct;
+  EXPECT_LT(std::abs(relative), 0.02) << scene << ": indirect mean, relight against the path tracer";
+  EXPECT_LT(std::abs(relative_direct), 0.01) << scene << ": direct mean, relight against the path tracer";
 }
 
 INSTANTIATE_TEST_SUITE_P(BundledScenes, RelightAgainstPathTracer, ::testing::Values("cornell", "room"));
@@ -295,7 +279,7 @@ TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
   std::vector<int> edited_row(n, -1);
   for (std::size_t r = 0; r < raw.rows.size(); ++r) edited_row[raw.rows[r]] = int(r);
   std::vector<glm::dvec3> reference(n);
-  double worst = 0, edit_effect = 0;
+  double edit_effect = 0;
   for (std::size_t i = 0; i < n; ++i) {
     dense_t[i] = transport_row_dense(*p->frame, p->views.samples[i], p->gather);
     glm::dvec3 sum(0.0), scale(0.0);
@@ -316,12 +300,10 @@ TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
     for (int c = 0; c < 3; ++c) {
       double tolerance = 1e-5 * (double(raw.view_scale[i][c]) * scale[c] + double(raw.view_offset[i][c])) + 1e-9;
       double err = std::abs(double(img.edited_indirect[i][c]) - reference[i][c]);
-      worst = std::max(worst, err / tolerance * 1e-5);
       ASSERT_LE(err, tolerance) << "row " << i << " channel " << c;
       edit_effect = std::max(edit_effect, std::abs(reference[i][c] - unedited[c]));
     }
   }
-  std::printf("edited relight vs the sample-domain formula: worst relative error %.2e\n", worst);
   EXPECT_GT(edit_effect, 1e-3);  // the edit changes the image: the comparison can fail
 
   // E culled to fewer coefficients: the change per row is bounded by the reported cull error (Cauchy–Schwarz,
@@ -373,7 +355,7 @@ TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
   ASSERT_EQ(cedit.rows, raw.rows);  // no row is constant: none became a vector
   Relighter compressed(*p->frame, p->gather, p->views, p->rows, &cedit, o);
   RelightImage cimg = compressed.relight();
-  double largest = 0, largest_bound = 0;
+  double largest = 0;
   for (std::size_t i = 0; i < n; ++i) {
     int r = edited_row[i];
     for (int c = 0; c < 3; ++c) {
@@ -395,11 +377,8 @@ TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
       // Rows without an edit differ only by float rounding.
       EXPECT_LE(diff, bound + 2e-5 * std::abs(reference[i][c]) + 1e-9) << "row " << i << " channel " << c;
       largest = std::max(largest, diff);
-      largest_bound = std::max(largest_bound, bound);
     }
   }
-  std::printf("cedit K=100: largest |ΔB| %.3e, largest bound %.3e, edit effect %.3e, %s\n", largest, largest_bound,
-              edit_effect, report.dump().c_str());
   EXPECT_GT(largest, 0.0);  // K = 100 of 1024 loses something
 }
 
@@ -414,8 +393,6 @@ TEST(Relight, FurnaceMultiBounceConvergesToLeOverOneMinusRho) {
     RelightImage img = relighter.relight();
     double beauty = mean3(img.emitted) + mean3(img.direct) + mean3(img.edited_indirect);
     double b = mean3(img.gather_radiance);
-    std::printf("furnace m=2048, bounces %d: beauty mean %.4f (expected %.4f), B(g) mean %.4f\n", bounces, beauty,
-                expected, b);
     EXPECT_NEAR(beauty, expected, 0.02 * expected) << "bounces " << bounces;
     if (bounces > 0) {
       EXPECT_NEAR(b, 1.0, 0.02);
@@ -442,7 +419,6 @@ TEST(Relight, SweptLightMatchesFullRelightAndOverridesAreChecked) {
     }
   });
   EXPECT_EQ(s.frames, 20);
-  EXPECT_GT(s.frames_per_second(), 0.0);
   EXPECT_EQ(p->frame->lights[fill].intensity, intensity);  // restored after the sweep
   ASSERT_EQ(at_one.edited_indirect.size(), full.edited_indirect.size());
   for (std::size_t i = 0; i < full.edited_indirect.size(); ++i)
@@ -506,9 +482,12 @@ TEST(RelightTool, WritesThePreviewAndRefusesMismatchedInputs) {
   EXPECT_TRUE(fs::exists(dir / "p.png"));
   for (const char* f : {"f0000.exr", "f0001.exr", "f0002.exr"}) EXPECT_TRUE(fs::exists(dir / "sweep/" + f)) << f;
   auto summary = nlohmann::json::parse(r.out);
-  EXPECT_GT(summary["coefficients_per_row"].get<double>(), 0.0);
-  EXPECT_GT(summary["product"]["bytes_per_second"].get<double>(), 0.0);
-  EXPECT_GT(summary["sweep"]["frames_per_second"].get<double>(), 0.0);
+  // --keep 64: every row holds at most 64 coefficients. The rates are machine figures: present and numbers (a
+  // non-finite value would be written as null).
+  EXPECT_GT(summary["coefficients_per_row"].get<double>(), 32.0);
+  EXPECT_LE(summary["coefficients_per_row"].get<double>(), 64.0);
+  EXPECT_TRUE(summary["product"]["bytes_per_second"].is_number());
+  EXPECT_TRUE(summary["sweep"]["frames_per_second"].is_number());
   EXPECT_EQ(summary["sweep"]["light"], "sun");
   // Every layer is there; without an edit the edited layer is the unedited one.
   RgbImage beauty = read_exr_rgb(dir / "p.exr"), indirect = read_exr_rgb(dir / "p.exr", "indirect"),

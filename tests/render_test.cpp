@@ -158,8 +158,6 @@ TEST(PathTracer, GgxLobeConservesEnergyUnderUniformEnclosure) {
       for (int x = 6; x < 10; ++x) sum += r.beauty[std::size_t(y) * 16 + x].x;
     albedo[r100] = sum / 16;
     EXPECT_LE(albedo[r100], 1.0 + 0.01) << name;
-    RecordProperty(name, std::to_string(albedo[r100]));
-    std::printf("GGX directional albedo near normal incidence, roughness %.2f: %.4f\n", r100 / 100.0, albedo[r100]);
   }
   EXPECT_GT(albedo[10], 0.97);
   EXPECT_GE(albedo[10], albedo[100]);

@@ -12,6 +12,7 @@
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
 #include "scene/scene.h"
+#include "shot_fixture.h"
 #include "tool_runner.h"
 #include "transport/transport.h"
 #include "wavelet/haar.h"
@@ -21,9 +22,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string scene_file(const std::string& name) {
-  return std::string(ICHEAT_SOURCE_DIR) + "/scenes/" + name + "/" + name + ".gltf";
-}
+using test::scene_file;
 
 // Uniformly scales a whole scene about the origin (roots' translation and scale).
 void scale_scene(SceneAsset& a, float s) {
@@ -38,20 +37,13 @@ void scale_scene(SceneAsset& a, float s) {
   }
 }
 
-struct Pipeline {
-  SceneAsset asset;
-  std::unique_ptr<SceneFrame> frame;
-  GatherSet gather;
-  ViewSet views;
-};
+using Pipeline = test::Shot;
 
 Pipeline build(const std::string& file, std::size_t m, int w, int h, float scale = 1.0f) {
   Pipeline p;
-  p.asset = SceneAsset::load(file);
-  if (scale != 1.0f) scale_scene(p.asset, scale);
-  p.frame = std::make_unique<SceneFrame>(p.asset, 0.0);
-  p.gather = make_gather_set(*p.frame, m, 7);
-  p.views = trace_view_samples(*p.frame, *p.asset.camera("", 0.0), w, h);
+  test::load_shot(p, file, m, w, h, 7, [&](SceneAsset& a) {
+    if (scale != 1.0f) scale_scene(a, scale);
+  });
   return p;
 }
 
@@ -82,10 +74,7 @@ TEST_P(OneBounce, TransportTimesGatherRadianceMatchesPathTracer) {
     sum_ref += ref.indirect[pix].x + ref.indirect[pix].y + ref.indirect[pix].z;
   }
   double relative = (sum_t - sum_ref) / sum_ref;
-  std::printf("%s 40x30, m=16384, no culling: image mean %.5f (transport) vs %.5f (path), %+.2f%%\n", name.c_str(),
-              sum_t / double(p.views.samples.size()) / 3, sum_ref / double(p.views.samples.size()) / 3,
-              100 * relative);
-  EXPECT_LT(std::abs(relative), 0.02);
+  EXPECT_LT(std::abs(relative), 0.02) << name << ": image mean, transport against the path tracer";
   // Without culling nothing is dropped.
   for (float e : rows.row_error) EXPECT_LE(e, 1e-6f);
 }
