@@ -11,3 +11,7 @@ set_target_properties(image-error PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_
 add_executable(stream_triad stream_triad.cpp)
 target_compile_options(stream_triad PRIVATE -O3)
 target_link_libraries(stream_triad PRIVATE Threads::Threads)
+
+# XXH3 throughput: Debian's libxxhash (plain and run-time dispatch) against core/hash_xxh3_*.cpp.
+add_executable(xxh3_bench xxh3_bench.cpp)
+target_link_libraries(xxh3_bench PRIVATE icheat)
