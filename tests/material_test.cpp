@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "scene/material.h"
+#include "shading/bsdf.h"
 
 using namespace icheat;
 

@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/rng.h"
-#include "render/lighting.h"
+#include "shading/lighting.h"
 #include "render/render.h"
 #include "scene/scene.h"
 
