@@ -49,7 +49,6 @@ int main() {
   std::vector<Build> builds = {
       {"libxxhash XXH3_64bits_withSeed (SSE2)", library_plain, true},
       {"libxxhash XXH3_64bits_withSeed_dispatch", library_dispatch, true},
-      {"in-tree sse2", icheat::detail::xxh3_sse2, true},
       {"in-tree avx2", icheat::detail::xxh3_avx2, avx2},
       {"in-tree avx512", icheat::detail::xxh3_avx512, avx512},
       {"hash_bytes (run-time choice)", project_choice, true},

@@ -19,7 +19,7 @@ pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 set(lib ${CMAKE_CURRENT_SOURCE_DIR}/../lib)
 add_executable(container_fuzzer container_fuzzer.cpp
   ${lib}/io/container.cpp ${lib}/io/inspect.cpp ${lib}/core/hash.cpp
-  ${lib}/core/hash_xxh3_sse2.cpp ${lib}/core/hash_xxh3_avx2.cpp ${lib}/core/hash_xxh3_avx512.cpp ${lib}/core/error.cpp ${lib}/core/atomic_file.cpp)
+  ${lib}/core/hash_xxh3_avx2.cpp ${lib}/core/hash_xxh3_avx512.cpp ${lib}/core/error.cpp ${lib}/core/atomic_file.cpp)
 target_include_directories(container_fuzzer PRIVATE ${lib})
 # As in lib/CMakeLists.txt: XXH3 per instruction set, chosen at run time.
 set_source_files_properties(${lib}/core/hash_xxh3_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")

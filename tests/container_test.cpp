@@ -196,7 +196,8 @@ TEST(Hash, EveryInstructionSetBuildEqualsLibxxhash) {
   std::mt19937_64 rng(7);
   std::vector<unsigned char> bytes((1 << 20) + 4096);
   for (auto& b : bytes) b = static_cast<unsigned char>(rng());
-  std::vector<std::uint64_t (*)(const void*, std::size_t, std::uint64_t)> builds = {icheat::detail::xxh3_sse2};
+  std::vector<std::uint64_t (*)(const void*, std::size_t, std::uint64_t)> builds = {
+      [](const void* data, std::size_t size, std::uint64_t seed) { return icheat::hash_bytes(data, size, seed); }};
   __builtin_cpu_init();
   if (__builtin_cpu_supports("avx2")) builds.push_back(icheat::detail::xxh3_avx2);
   if (__builtin_cpu_supports("avx512f")) builds.push_back(icheat::detail::xxh3_avx512);

@@ -13,12 +13,15 @@ namespace icheat {
 
 namespace {
 using Xxh3 = std::uint64_t (*)(const void*, std::size_t, std::uint64_t);
+std::uint64_t library_xxh3(const void* data, std::size_t size, std::uint64_t seed) {
+  return XXH3_64bits_withSeed(data, size, seed);
+}
 // The widest build this CPU runs; every one gives the same value.
 Xxh3 widest_xxh3() {
   __builtin_cpu_init();
   if (__builtin_cpu_supports("avx512f")) return detail::xxh3_avx512;
   if (__builtin_cpu_supports("avx2")) return detail::xxh3_avx2;
-  return detail::xxh3_sse2;
+  return library_xxh3;
 }
 }  // namespace
 

@@ -13,8 +13,8 @@ std::uint64_t hash_bytes(const void* data, std::size_t size, std::uint64_t seed 
 // Hash of a whole file's content; throws InputError naming the file if it cannot be read.
 std::uint64_t hash_file(const std::string& path);
 namespace detail {
-// hash_bytes' builds per instruction set (hash_xxh3_impl.h); public for the test that they agree with libxxhash.
-std::uint64_t xxh3_sse2(const void* data, std::size_t size, std::uint64_t seed);
+// hash_bytes' builds for AVX2 and AVX-512 (hash_xxh3_impl.h; without either it calls libxxhash, whose SSE2 build
+// is as fast as an in-tree one); public for the test that they agree with libxxhash.
 std::uint64_t xxh3_avx2(const void* data, std::size_t size, std::uint64_t seed);
 std::uint64_t xxh3_avx512(const void* data, std::size_t size, std::uint64_t seed);
 }  // namespace detail
