@@ -1,10 +1,10 @@
-// Applying edit specifications: selections, per-pair operations, derivation of S and O
-// from an operation on transported light with the tiny-denominator rule, composition.
+// Applying edit specifications (DESIGN §4): the spec read in order into vectors and prepared matrix edits, each
+// edited row's pairs traced and their S and O derived and composed, constant rows and columns folded into vectors,
+// and the rows assembled into the raw edit.
 #include "edit/apply.h"
 
 #include <algorithm>
 #include <cmath>
-#include <mutex>
 
 #include "core/error.h"
 #include "core/parallel.h"
@@ -28,10 +28,42 @@ struct PairInfo {
   bool contributes = false;
 };
 
-// Per-edit state precomputed once.
+// A matrix edit with its selections evaluated once.
 struct PreparedEdit {
   const EditStep* step;
   std::vector<float> wv, wg, occluder;  // occluder weight per node (remove_shadows)
+};
+
+// The spec read in order: vector edits composed into the vectors, matrix edits prepared.
+struct PreparedSpec {
+  std::vector<PreparedEdit> matrix_edits;
+  std::vector<glm::vec3> vs, vo, gs, go;
+  bool any_view_vector = false, any_gather_vector = false, lighting_dependent = false;
+  bool need_unoccluded = false;  // some matrix edit needs the blocker of occluded pairs
+  std::vector<std::uint8_t> gather_selected;  // some matrix edit selects gather sample j: its pairs are traced
+};
+
+// Values offered down a row or a column: one value, none yet, or several (or an offset).
+struct Constancy {
+  enum : std::uint8_t { kNone, kOne, kBroken } state = kNone;
+  glm::vec3 value{0.0f};
+  void offer(glm::vec3 v) {
+    if (state == kNone) state = kOne, value = v;
+    else if (state == kOne && v != value) state = kBroken;
+  }
+  void merge(const Constancy& other) {
+    if (other.state == kBroken) state = kBroken;
+    else if (other.state == kOne) offer(other.value);
+  }
+};
+
+// One edited row's stored pairs and figures.
+struct RowResult {
+  std::vector<std::uint32_t> index;
+  std::vector<float> d, o;
+  std::uint64_t pairs = 0, unrepresentable = 0;
+  double lost = 0, requested = 0;
+  Constancy constancy;
 };
 
 std::string kind_name(Operation::Kind k) {
@@ -49,78 +81,14 @@ std::string kind_name(Operation::Kind k) {
   return "?";
 }
 
-// The transport an operation wants, T' (for transport-level operations).
-glm::dvec3 transport_target(const Operation& op, const PairInfo& pair, const glm::dvec3& t, double r_min, float occluder) {
-  switch (op.kind) {
-    case Operation::Kind::Scale: return t * glm::dvec3(op.rgb);
-    case Operation::Kind::AddUnoccluded: return t + glm::dvec3(op.rgb) * pair.t_unoccluded;
-    case Operation::Kind::Falloff: {
-      // The geometric term's exponent 2 → k about the reference distance: T·(r/r_ref)^(2−k),
-      // with r clamped at r_min exactly as T's own 1/r² is, so units stay.
-      double r = std::max(double(pair.r), r_min);
-      return t * std::pow(r / double(op.reference_distance), 2.0 - double(op.exponent));
-    }
-    case Operation::Kind::RemoveShadows:
-      // Pairs blocked by a selected occluder get their unoccluded transport.
-      if (pair.blocker_node >= 0 && occluder > 0) return t + double(occluder) * (pair.t_unoccluded - t);
-      return t;
-    case Operation::Kind::Directional: {
-      double lobe = std::pow(std::max(0.0, double(glm::dot(pair.wi, op.direction))), double(op.exponent));
-      return t * (glm::dvec3(1.0) + (glm::dvec3(op.rgb) - 1.0) * lobe);
-    }
-    default: return t;
-  }
-}
-
-}  // namespace
-
-glm::dvec3 adjust_hsv(glm::dvec3 c, double hue_degrees, double saturation, double value) {
-  double mx = std::max({c.x, c.y, c.z}), mn = std::min({c.x, c.y, c.z});
-  double v = mx, d = mx - mn;
-  double s = mx > 0 ? d / mx : 0.0;
-  double h = 0.0;
-  if (d > 0) {
-    if (mx == c.x) h = std::fmod((c.y - c.z) / d, 6.0);
-    else if (mx == c.y) h = (c.z - c.x) / d + 2.0;
-    else h = (c.x - c.y) / d + 4.0;
-  }
-  h = std::fmod(h * 60.0 + hue_degrees, 360.0);
-  if (h < 0) h += 360.0;
-  s = std::min(1.0, s * saturation);
-  v *= value;
-  double chroma = v * s, hp = h / 60.0, x = chroma * (1.0 - std::abs(std::fmod(hp, 2.0) - 1.0));
-  glm::dvec3 rgb;
-  if (hp < 1) rgb = {chroma, x, 0};
-  else if (hp < 2) rgb = {x, chroma, 0};
-  else if (hp < 3) rgb = {0, chroma, x};
-  else if (hp < 4) rgb = {0, x, chroma};
-  else if (hp < 5) rgb = {x, 0, chroma};
-  else rgb = {chroma, 0, x};
-  return rgb + (v - chroma);
-}
-
-nlohmann::json ApplyReport::to_json() const {
-  return {{"edits", edits},
-          {"edited_pairs", edited_pairs},
-          {"unrepresentable_pairs", unrepresentable_pairs},
-          {"unrepresentable_light", unrepresentable_light},
-          {"unrepresentable_fraction", requested_light > 0 ? unrepresentable_light / requested_light : 0.0},
-          {"worst_pixels", worst_pixels},
-          {"constant_rows_as_view_vectors", constant_rows},
-          {"constant_columns_as_gather_vectors", constant_columns}};
-}
-
-EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyReport& report) {
+PreparedSpec prepare_spec(const EditSpec& spec, const ApplyInputs& in, const SelectionContext& context,
+                          ApplyReport& report) {
   std::size_t n = in.views.samples.size(), m = in.gather.size();
-  SelectionContext context{in.asset, in.frame, in.camera, in.frame.time(), spec.path};
-  EditData out;
-  out.view_count = n;
-  out.gather_count = m;
-  out.width = in.views.width;
-  out.height = in.views.height;
-  std::vector<PreparedEdit> matrix_edits;
-  std::vector<glm::vec3> vs(n, glm::vec3(1.0f)), vo(n, glm::vec3(0.0f)), gs(m, glm::vec3(1.0f)), go(m, glm::vec3(0.0f));
-  bool any_view_vector = false, any_gather_vector = false, lighting_dependent = false;
+  PreparedSpec p;
+  p.vs.assign(n, glm::vec3(1.0f));
+  p.vo.assign(n, glm::vec3(0.0f));
+  p.gs.assign(m, glm::vec3(1.0f));
+  p.go.assign(m, glm::vec3(0.0f));
   for (const auto& step : spec.edits) {
     nlohmann::json entry = {{"name", step.name}, {"operation", kind_name(step.op.kind)}};
     if (step.op.is_identity()) {
@@ -141,205 +109,128 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
       for (std::size_t i = 0; i < n; ++i) {
         if (e.wv[i] <= 0) continue;
         glm::vec3 s2 = 1.0f + e.wv[i] * (step.op.rgb - 1.0f), o2 = e.wv[i] * step.op.offset;
-        vo[i] = s2 * vo[i] + o2;
-        vs[i] = s2 * vs[i];
-        any_view_vector = true;
+        p.vo[i] = s2 * p.vo[i] + o2;
+        p.vs[i] = s2 * p.vs[i];
+        p.any_view_vector = true;
       }
     } else if (step.op.kind == Operation::Kind::GatherVector) {
       for (std::size_t j = 0; j < m; ++j) {
         if (e.wg[j] <= 0) continue;
         glm::vec3 s2 = 1.0f + e.wg[j] * (step.op.rgb - 1.0f), o2 = e.wg[j] * step.op.offset;
-        go[j] = s2 * go[j] + o2;
-        gs[j] = s2 * gs[j];
-        any_gather_vector = true;
+        p.go[j] = s2 * p.go[j] + o2;
+        p.gs[j] = s2 * p.gs[j];
+        p.any_gather_vector = true;
       }
     } else {
       if (step.op.kind == Operation::Kind::RemoveShadows) e.occluder = node_weights(step.op.occluders, context);
-      lighting_dependent = lighting_dependent || step.op.lighting_dependent();
-      matrix_edits.push_back(std::move(e));
+      p.lighting_dependent = p.lighting_dependent || step.op.lighting_dependent();
+      p.need_unoccluded = p.need_unoccluded || step.op.needs_unoccluded();
+      p.matrix_edits.push_back(std::move(e));
     }
     report.edits.push_back(entry);
   }
-  if (any_view_vector) {
-    out.view_scale = vs;
-    out.view_offset = vo;
-  }
-  if (any_gather_vector) {
-    out.gather_scale = gs;
-    out.gather_offset = go;
-  }
-  out.header["lighting_dependent"] = lighting_dependent;
+  p.gather_selected.assign(m, 0);
+  for (std::size_t j = 0; j < m; ++j)
+    for (const auto& e : p.matrix_edits) p.gather_selected[j] = p.gather_selected[j] || e.wg[j] > 0;
+  return p;
+}
 
-  // Rows any matrix edit touches.
-  std::vector<std::uint32_t> rows;
-  for (std::size_t i = 0; i < n; ++i)
-    for (const auto& e : matrix_edits)
-      if (e.wv[i] > 0) {
-        rows.push_back(std::uint32_t(i));
-        break;
+// The pairs of view sample i with every gather sample some matrix edit selects: transport with and without
+// visibility, and the blocking object where an edit needs it. Returns the row's largest transport channel.
+double trace_row(const ApplyInputs& in, const PreparedSpec& spec, std::size_t i, std::vector<PairInfo>& pairs) {
+  const ViewSample& v = in.views.samples[i];
+  ShadingPoint p = make_shading_point(in.frame, v.surface, v.wo);
+  double t_max = 0;
+  for (std::size_t j = 0; j < pairs.size(); ++j) {
+    PairInfo& pair = pairs[j];
+    pair = PairInfo{};
+    if (!spec.gather_selected[j]) continue;
+    if (!unoccluded_pair_transport(p, in.gather, j, pair.t_unoccluded, pair.r, pair.wi)) continue;
+    pair.contributes = true;
+    glm::vec3 origin, direction;
+    float length;
+    bool open = true;
+    if (in.frame.visibility_segment(v.surface.position, p.ng, in.gather.position[j], in.gather.normal[j], origin,
+                                    direction, length)) {
+      if (spec.need_unoccluded) {
+        auto hit = in.frame.intersect({origin, direction}, 0.0f, length);
+        if (hit) {
+          open = false;
+          pair.blocker_node = in.frame.surface(hit->triangle, hit->b1, hit->b2).node;
+        }
+      } else {
+        open = !in.frame.occluded(origin, direction, 0.0f, length);
       }
-  bool need_unoccluded = false;
-  for (const auto& e : matrix_edits) need_unoccluded = need_unoccluded || e.step->op.needs_unoccluded();
-  double b_max = 0;
-  for (auto& b : in.b) b_max = std::max({b_max, double(b.x), double(b.y), double(b.z)});
-  double b_eps = kRelativeEpsilon * b_max;
-
-  // Constant rows and columns (eq. 5) become vectors. A pair whose transport is 0 may take any D (D∘T = 0), so
-  // constancy is judged over the pairs with T ≠ 0, which only apply-edit sees (the edit file stores only the pairs
-  // an edit changes). Row i folds into s^v_i when every gather sample is computed (some edit selects it), every O
-  // is 0 and every D with T ≠ 0 is one value. Column j folds into s^g_j (and o^g_j) when every view sample is an
-  // edited row and the same holds down the column. The outcome does not depend on the order rows are visited.
-  bool every_column_computed = true;
-  for (std::size_t j = 0; j < m && every_column_computed; ++j) {
-    bool any = false;
-    for (const auto& e : matrix_edits) any = any || e.wg[j] > 0;
-    every_column_computed = any;
+    }
+    pair.t = open ? pair.t_unoccluded : glm::dvec3(0.0);
+    t_max = std::max({t_max, pair.t.x, pair.t.y, pair.t.z, pair.t_unoccluded.x, pair.t_unoccluded.y, pair.t_unoccluded.z});
   }
-  bool every_row_edited = rows.size() == n;
-  struct Constancy {  // over the values offered: one value, none yet, or several (or an offset)
-    enum : std::uint8_t { kNone, kOne, kBroken } state = kNone;
-    glm::vec3 value{0.0f};
-    void offer(glm::vec3 v) {
-      if (state == kNone) state = kOne, value = v;
-      else if (state == kOne && v != value) state = kBroken;
-    }
-    void merge(const Constancy& other) {
-      if (other.state == kBroken) state = kBroken;
-      else if (other.state == kOne) offer(other.value);
-    }
-  };
-  PerThread<std::vector<Constancy>> column_constancy([&] { return std::vector<Constancy>(every_row_edited ? m : 0); });
+  return t_max;
+}
 
-  struct RowResult {
-    std::vector<std::uint32_t> index;
-    std::vector<float> d, o;
-    std::uint64_t pairs = 0, unrepresentable = 0;
-    double lost = 0, requested = 0;
-    Constancy constancy;
-  };
-  std::vector<RowResult> results(rows.size());
-  Progress progress("edited rows", rows.size());
-  parallel_chunks(rows.size(), 4, [&](std::size_t r0, std::size_t r1) {
-    std::vector<PairInfo> pairs(m);
-    std::vector<Constancy>& columns = column_constancy.local();
-    for (std::size_t r = r0; r < r1; ++r) {
-      std::size_t i = rows[r];
-      const ViewSample& v = in.views.samples[i];
-      ShadingPoint p = make_shading_point(in.frame, v.surface, v.wo);
-      double t_max = 0;
-      for (std::size_t j = 0; j < m; ++j) {
-        PairInfo& pair = pairs[j];
-        pair = PairInfo{};
-        bool any = false;
-        for (const auto& e : matrix_edits) any = any || e.wg[j] > 0;
-        if (!any) continue;
-        if (!unoccluded_pair_transport(p, in.gather, j, pair.t_unoccluded, pair.r, pair.wi)) continue;
-        pair.contributes = true;
-        glm::vec3 origin, direction;
-        float length;
-        bool open = true;
-        if (in.frame.visibility_segment(v.surface.position, p.ng, in.gather.position[j], in.gather.normal[j], origin,
-                                        direction, length)) {
-          if (need_unoccluded) {
-            auto hit = in.frame.intersect({origin, direction}, 0.0f, length);
-            if (hit) {
-              open = false;
-              pair.blocker_node = in.frame.surface(hit->triangle, hit->b1, hit->b2).node;
-            }
-          } else {
-            open = !in.frame.occluded(origin, direction, 0.0f, length);
-          }
-        }
-        pair.t = open ? pair.t_unoccluded : glm::dvec3(0.0);
-        t_max = std::max({t_max, pair.t.x, pair.t.y, pair.t.z, pair.t_unoccluded.x, pair.t_unoccluded.y, pair.t_unoccluded.z});
-      }
-      // Row-relative thresholds for transport and for transported light.
-      double t_eps = kRelativeEpsilon * t_max;
-      double tex_max = 0;
-      for (std::size_t j = 0; j < m; ++j)
-        if (pairs[j].contributes) {
-          glm::dvec3 tex = pairs[j].t * glm::dvec3(in.b[j]);
-          tex_max = std::max({tex_max, tex.x, tex.y, tex.z});
-        }
-      double tex_eps = kRelativeEpsilon * tex_max;
-      RowResult& res = results[r];
-      for (std::size_t j = 0; j < m; ++j) {
-        const PairInfo& pair = pairs[j];
-        if (!pair.contributes) continue;
-        glm::dvec3 s(1.0), o(0.0), t = pair.t;
-        bool touched = false;
-        for (const auto& e : matrix_edits) {
-          double w = double(e.wv[i]) * double(e.wg[j]);
-          if (w <= 0) continue;
-          touched = true;
-          const Operation& op = e.step->op;
-          glm::dvec3 sk(1.0), ok(0.0);
-          if (!op.lighting_dependent()) {
-            glm::dvec3 target = transport_target(op, pair, t, in.gather.r_min,
-                                                 e.occluder.empty() || pair.blocker_node < 0 ? 0.0f : e.occluder[std::size_t(pair.blocker_node)]);
-            for (int c = 0; c < 3; ++c) {
-              if (std::abs(t[c]) > t_eps) sk[c] = target[c] / t[c];
-              else if (std::abs(target[c] - t[c]) > t_eps) { sk[c] = 0.0; ok[c] = target[c]; }
-            }
-          } else {
-            // Paper §5.2: tex1 = T∘B, tex2 = op(tex1); S = tex2/tex1 where tex1 is not
-            // tiny, else S = 0 and O = tex2/B where B is not tiny, else unrepresentable.
-            glm::dvec3 bj(in.b[j]), tex1 = t * bj, tex2;
-            if (op.kind == Operation::Kind::Hsv) {
-              tex2 = adjust_hsv(tex1, op.hue_degrees, op.saturation, op.value);
-            } else {
-              double ref = std::max(tex_max, 1e-300);
-              tex2 = glm::dvec3(ref * std::pow(tex1.x / ref, double(op.gamma)), ref * std::pow(tex1.y / ref, double(op.gamma)),
-                                ref * std::pow(tex1.z / ref, double(op.gamma)));
-            }
-            for (int c = 0; c < 3; ++c) {
-              double wanted = tex2[c];
-              res.requested += w * std::abs(wanted - tex1[c]);
-              if (std::abs(tex1[c]) > tex_eps) {
-                sk[c] = wanted / tex1[c];
-              } else if (bj[c] > b_eps) {
-                sk[c] = 0.0;
-                ok[c] = wanted / bj[c];
-              } else if (std::abs(wanted - tex1[c]) > tex_eps) {
-                res.lost += w * std::abs(wanted - tex1[c]);  // a black source channel: left undone
-                ++res.unrepresentable;
-              }
-            }
-          }
-          // Blend with the weight, then compose with what came before.
-          glm::dvec3 sw = 1.0 + w * (sk - 1.0), ow = w * ok;
-          o = sw * o + ow;
-          s = sw * s;
-          t = sw * t + ow;
-        }
-        glm::dvec3 d = s - 1.0;
-        glm::vec3 stored_d(d), stored_o(o);
-        bool transports = pair.t != glm::dvec3(0.0);
-        if (stored_o != glm::vec3(0.0f)) {
-          res.constancy.state = Constancy::kBroken;
-          if (every_row_edited) columns[j].state = Constancy::kBroken;
-        } else if (transports) {
-          res.constancy.offer(stored_d);
-          if (every_row_edited) columns[j].offer(stored_d);
-        }
-        if (!touched) continue;
-        ++res.pairs;
-        if (d == glm::dvec3(0.0) && o == glm::dvec3(0.0)) continue;
-        res.index.push_back(std::uint32_t(j));
-        for (int c = 0; c < 3; ++c) {
-          res.d.push_back(float(d[c]));
-          res.o.push_back(float(o[c]));
-        }
-      }
-      // A row without offsets stores no O row: its zeros are freed now, not held until the assembly.
-      if (std::all_of(res.o.begin(), res.o.end(), [](float x) { return x == 0.0f; })) res.o = {};
+// Every matrix edit applied to row i's traced pairs in spec order, each blended with its weight and composed with
+// what came before (S = S2·S1, O = S2·O1 + O2). Offers the row's and the columns' values for constancy.
+void derive_row(const ApplyInputs& in, const PreparedSpec& spec, std::size_t i, const std::vector<PairInfo>& pairs,
+                double t_max, double b_eps, bool every_row_edited, std::vector<Constancy>& columns, RowResult& res) {
+  std::size_t m = pairs.size();
+  double tex_max = 0;
+  for (std::size_t j = 0; j < m; ++j)
+    if (pairs[j].contributes) {
+      glm::dvec3 tex = pairs[j].t * glm::dvec3(in.b[j]);
+      tex_max = std::max({tex_max, tex.x, tex.y, tex.z});
     }
-    progress.advance(r1 - r0);
-  });
-  progress.finish();
-  std::vector<Constancy> columns(every_row_edited ? m : 0);
-  for (const auto& local : column_constancy)
-    for (std::size_t j = 0; j < columns.size(); ++j) columns[j].merge(local[j]);
+  DeriveThresholds eps{kRelativeEpsilon * t_max, kRelativeEpsilon * tex_max, b_eps, tex_max, double(in.gather.r_min)};
+  for (std::size_t j = 0; j < m; ++j) {
+    const PairInfo& pair = pairs[j];
+    if (!pair.contributes) continue;
+    glm::dvec3 s(1.0), o(0.0), t = pair.t;
+    bool touched = false;
+    for (const auto& e : spec.matrix_edits) {
+      double w = double(e.wv[i]) * double(e.wg[j]);
+      if (w <= 0) continue;
+      touched = true;
+      PairSource source{t, glm::dvec3(in.b[j]), pair.t_unoccluded, double(pair.r), pair.wi,
+                        e.occluder.empty() || pair.blocker_node < 0 ? 0.0 : double(e.occluder[std::size_t(pair.blocker_node)])};
+      DerivedPair k = derive_scale_offset(e.step->op, source, eps);
+      for (int c = 0; c < 3; ++c) {
+        res.requested += w * k.requested[c];
+        if (k.lost[c] > 0) res.lost += w * k.lost[c];
+      }
+      res.unrepresentable += std::uint64_t(k.unrepresentable);
+      // Blend with the weight, then compose with what came before.
+      glm::dvec3 sw = 1.0 + w * (k.s - 1.0), ow = w * k.o;
+      o = sw * o + ow;
+      s = sw * s;
+      t = sw * t + ow;
+    }
+    glm::dvec3 d = s - 1.0;
+    glm::vec3 stored_d(d), stored_o(o);
+    bool transports = pair.t != glm::dvec3(0.0);
+    if (stored_o != glm::vec3(0.0f)) {
+      res.constancy.state = Constancy::kBroken;
+      if (every_row_edited) columns[j].state = Constancy::kBroken;
+    } else if (transports) {
+      res.constancy.offer(stored_d);
+      if (every_row_edited) columns[j].offer(stored_d);
+    }
+    if (!touched) continue;
+    ++res.pairs;
+    if (d == glm::dvec3(0.0) && o == glm::dvec3(0.0)) continue;
+    res.index.push_back(std::uint32_t(j));
+    for (int c = 0; c < 3; ++c) {
+      res.d.push_back(float(d[c]));
+      res.o.push_back(float(o[c]));
+    }
+  }
+  // A row without offsets stores no O row: its zeros are freed now, not held until the assembly.
+  if (std::all_of(res.o.begin(), res.o.end(), [](float x) { return x == 0.0f; })) res.o = {};
+}
+
+// Columns constant down every row (eq. 5) become gather vectors: (1+d)·T·(s^g B + o^g) = T·((1+d)s^g B + (1+d)o^g).
+// Their entries are dropped from the rows (each is the column's value, or sits on T = 0).
+void fold_constant_columns(const std::vector<Constancy>& columns, EditData& out, std::vector<RowResult>& results,
+                           ApplyReport& report) {
+  std::size_t m = out.gather_count;
   std::vector<std::uint8_t> folded_column(m, 0);
   for (std::size_t j = 0; j < columns.size(); ++j) {
     if (columns[j].state != Constancy::kOne || columns[j].value == glm::vec3(0.0f)) continue;
@@ -347,32 +238,36 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
       out.gather_scale.assign(m, glm::vec3(1.0f));
       out.gather_offset.assign(m, glm::vec3(0.0f));
     }
-    // (1+d)·T·(s^g B + o^g) = T·((1+d)s^g B + (1+d)o^g)
     out.gather_scale[j] *= 1.0f + columns[j].value;
     out.gather_offset[j] *= 1.0f + columns[j].value;
     folded_column[j] = 1;
     ++report.constant_columns;
   }
-  if (report.constant_columns > 0)
-    for (auto& res : results) {  // a folded column's entries are its value (or sit on T = 0): drop them
-      std::size_t kept = 0;
-      for (std::size_t k = 0; k < res.index.size(); ++k) {
-        if (folded_column[res.index[k]]) continue;
-        res.index[kept] = res.index[k];
-        for (int c = 0; c < 3; ++c) {
-          res.d[3 * kept + std::size_t(c)] = res.d[3 * k + std::size_t(c)];
-          if (!res.o.empty()) res.o[3 * kept + std::size_t(c)] = res.o[3 * k + std::size_t(c)];  // empty: no offsets
-        }
-        ++kept;
+  if (report.constant_columns == 0) return;
+  for (auto& res : results) {
+    std::size_t kept = 0;
+    for (std::size_t k = 0; k < res.index.size(); ++k) {
+      if (folded_column[res.index[k]]) continue;
+      res.index[kept] = res.index[k];
+      for (int c = 0; c < 3; ++c) {
+        res.d[3 * kept + std::size_t(c)] = res.d[3 * k + std::size_t(c)];
+        if (!res.o.empty()) res.o[3 * kept + std::size_t(c)] = res.o[3 * k + std::size_t(c)];  // empty: no offsets
       }
-      res.index.resize(kept);
-      res.d.resize(3 * kept);
-      if (!res.o.empty()) res.o.resize(3 * kept);
+      ++kept;
     }
-  // The edit's rows are assembled into out in row order, each row's result freed as it joins and the output
-  // reserved once, so the entries are not held twice over (4.7 GiB at 640x480 x 65536 when they were).
-  // A row's offsets were dropped above when all were 0 (folding drops only columns whose O is 0), so a nonempty
-  // res.o holds some nonzero offset.
+    res.index.resize(kept);
+    res.d.resize(3 * kept);
+    if (!res.o.empty()) res.o.resize(3 * kept);
+  }
+}
+
+// The rows assembled into out in row order, each row's result freed as it joins and the output reserved once, so
+// the entries are not held twice over (4.7 GiB at 640x480 x 65536 when they were). A row's offsets were dropped
+// when all were 0 (folding drops only columns whose O is 0), so a nonempty res.o holds some nonzero offset. Rows
+// constant over every gather sample (and no column folded) become view scales (eq. 5).
+void assemble_rows(const ApplyInputs& in, const std::vector<std::uint32_t>& rows, bool every_column_computed,
+                   std::vector<RowResult>& results, EditData& out, ApplyReport& report) {
+  std::size_t n = out.view_count;
   std::size_t d_entries = 0, o_entries = 0;
   for (const RowResult& res : results) {
     d_entries += res.index.size();
@@ -414,6 +309,78 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
   }
   std::sort(worst.begin(), worst.end());
   for (std::size_t k = 0; k < std::min<std::size_t>(10, worst.size()); ++k) report.worst_pixels.push_back(worst[k].second);
+}
+
+}  // namespace
+
+nlohmann::json ApplyReport::to_json() const {
+  return {{"edits", edits},
+          {"edited_pairs", edited_pairs},
+          {"unrepresentable_pairs", unrepresentable_pairs},
+          {"unrepresentable_light", unrepresentable_light},
+          {"unrepresentable_fraction", requested_light > 0 ? unrepresentable_light / requested_light : 0.0},
+          {"worst_pixels", worst_pixels},
+          {"constant_rows_as_view_vectors", constant_rows},
+          {"constant_columns_as_gather_vectors", constant_columns}};
+}
+
+EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyReport& report) {
+  std::size_t n = in.views.samples.size(), m = in.gather.size();
+  SelectionContext context{in.asset, in.frame, in.camera, in.frame.time(), spec.path};
+  EditData out;
+  out.view_count = n;
+  out.gather_count = m;
+  out.width = in.views.width;
+  out.height = in.views.height;
+  PreparedSpec prepared = prepare_spec(spec, in, context, report);
+  if (prepared.any_view_vector) {
+    out.view_scale = prepared.vs;
+    out.view_offset = prepared.vo;
+  }
+  if (prepared.any_gather_vector) {
+    out.gather_scale = prepared.gs;
+    out.gather_offset = prepared.go;
+  }
+  out.header["lighting_dependent"] = prepared.lighting_dependent;
+
+  // Rows any matrix edit touches.
+  std::vector<std::uint32_t> rows;
+  for (std::size_t i = 0; i < n; ++i)
+    for (const auto& e : prepared.matrix_edits)
+      if (e.wv[i] > 0) {
+        rows.push_back(std::uint32_t(i));
+        break;
+      }
+  double b_max = 0;
+  for (auto& b : in.b) b_max = std::max({b_max, double(b.x), double(b.y), double(b.z)});
+  double b_eps = kRelativeEpsilon * b_max;
+
+  // Constant rows and columns (eq. 5) become vectors. A pair whose transport is 0 may take any D (D∘T = 0), so
+  // constancy is judged over the pairs with T ≠ 0, which only apply-edit sees (the edit file stores only the pairs
+  // an edit changes). Row i folds into s^v_i when every gather sample is computed (some edit selects it), every O
+  // is 0 and every D with T ≠ 0 is one value. Column j folds into s^g_j (and o^g_j) when every view sample is an
+  // edited row and the same holds down the column. The outcome does not depend on the order rows are visited.
+  bool every_column_computed = std::all_of(prepared.gather_selected.begin(), prepared.gather_selected.end(),
+                                           [](std::uint8_t x) { return x != 0; });
+  bool every_row_edited = rows.size() == n;
+  PerThread<std::vector<Constancy>> column_constancy([&] { return std::vector<Constancy>(every_row_edited ? m : 0); });
+  std::vector<RowResult> results(rows.size());
+  Progress progress("edited rows", rows.size());
+  parallel_chunks(rows.size(), 4, [&](std::size_t r0, std::size_t r1) {
+    std::vector<PairInfo> pairs(m);
+    std::vector<Constancy>& columns = column_constancy.local();
+    for (std::size_t r = r0; r < r1; ++r) {
+      double t_max = trace_row(in, prepared, rows[r], pairs);
+      derive_row(in, prepared, rows[r], pairs, t_max, b_eps, every_row_edited, columns, results[r]);
+    }
+    progress.advance(r1 - r0);
+  });
+  progress.finish();
+  std::vector<Constancy> columns(every_row_edited ? m : 0);
+  for (const auto& local : column_constancy)
+    for (std::size_t j = 0; j < columns.size(); ++j) columns[j].merge(local[j]);
+  fold_constant_columns(columns, out, results, report);
+  assemble_rows(in, rows, every_column_computed, results, out, report);
   for (float x : out.d.value)
     if (!std::isfinite(x)) throw RuntimeError(spec.path, "internal error: a non-finite scale was derived");
   for (float x : out.o.value)

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <vector>
 
+#include "edit/derive.h"
 #include "edit/edit_file.h"
 #include "edit/spec.h"
 #include "sampling/gather.h"
@@ -43,9 +44,5 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& inputs, ApplyR
 // B' = s^g∘B + o^g, given its dense transport row (tests and references).
 glm::dvec3 edited_indirect_reference(const EditData& edit, std::size_t view_index, const std::vector<glm::dvec3>& row,
                                      const std::vector<glm::vec3>& b);
-
-// HSV adjustment of a linear RGB triple: hue rotated by `hue_degrees`, saturation and
-// value multiplied (saturation clamped to 1).
-glm::dvec3 adjust_hsv(glm::dvec3 rgb, double hue_degrees, double saturation, double value);
 
 }  // namespace icheat

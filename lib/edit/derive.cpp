@@ -1,0 +1,103 @@
+// S and O of one operation on one pair (DESIGN §4): the tiny-denominator rule, and HSV.
+#include "edit/derive.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace icheat {
+namespace {
+
+// The transport an operation wants, T' (transport-level operations).
+glm::dvec3 transport_target(const Operation& op, const PairSource& pair, double r_min) {
+  const glm::dvec3& t = pair.t;
+  switch (op.kind) {
+    case Operation::Kind::Scale: return t * glm::dvec3(op.rgb);
+    case Operation::Kind::AddUnoccluded: return t + glm::dvec3(op.rgb) * pair.t_unoccluded;
+    case Operation::Kind::Falloff: {
+      // The geometric term's exponent 2 → k about the reference distance: T·(r/r_ref)^(2−k),
+      // with r clamped at r_min exactly as T's own 1/r² is, so units stay.
+      double r = std::max(pair.r, r_min);
+      return t * std::pow(r / double(op.reference_distance), 2.0 - double(op.exponent));
+    }
+    case Operation::Kind::RemoveShadows:
+      // Pairs blocked by a selected occluder get their unoccluded transport.
+      if (pair.occluder > 0) return t + pair.occluder * (pair.t_unoccluded - t);
+      return t;
+    case Operation::Kind::Directional: {
+      double lobe = std::pow(std::max(0.0, double(glm::dot(pair.wi, op.direction))), double(op.exponent));
+      return t * (glm::dvec3(1.0) + (glm::dvec3(op.rgb) - 1.0) * lobe);
+    }
+    default: return t;
+  }
+}
+
+// The transported light a lighting-dependent operation wants, tex2 = op(tex1).
+glm::dvec3 light_target(const Operation& op, const glm::dvec3& tex1, double tex_ref) {
+  if (op.kind == Operation::Kind::Hsv) return adjust_hsv(tex1, op.hue_degrees, op.saturation, op.value);
+  double ref = std::max(tex_ref, 1e-300);
+  return {ref * std::pow(tex1.x / ref, double(op.gamma)), ref * std::pow(tex1.y / ref, double(op.gamma)),
+          ref * std::pow(tex1.z / ref, double(op.gamma))};
+}
+
+}  // namespace
+
+DerivedPair derive_scale_offset(const Operation& op, const PairSource& pair, const DeriveThresholds& eps) {
+  DerivedPair out;
+  if (!op.is_matrix()) return out;
+  if (!op.lighting_dependent()) {
+    glm::dvec3 target = transport_target(op, pair, eps.r_min);
+    for (int c = 0; c < 3; ++c) {
+      if (std::abs(pair.t[c]) > eps.t_eps) {
+        out.s[c] = target[c] / pair.t[c];
+      } else if (std::abs(target[c] - pair.t[c]) > eps.t_eps) {
+        out.s[c] = 0.0;
+        out.o[c] = target[c];
+      }
+    }
+    return out;
+  }
+  // Paper §5.2: tex1 = T∘B, tex2 = op(tex1); S = tex2/tex1 where tex1 is not tiny, else S = 0 and O = tex2/B where
+  // B is not tiny, else unrepresentable.
+  glm::dvec3 tex1 = pair.t * pair.b, tex2 = light_target(op, tex1, eps.tex_ref);
+  for (int c = 0; c < 3; ++c) {
+    double change = std::abs(tex2[c] - tex1[c]);
+    out.requested[c] = change;
+    if (std::abs(tex1[c]) > eps.tex_eps) {
+      out.s[c] = tex2[c] / tex1[c];
+    } else if (pair.b[c] > eps.b_eps) {
+      out.s[c] = 0.0;
+      out.o[c] = tex2[c] / pair.b[c];
+    } else if (change > eps.tex_eps) {
+      out.lost[c] = change;  // a black source channel: left undone
+      ++out.unrepresentable;
+    }
+  }
+  return out;
+}
+
+glm::dvec3 adjust_hsv(glm::dvec3 c, double hue_degrees, double saturation, double value) {
+  double mx = std::max({c.x, c.y, c.z}), mn = std::min({c.x, c.y, c.z});
+  double v = mx, d = mx - mn;
+  double s = mx > 0 ? d / mx : 0.0;
+  double h = 0.0;
+  if (d > 0) {
+    if (mx == c.x) h = std::fmod((c.y - c.z) / d, 6.0);
+    else if (mx == c.y) h = (c.z - c.x) / d + 2.0;
+    else h = (c.x - c.y) / d + 4.0;
+  }
+  h = std::fmod(h * 60.0 + hue_degrees, 360.0);
+  if (h < 0) h += 360.0;
+  s = std::min(1.0, s * saturation);
+  v *= value;
+  double chroma = v * s, hp = h / 60.0, x = chroma * (1.0 - std::abs(std::fmod(hp, 2.0) - 1.0));
+  glm::dvec3 rgb;
+  if (hp < 1) rgb = {chroma, x, 0};
+  else if (hp < 2) rgb = {x, chroma, 0};
+  else if (hp < 3) rgb = {0, chroma, x};
+  else if (hp < 4) rgb = {0, x, chroma};
+  else if (hp < 5) rgb = {x, 0, chroma};
+  else rgb = {chroma, 0, x};
+  return rgb + (v - chroma);
+}
+
+}  // namespace icheat
