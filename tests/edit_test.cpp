@@ -191,6 +191,42 @@ TEST(EditOperations, HueEditMatchesTheOperationOnTransportedLight) {
   EXPECT_GT(checked, 50);
 }
 
+// A lighting-dependent edit sees the light after the gather vectors of the spec's earlier edits (DESIGN §4): after
+// a gather vector that recolours the blue wall's light, the hue edit of its bleeding gives hsv(T∘B'), B' the light
+// relight applies the edit to, on every pair and so in every edited view sample's sum.
+TEST(EditOperations, HueEditAfterAGatherVectorActsOnTheEditedLight) {
+  Shot& s = cornell();
+  int box = s.asset.find_node("box"), blue_wall = s.asset.find_node("blue_wall");
+  ASSERT_GE(box, 0);
+  ASSERT_GE(blue_wall, 0);
+  std::string spec = R"({"edits": [
+    {"gather": {"objects": ["blue_wall"]}, "op": {"type": "gather_vector", "albedo_scale": [2.0, 0.5, 1.0], "emission_offset": [0.0, 0.02, 0.0]}},
+    {"view": {"objects": ["box"]}, "gather": {"objects": ["blue_wall"]}, "op": {"type": "hsv", "hue": -100, "saturation": 1.2, "value": 1.5}}]})";
+  ApplyReport report;
+  EditData e = apply_text(spec, &report);
+  ASSERT_FALSE(e.rows.empty());
+  ASSERT_EQ(e.gather_scale.size(), s.gather.size());
+  EXPECT_EQ(report.unrepresentable_pairs, 0u);
+  std::size_t checked = 0, recoloured = 0;
+  for (std::size_t i = 0; i < s.views.samples.size(); ++i) {
+    if (s.views.samples[i].surface.node != box) continue;
+    auto row = transport_row_dense(*s.frame, s.views.samples[i], s.gather);
+    glm::dvec3 wanted(0.0), unedited(0.0);
+    for (std::size_t j = 0; j < s.gather.size(); ++j) {
+      glm::dvec3 light = glm::dvec3(s.b[j]) * glm::dvec3(e.gather_scale[j]) + glm::dvec3(e.gather_offset[j]);
+      glm::dvec3 tex = row[j] * light;
+      wanted += s.gather.node[j] == blue_wall ? adjust_hsv(tex, -100, 1.2, 1.5) : tex;
+      unedited += tex;
+    }
+    glm::dvec3 got = edited_indirect_reference(e, i, row, s.b);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(got[c], wanted[c], 1e-4 * glm::length(wanted)) << "view sample " << i;
+    recoloured += glm::length(wanted - unedited) > 1e-2 * glm::length(unedited);
+    ++checked;
+  }
+  EXPECT_GT(checked, 20u);
+  EXPECT_GT(recoloured, checked / 4);  // the hue edit changes these sums: the comparison can fail
+}
+
 TEST(EditStability, TinyAndHugeLightBlackChannelsAndFullMasks) {
   Shot& s = cornell();
   std::string spec = one_edit(R"({"objects": ["box"]})", R"({"objects": ["blue_wall"]})", R"({"type": "hsv", "hue": 120})");

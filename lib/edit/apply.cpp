@@ -32,7 +32,17 @@ struct PairInfo {
 struct PreparedEdit {
   const EditStep* step;
   std::vector<float> wv, wg, occluder;  // occluder weight per node (remove_shadows)
+  double b_eps = 0;                      // for `light`
+  // The light a lighting-dependent edit sees (DESIGN §4): B' = s^g∘B + o^g with the gather vectors of the spec's
+  // earlier edits, in spec order; empty when that is B itself. Later gather vectors act on what this edit made.
+  std::vector<glm::vec3> light;
 };
+
+double largest_channel(const std::vector<glm::vec3>& values) {
+  double largest = 0;
+  for (auto& v : values) largest = std::max({largest, double(v.x), double(v.y), double(v.z)});
+  return largest;
+}
 
 // The spec read in order: vector edits composed into the vectors, matrix edits prepared.
 struct PreparedSpec {
@@ -41,6 +51,7 @@ struct PreparedSpec {
   bool any_view_vector = false, any_gather_vector = false, lighting_dependent = false;
   bool need_unoccluded = false;  // some matrix edit needs the blocker of occluded pairs
   std::vector<std::uint8_t> gather_selected;  // some matrix edit selects gather sample j: its pairs are traced
+  double b_eps = 0;  // B below this counts as 0: relative to the largest B (per edit for an edit's own light)
 };
 
 // Values offered down a row or a column: one value, none yet, or several (or an offset).
@@ -96,7 +107,7 @@ PreparedSpec prepare_spec(const EditSpec& spec, const ApplyInputs& in, const Sel
       report.edits.push_back(entry);
       continue;
     }
-    PreparedEdit e{&step, {}, {}, {}};
+    PreparedEdit e{&step, {}, {}, {}, 0.0, {}};
     // Vector edits use only their own selection (eq. 5): view vectors the view selection,
     // gather vectors the gather selection.
     if (step.op.kind != Operation::Kind::GatherVector) e.wv = view_weights(step.view, context, in.views);
@@ -123,12 +134,22 @@ PreparedSpec prepare_spec(const EditSpec& spec, const ApplyInputs& in, const Sel
       }
     } else {
       if (step.op.kind == Operation::Kind::RemoveShadows) e.occluder = node_weights(step.op.occluders, context);
+      if (step.op.lighting_dependent() && p.any_gather_vector) {
+        // Formed as relight forms B' (scale, then offset, in float), so the edit is exact for the light it shows.
+        e.light = in.b;
+        for (std::size_t j = 0; j < m; ++j) {
+          e.light[j] *= p.gs[j];
+          e.light[j] += p.go[j];
+        }
+        e.b_eps = kRelativeEpsilon * largest_channel(e.light);
+      }
       p.lighting_dependent = p.lighting_dependent || step.op.lighting_dependent();
       p.need_unoccluded = p.need_unoccluded || step.op.needs_unoccluded();
       p.matrix_edits.push_back(std::move(e));
     }
     report.edits.push_back(entry);
   }
+  p.b_eps = kRelativeEpsilon * largest_channel(in.b);
   p.gather_selected.assign(m, 0);
   for (std::size_t j = 0; j < m; ++j)
     for (const auto& e : p.matrix_edits) p.gather_selected[j] = p.gather_selected[j] || e.wg[j] > 0;
@@ -171,27 +192,35 @@ double trace_row(const ApplyInputs& in, const PreparedSpec& spec, std::size_t i,
 // Every matrix edit applied to row i's traced pairs in spec order, each blended with its weight and composed with
 // what came before (S = S2·S1, O = S2·O1 + O2). Offers the row's and the columns' values for constancy.
 void derive_row(const ApplyInputs& in, const PreparedSpec& spec, std::size_t i, const std::vector<PairInfo>& pairs,
-                double t_max, double b_eps, bool every_row_edited, std::vector<Constancy>& columns, RowResult& res) {
+                double t_max, bool every_row_edited, std::vector<Constancy>& columns, RowResult& res) {
   std::size_t m = pairs.size();
-  double tex_max = 0;
-  for (std::size_t j = 0; j < m; ++j)
-    if (pairs[j].contributes) {
-      glm::dvec3 tex = pairs[j].t * glm::dvec3(in.b[j]);
-      tex_max = std::max({tex_max, tex.x, tex.y, tex.z});
-    }
-  DeriveThresholds eps{kRelativeEpsilon * t_max, kRelativeEpsilon * tex_max, b_eps, tex_max, double(in.gather.r_min)};
+  // Row-relative thresholds for transport and, per light an edit sees, for transported light.
+  auto thresholds = [&](const std::vector<glm::vec3>& light, double b_eps) {
+    double tex_max = 0;
+    for (std::size_t j = 0; j < m; ++j)
+      if (pairs[j].contributes) {
+        glm::dvec3 tex = pairs[j].t * glm::dvec3(light[j]);
+        tex_max = std::max({tex_max, tex.x, tex.y, tex.z});
+      }
+    return DeriveThresholds{kRelativeEpsilon * t_max, kRelativeEpsilon * tex_max, b_eps, tex_max, double(in.gather.r_min)};
+  };
+  DeriveThresholds unedited = thresholds(in.b, spec.b_eps);
+  std::vector<DeriveThresholds> eps(spec.matrix_edits.size(), unedited);
+  for (std::size_t k = 0; k < eps.size(); ++k)
+    if (!spec.matrix_edits[k].light.empty()) eps[k] = thresholds(spec.matrix_edits[k].light, spec.matrix_edits[k].b_eps);
   for (std::size_t j = 0; j < m; ++j) {
     const PairInfo& pair = pairs[j];
     if (!pair.contributes) continue;
     glm::dvec3 s(1.0), o(0.0), t = pair.t;
     bool touched = false;
-    for (const auto& e : spec.matrix_edits) {
+    for (std::size_t q = 0; q < spec.matrix_edits.size(); ++q) {
+      const PreparedEdit& e = spec.matrix_edits[q];
       double w = double(e.wv[i]) * double(e.wg[j]);
       if (w <= 0) continue;
       touched = true;
-      PairSource source{t, glm::dvec3(in.b[j]), pair.t_unoccluded, double(pair.r), pair.wi,
+      PairSource source{t, glm::dvec3(e.light.empty() ? in.b[j] : e.light[j]), pair.t_unoccluded, double(pair.r), pair.wi,
                         e.occluder.empty() || pair.blocker_node < 0 ? 0.0 : double(e.occluder[std::size_t(pair.blocker_node)])};
-      DerivedPair k = derive_scale_offset(e.step->op, source, eps);
+      DerivedPair k = derive_scale_offset(e.step->op, source, eps[q]);
       for (int c = 0; c < 3; ++c) {
         res.requested += w * k.requested[c];
         if (k.lost[c] > 0) res.lost += w * k.lost[c];
@@ -351,10 +380,6 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
         rows.push_back(std::uint32_t(i));
         break;
       }
-  double b_max = 0;
-  for (auto& b : in.b) b_max = std::max({b_max, double(b.x), double(b.y), double(b.z)});
-  double b_eps = kRelativeEpsilon * b_max;
-
   // Constant rows and columns (eq. 5) become vectors. A pair whose transport is 0 may take any D (D∘T = 0), so
   // constancy is judged over the pairs with T ≠ 0, which only apply-edit sees (the edit file stores only the pairs
   // an edit changes). Row i folds into s^v_i when every gather sample is computed (some edit selects it), every O
@@ -371,7 +396,7 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
     std::vector<Constancy>& columns = column_constancy.local();
     for (std::size_t r = r0; r < r1; ++r) {
       double t_max = trace_row(in, prepared, rows[r], pairs);
-      derive_row(in, prepared, rows[r], pairs, t_max, b_eps, every_row_edited, columns, results[r]);
+      derive_row(in, prepared, rows[r], pairs, t_max, every_row_edited, columns, results[r]);
     }
     progress.advance(r1 - r0);
   });

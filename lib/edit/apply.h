@@ -20,7 +20,7 @@ struct ApplyInputs {
   const Camera& camera;
   const GatherSet& gather;
   const ViewSet& views;        // surfaces restored
-  std::vector<glm::vec3> b;    // B(g_j): needed by lighting-dependent operations
+  std::vector<glm::vec3> b;    // B(g_j) unedited; a lighting-dependent edit sees it through the earlier gather vectors
   std::string spec_path;
 };
 
