@@ -2,9 +2,14 @@
 // against its analytic value, and no NaN or Inf anywhere in a sweep over magnitudes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
+#include <vector>
 
 #include "edit/derive.h"
+#include "wavelet/haar.h"
 
 using namespace icheat;
 
@@ -180,4 +185,76 @@ TEST(EditDerive, NeverNaNOrInf) {
           ++checked;
         }
   EXPECT_EQ(checked, 4 * 6 * 3 * 4);
+}
+
+TEST(EditDerive, DontCaresFillFromTheirEnclosingHaarBlocks) {
+  constexpr double x = 99.0;  // a don't-care's value before the fill: must not survive
+  std::vector<double> v = {1, x, 3, x, x, x, x, x};
+  std::vector<std::uint8_t> cares = {1, 0, 1, 0, 0, 0, 0, 0};
+  fill_dont_cares(v, cares);
+  EXPECT_EQ(v, (std::vector<double>{1, 1, 3, 3, 2, 2, 2, 2}));
+  // Only the scaling coefficient and the detail between the two cared values remain.
+  std::vector<double> w = v;
+  haar_forward(w);
+  for (std::size_t k = 0; k < w.size(); ++k) {
+    if (k != 0 && k != 2) EXPECT_NEAR(w[k], 0.0, 1e-15) << "coefficient " << k;
+  }
+  EXPECT_NE(w[2], 0.0);
+
+  // m = 6 is padded with cared zeros to M = 8.
+  v = {1, x, 1, 1, 1, x};
+  cares = {1, 0, 1, 1, 1, 0};
+  fill_dont_cares(v, cares);
+  EXPECT_EQ(v, (std::vector<double>{1, 1, 1, 1, 1, 1}));
+  // No cared value: no change (0). Every value cared: untouched.
+  v = {x, x, x, x};
+  cares = {0, 0, 0, 0};
+  fill_dont_cares(v, cares);
+  EXPECT_EQ(v, (std::vector<double>{0, 0, 0, 0}));
+  v = {4, 5, 6};
+  cares = {1, 1, 1};
+  fill_dont_cares(v, cares);
+  EXPECT_EQ(v, (std::vector<double>{4, 5, 6}));
+}
+
+TEST(EditDerive, DontCareBlocksCostNoHaarDetail) {
+  // Random rows and masks: every filled value lies within the cared values' range, cared values are unchanged, and
+  // every detail coefficient whose block has a half without cared values is 0.
+  std::uint64_t state = 12345;
+  auto next = [&] { return (state = state * 6364136223846793005ull + 1442695040888963407ull) >> 33; };
+  const std::size_t m = 64;
+  int zero_details = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<double> v(m), before;
+    std::vector<std::uint8_t> cares(m);
+    double lo = 1e300, hi = -1e300;
+    for (std::size_t j = 0; j < m; ++j) {
+      cares[j] = next() % 3 == 0;
+      v[j] = cares[j] ? double(next() % 1000) / 100.0 - 5.0 : 1e6;
+      if (cares[j]) lo = std::min(lo, v[j]), hi = std::max(hi, v[j]);
+    }
+    before = v;
+    fill_dont_cares(v, cares);
+    for (std::size_t j = 0; j < m; ++j) {
+      if (cares[j]) {
+        EXPECT_EQ(v[j], before[j]);
+      } else if (lo <= hi) {
+        EXPECT_GE(v[j], lo - 1e-12);
+        EXPECT_LE(v[j], hi + 1e-12);
+      }
+    }
+    std::vector<double> w = v;
+    haar_forward(w);
+    for (std::size_t k = 1; k < m; ++k) {
+      std::size_t level = std::bit_width(k) - 1, width = m >> level, first = (k - (std::size_t(1) << level)) * width;
+      auto any_cared = [&](std::size_t a, std::size_t b) {
+        return std::any_of(cares.begin() + std::ptrdiff_t(a), cares.begin() + std::ptrdiff_t(b), [](std::uint8_t c) { return c != 0; });
+      };
+      if (!any_cared(first, first + width / 2) || !any_cared(first + width / 2, first + width)) {
+        EXPECT_NEAR(w[k], 0.0, 1e-9) << "trial " << trial << " coefficient " << k;
+        ++zero_details;
+      }
+    }
+  }
+  EXPECT_GT(zero_details, 1000);
 }

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 
 #include "core/error.h"
 #include "edit/apply.h"
@@ -76,6 +77,19 @@ std::vector<glm::dvec3> edited_image(const EditData& e) {
   return out;
 }
 
+// T(i,j) of every stored entry of a sample-domain edit, RGB interleaved like its values: D is a don't-care where
+// a channel's T is 0, and apply-edit chooses it there (smooth rows), so assertions on D skip those channels.
+std::vector<double> entry_transport(const EditData& e) {
+  Shot& s = cornell();
+  std::vector<double> t(e.d.value.size());
+  for (std::size_t r = 0; r < e.rows.size(); ++r) {
+    auto row = transport_row_dense(*s.frame, s.views.samples[e.rows[r]], s.gather);
+    for (std::uint64_t q = e.d.offset[r]; q < e.d.offset[r + 1]; ++q)
+      for (int c = 0; c < 3; ++c) t[3 * q + std::size_t(c)] = row[e.d.index[q]][c];
+  }
+  return t;
+}
+
 double relative_l2(const std::vector<glm::dvec3>& a, const std::vector<glm::dvec3>& ref) {
   double num = 0, den = 0;
   for (std::size_t i = 0; i < a.size(); ++i) {
@@ -106,7 +120,9 @@ TEST(EditAlgebra, ScaleThenScaleIsTheProductAndWeightsBlend) {
   EditData ab = apply_text(two);
   ASSERT_GT(a.d.index.size(), 100u);
   ASSERT_EQ(a.d.index, ab.d.index);
+  std::vector<double> t = entry_transport(a);
   for (std::size_t k = 0; k < a.d.value.size(); ++k) {
+    if (t[k] == 0.0) continue;
     EXPECT_NEAR(a.d.value[k], 1.0f, 1e-6f);
     EXPECT_NEAR(ab.d.value[k], 5.0f, 1e-5f);  // S = 3·2 = 6, D = S − 1
   }
@@ -119,10 +135,38 @@ TEST(EditAlgebra, ScaleThenScaleIsTheProductAndWeightsBlend) {
   ASSERT_EQ(h.d.index, h3.d.index);
   ASSERT_EQ(h.o.offset, h3.o.offset);  // O rows are stored where some offset is nonzero: the same rows in both
   ASSERT_EQ(h.o.index, h3.o.index);
+  std::vector<double> th = entry_transport(h);
   for (std::size_t k = 0; k < h.d.value.size(); ++k)
-    EXPECT_NEAR(h3.d.value[k] + 1.0f, 3.0f * (h.d.value[k] + 1.0f), 1e-4f * (1 + std::abs(h3.d.value[k])));
+    if (th[k] != 0.0) {
+      EXPECT_NEAR(h3.d.value[k] + 1.0f, 3.0f * (h.d.value[k] + 1.0f), 1e-4f * (1 + std::abs(h3.d.value[k])));
+    }
   for (std::size_t k = 0; k < h.o.value.size(); ++k)
     EXPECT_NEAR(h3.o.value[k], 3.0f * h.o.value[k], 1e-4f * (1 + std::abs(h3.o.value[k])));
+  // Offsets compose as O = S2·O1 + O2: add_unoccluded gives shadowed pairs (T = 0) an offset, a scale after it
+  // multiplies that offset. Such pairs must exist, or the loop below checks nothing.
+  std::string add = R"({"type": "add_unoccluded", "fraction": 0.5})";
+  EditData u = apply_text(one_edit(R"("all")", R"("all")", add));
+  EditData u3 = apply_text(R"({"edits": [{"op": )" + add + R"(}, {"op": {"type": "scale", "rgb": 3}}]})");
+  ASSERT_EQ(u.rows, u3.rows);
+  std::size_t offsets = 0, wrong = 0;
+  for (std::size_t r = 0; r < u.rows.size(); ++r) {
+    std::map<std::uint32_t, glm::vec3> scaled;  // j -> O of the composed edit
+    for (std::uint64_t q = u3.o.offset[r]; q < u3.o.offset[r + 1]; ++q)
+      scaled[u3.o.index[q]] = glm::vec3(u3.o.value[3 * q], u3.o.value[3 * q + 1], u3.o.value[3 * q + 2]);
+    for (std::uint64_t q = u.o.offset[r]; q < u.o.offset[r + 1]; ++q) {
+      glm::vec3 o1(u.o.value[3 * q], u.o.value[3 * q + 1], u.o.value[3 * q + 2]);
+      if (o1 == glm::vec3(0.0f)) continue;
+      ++offsets;
+      auto it = scaled.find(u.o.index[q]);
+      ASSERT_NE(it, scaled.end()) << "row " << u.rows[r] << " gather sample " << u.o.index[q];
+      for (int c = 0; c < 3; ++c)
+        if (std::abs(it->second[c] - 3.0f * o1[c]) > 1e-5f * std::abs(3.0f * o1[c]) + 1e-30f) {
+          if (wrong++ == 0) ADD_FAILURE() << "row " << u.rows[r] << " gather sample " << u.o.index[q] << ": O = " << it->second[c] << ", want 3 * " << o1[c];
+        }
+    }
+  }
+  EXPECT_EQ(wrong, 0u);
+  EXPECT_GT(offsets, 100u);
   // Weight 0 (a region far away) is the identity; weight 1 is the operation.
   EditData far = apply_text(one_edit(R"({"sphere": {"center": [100, 100, 100], "radius": 1, "falloff": 1}})", "\"all\"",
                                      R"({"type": "scale", "rgb": 2})"));
@@ -145,13 +189,14 @@ TEST(EditOperations, FalloffChangesTheDistanceExponent) {
   EditData e = apply_text(one_edit(R"({"objects": ["cone", "box"]})", R"({"objects": ["sphere"]})",
                                    R"({"type": "falloff", "exponent": 0.5, "reference_distance": 0.3})"));
   ASSERT_FALSE(e.rows.empty());
+  std::vector<double> t = entry_transport(e);
   int checked = 0;
   for (std::size_t r = 0; r < e.rows.size(); ++r) {
     glm::vec3 x = s.views.samples[e.rows[r]].surface.position;
     for (std::uint64_t q = e.d.offset[r]; q < e.d.offset[r + 1]; ++q) {
       std::uint32_t j = e.d.index[q];
       double dist = glm::length(s.gather.position[j] - x);
-      if (dist < s.gather.r_min) continue;
+      if (dist < s.gather.r_min || t[3 * q] == 0.0) continue;
       double expected = std::pow(dist / r_ref, 2.0 - k);
       EXPECT_NEAR(e.d.value[3 * q] + 1.0, expected, 1e-4 * expected);
       ++checked;
@@ -285,13 +330,21 @@ TEST(EditStability, TinyAndHugeLightBlackChannelsAndFullMasks) {
     receiving += std::any_of(row.begin(), row.end(), [](const glm::dvec3& t) { return t != glm::dvec3(0.0); });
   }
   EXPECT_EQ(all.rows.size(), receiving);
-  // D = 1 (S = 2), or 0 on channels whose transport is below 1e-6 of the row's largest.
-  std::size_t ones = 0;
-  for (float d : all.d.value) {
+  // D = 1 (S = 2), or 0 on channels whose transport is below 1e-6 of the row's largest; where T = 0 it is a
+  // don't-care chosen between those.
+  std::vector<double> t = entry_transport(all);
+  std::size_t ones = 0, transporting = 0;
+  for (std::size_t k = 0; k < all.d.value.size(); ++k) {
+    float d = all.d.value[k];
+    if (t[k] == 0.0) {
+      EXPECT_TRUE(d >= 0.0f && d <= 1.0f) << d;
+      continue;
+    }
     EXPECT_TRUE(d == 1.0f || d == 0.0f) << d;
     ones += d == 1.0f;
+    ++transporting;
   }
-  EXPECT_GE(double(ones), 0.95 * double(all.d.value.size()));
+  EXPECT_GE(double(ones), 0.95 * double(transporting));
 }
 
 // read_edit_file checks every row of a raw edit (borrowed from the mapping, in one parallel pass) and names the
@@ -414,6 +467,45 @@ TEST(EditCompression, EditedIndirectWithinOnePercentAtK100) {
                 creport["coefficients"].get<std::size_t>());
     EXPECT_LE(err, 0.01) << name;
   }
+}
+
+// Where T = 0 (occluded or back-facing pairs) D is a don't-care: apply-edit fills it from the row's cared values
+// instead of the hsv rule's S = 0 (D = −1). Such entries exist, none keeps D = −1, the edited image is unchanged
+// (D∘T = 0), and a lossless compression needs fewer Haar coefficients than with D = −1 or D = 0 there.
+TEST(EditCompression, DontCareScalesMakeRowsCheaper) {
+  std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json";
+  Shot& s = cornell();
+  ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path};
+  ApplyReport report;
+  EditData filled = apply_edit_spec(parse_edit_spec(path), in, report);
+  std::vector<double> t = entry_transport(filled);
+  EditData minus_one = filled, zero = filled;
+  std::size_t dont_cares = 0, old_rule = 0;
+  for (std::size_t q = 0; q < filled.d.index.size(); ++q) {
+    if (t[3 * q] != 0.0 || t[3 * q + 1] != 0.0 || t[3 * q + 2] != 0.0) continue;
+    ++dont_cares;
+    old_rule += filled.d.value[3 * q] == -1.0f && filled.d.value[3 * q + 1] == -1.0f && filled.d.value[3 * q + 2] == -1.0f;
+    for (int c = 0; c < 3; ++c) {
+      minus_one.d.value.owned()[3 * q + std::size_t(c)] = -1.0f;
+      zero.d.value.owned()[3 * q + std::size_t(c)] = 0.0f;
+    }
+  }
+  ASSERT_GT(dont_cares, 100u);
+  EXPECT_EQ(old_rule, 0u);
+  auto exact = edited_image(filled);
+  EXPECT_LT(relative_l2(edited_image(minus_one), exact), 1e-12);  // the choice changes nothing exactly
+  // What compression spends: the Haar coefficients a lossless cedit keeps (K = 0 keeps every nonzero one).
+  auto coefficients = [&](const EditData& raw) {
+    nlohmann::json creport;
+    EditCompressOptions options;
+    options.keep = 0;
+    EditData c = compress_edit(raw, options, creport);
+    EXPECT_LT(relative_l2(edited_image(decompress_edit(c)), exact), 1e-4);  // lossless up to the half storage
+    return c.d.index.size();
+  };
+  std::size_t c_filled = coefficients(filled), c_minus_one = coefficients(minus_one), c_zero = coefficients(zero);
+  EXPECT_LT(c_filled, c_minus_one);
+  EXPECT_LT(c_filled, c_zero);
 }
 
 // The cedit's half-float storage: what compress_edit keeps in memory is what the file holds (bit for bit, so a

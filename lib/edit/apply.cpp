@@ -4,6 +4,7 @@
 #include "edit/apply.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "core/error.h"
@@ -66,6 +67,13 @@ struct Constancy {
     if (other.state == kBroken) state = kBroken;
     else if (other.state == kOne) offer(other.value);
   }
+};
+
+// A row's values while it is derived, dense over the gather samples (one per thread, reused row after row).
+struct RowScratch {
+  std::array<std::vector<double>, 3> d;       // D per channel
+  std::array<std::vector<std::uint8_t>, 3> cares;  // 0 where T_c = 0: D_c is a don't-care
+  std::vector<glm::vec3> o;
 };
 
 // One edited row's stored pairs and figures.
@@ -192,8 +200,14 @@ double trace_row(const ApplyInputs& in, const PreparedSpec& spec, std::size_t i,
 // Every matrix edit applied to row i's traced pairs in spec order, each blended with its weight and composed with
 // what came before (S = S2·S1, O = S2·O1 + O2). Offers the row's and the columns' values for constancy.
 void derive_row(const ApplyInputs& in, const PreparedSpec& spec, std::size_t i, const std::vector<PairInfo>& pairs,
-                double t_max, bool every_row_edited, std::vector<Constancy>& columns, RowResult& res) {
+                double t_max, bool every_row_edited, std::vector<Constancy>& columns, RowScratch& row, RowResult& res) {
   std::size_t m = pairs.size();
+  for (int c = 0; c < 3; ++c) {
+    row.d[c].assign(m, 0.0);
+    row.cares[c].assign(m, 1);
+  }
+  row.o.assign(m, glm::vec3(0.0f));
+  bool dont_cares = false;
   // Row-relative thresholds for transport and, per light an edit sees, for transported light.
   auto thresholds = [&](const std::vector<glm::vec3>& light, double b_eps) {
     double tex_max = 0;
@@ -210,7 +224,12 @@ void derive_row(const ApplyInputs& in, const PreparedSpec& spec, std::size_t i, 
     if (!spec.matrix_edits[k].light.empty()) eps[k] = thresholds(spec.matrix_edits[k].light, spec.matrix_edits[k].b_eps);
   for (std::size_t j = 0; j < m; ++j) {
     const PairInfo& pair = pairs[j];
-    if (!pair.contributes) continue;
+    if (!spec.gather_selected[j]) continue;  // no edit selects it: D = 0
+    if (!pair.contributes) {  // T = 0 (back-facing): nothing to change, D free
+      for (int c = 0; c < 3; ++c) row.cares[c][j] = 0;
+      dont_cares = true;
+      continue;
+    }
     glm::dvec3 s(1.0), o(0.0), t = pair.t;
     bool touched = false;
     for (std::size_t q = 0; q < spec.matrix_edits.size(); ++q) {
@@ -244,11 +263,31 @@ void derive_row(const ApplyInputs& in, const PreparedSpec& spec, std::size_t i, 
     }
     if (!touched) continue;
     ++res.pairs;
-    if (d == glm::dvec3(0.0) && o == glm::dvec3(0.0)) continue;
+    row.o[j] = stored_o;
+    for (int c = 0; c < 3; ++c) {
+      row.d[c][j] = double(stored_d[c]);
+      if (pair.t[c] == 0.0) row.cares[c][j] = 0, dont_cares = true;  // occluded: S changes nothing here
+    }
+  }
+  if (dont_cares) {
+    bool any_cared_change = false;
+    for (int c = 0; c < 3 && !any_cared_change; ++c)
+      for (std::size_t j = 0; j < m && !any_cared_change; ++j) any_cared_change = row.cares[c][j] && row.d[c][j] != 0.0;
+    for (int c = 0; c < 3; ++c) {
+      if (any_cared_change) fill_dont_cares(row.d[c], row.cares[c]);
+      else  // nothing to be smooth with: no change
+        for (std::size_t j = 0; j < m; ++j)
+          if (!row.cares[c][j]) row.d[c][j] = 0.0;
+    }
+  }
+  // Stored: the pairs with some change (D ≠ 0 or O ≠ 0), ascending.
+  for (std::size_t j = 0; j < m; ++j) {
+    glm::vec3 d(float(row.d[0][j]), float(row.d[1][j]), float(row.d[2][j]));
+    if (d == glm::vec3(0.0f) && row.o[j] == glm::vec3(0.0f)) continue;
     res.index.push_back(std::uint32_t(j));
     for (int c = 0; c < 3; ++c) {
-      res.d.push_back(float(d[c]));
-      res.o.push_back(float(o[c]));
+      res.d.push_back(d[c]);
+      res.o.push_back(row.o[j][c]);
     }
   }
   // A row without offsets stores no O row: its zeros are freed now, not held until the assembly.
@@ -393,10 +432,11 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& in, ApplyRepor
   Progress progress("edited rows", rows.size());
   parallel_chunks(rows.size(), 4, [&](std::size_t r0, std::size_t r1) {
     std::vector<PairInfo> pairs(m);
+    RowScratch row;
     std::vector<Constancy>& columns = column_constancy.local();
     for (std::size_t r = r0; r < r1; ++r) {
       double t_max = trace_row(in, prepared, rows[r], pairs);
-      derive_row(in, prepared, rows[r], pairs, t_max, every_row_edited, columns, results[r]);
+      derive_row(in, prepared, rows[r], pairs, t_max, every_row_edited, columns, row, results[r]);
     }
     progress.advance(r1 - r0);
   });

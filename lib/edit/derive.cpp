@@ -3,6 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+
+#include "wavelet/haar.h"
 
 namespace icheat {
 namespace {
@@ -73,6 +76,32 @@ DerivedPair derive_scale_offset(const Operation& op, const PairSource& pair, con
     }
   }
   return out;
+}
+
+void fill_dont_cares(std::span<double> values, std::span<const std::uint8_t> cares) {
+  if (cares.size() != values.size()) throw std::invalid_argument("fill_dont_cares: one care flag per value");
+  std::size_t m = values.size(), M = haar_size(m);
+  // A complete binary tree in heap order: node 1 the root, leaves M..2M-1 (leaf M + j is column j).
+  thread_local std::vector<double> mean;
+  thread_local std::vector<std::uint8_t> held;
+  mean.assign(2 * M, 0.0);
+  held.assign(2 * M, 0);
+  for (std::size_t j = 0; j < M; ++j) {
+    bool cared = j >= m || cares[j];  // padding columns are the zeros the basis adds
+    held[M + j] = cared;
+    mean[M + j] = j < m && cared ? values[j] : 0.0;
+  }
+  for (std::size_t k = M - 1; k >= 1; --k) {
+    std::size_t l = 2 * k, r = l + 1;
+    held[k] = held[l] || held[r];
+    mean[k] = held[l] && held[r] ? 0.5 * (mean[l] + mean[r]) : held[l] ? mean[l] : mean[r];
+  }
+  // Down from the root: a block without cared values takes its parent's (0, no change, under a root without any).
+  for (std::size_t k = 1; k < M; ++k)
+    for (std::size_t c : {2 * k, 2 * k + 1})
+      if (!held[c]) mean[c] = held[k] ? mean[k] : 0.0, held[c] = held[k];
+  for (std::size_t j = 0; j < m; ++j)
+    if (!cares[j]) values[j] = held[M + j] ? mean[M + j] : 0.0;
 }
 
 glm::dvec3 adjust_hsv(glm::dvec3 c, double hue_degrees, double saturation, double value) {

@@ -44,6 +44,14 @@ struct DerivedPair {
 // Never NaN or Inf for finite inputs. Vector operations are not per pair: they return the identity.
 DerivedPair derive_scale_offset(const Operation& op, const PairSource& pair, const DeriveThresholds& eps);
 
+// Where T_c(i,j) = 0 (occluded or back-facing pairs) D_c is a don't-care: D∘T = 0 whatever it is. Chooses those
+// values (cares[j] == 0) so the row costs the gather Haar basis nothing extra: over the row padded with cared zeros
+// to M = haar_size(m), each dyadic block's value is the mean of its children that hold a cared value (pull), and a
+// don't-care takes the value of its smallest enclosing block that holds one (push). A block of don't-cares then
+// equals its sibling's mean, so its own detail coefficients and its parent's are 0; a row without cared values
+// becomes 0. Each value is a convex combination of cared ones (never outside their range); cared values unchanged.
+void fill_dont_cares(std::span<double> values, std::span<const std::uint8_t> cares);
+
 // HSV adjustment of a linear RGB triple: hue rotated by `hue_degrees`, saturation and
 // value multiplied (saturation clamped to 1).
 glm::dvec3 adjust_hsv(glm::dvec3 rgb, double hue_degrees, double saturation, double value);
