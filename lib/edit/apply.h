@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <vector>
 
+#include "edit/derive.h"
 #include "edit/edit_file.h"
 #include "edit/spec.h"
 #include "io/float_image.h"
@@ -20,7 +21,7 @@ struct ApplyInputs {
   const Camera& camera;
   const GatherSet& gather;
   const ViewSet& views;        // surfaces restored
-  std::vector<glm::vec3> b;    // B(g_j): needed by lighting-dependent operations
+  std::vector<glm::vec3> b;    // B(g_j) unedited; a lighting-dependent edit sees it through the earlier gather vectors
   std::string spec_path;
   ImageReader read_image;      // painted masks (image/image_compare.h read_image)
 };
@@ -45,9 +46,5 @@ EditData apply_edit_spec(const EditSpec& spec, const ApplyInputs& inputs, ApplyR
 // B' = s^g∘B + o^g, given its dense transport row (tests and references).
 glm::dvec3 edited_indirect_reference(const EditData& edit, std::size_t view_index, const std::vector<glm::dvec3>& row,
                                      const std::vector<glm::vec3>& b);
-
-// HSV adjustment of a linear RGB triple: hue rotated by `hue_degrees`, saturation and
-// value multiplied (saturation clamped to 1).
-glm::dvec3 adjust_hsv(glm::dvec3 rgb, double hue_degrees, double saturation, double value);
 
 }  // namespace icheat
