@@ -38,9 +38,9 @@ struct Pipeline {
 };
 
 // keep = 0: no culling.
-std::unique_ptr<Pipeline> build(const std::string& file, std::size_t m, int w, int h, std::size_t keep) {
+std::unique_ptr<Pipeline> build(SceneAsset asset, std::size_t m, int w, int h, std::size_t keep) {
   auto p = std::make_unique<Pipeline>();
-  p->asset = SceneAsset::load(file);
+  p->asset = std::move(asset);
   p->frame = std::make_unique<SceneFrame>(p->asset, 0.0);
   p->gather = make_gather_set(*p->frame, m, 7);
   p->views = trace_view_samples(*p->frame, *p->asset.camera("", 0.0), w, h);
@@ -48,6 +48,45 @@ std::unique_ptr<Pipeline> build(const std::string& file, std::size_t m, int w, i
   o.keep = keep;
   p->rows = compute_transport(*p->frame, p->views, p->gather, o);
   return p;
+}
+std::unique_ptr<Pipeline> build(const std::string& file, std::size_t m, int w, int h, std::size_t keep) {
+  return build(SceneAsset::load(file), m, w, h, keep);
+}
+
+// The walls of the Cornell box (floor, ceiling, back, blue and right walls) wound the other way, their normals
+// with them, as an export with flipped faces writes them: every wall's front now faces out of the box.
+const char* const kCornellWalls[] = {"floor", "ceiling", "back_wall", "blue_wall", "right_wall"};
+SceneAsset cornell_with_flipped_walls() {
+  SceneAsset a = SceneAsset::load(scene_file("cornell"));
+  int flipped = 0;
+  for (const Node& n : a.nodes)
+    for (const char* wall : kCornellWalls)
+      if (n.name == wall && n.mesh >= 0) {
+        for (MeshPrimitive& prim : a.meshes[std::size_t(n.mesh)].primitives) {
+          for (std::size_t k = 0; k + 2 < prim.indices.size(); k += 3) std::swap(prim.indices[k + 1], prim.indices[k + 2]);
+          for (glm::vec3& normal : prim.normals) normal = -normal;
+        }
+        ++flipped;
+      }
+  EXPECT_EQ(flipped, 5);
+  return a;
+}
+
+bool is_cornell_wall(const SceneAsset& a, int node) {
+  for (const char* wall : kCornellWalls)
+    if (node >= 0 && a.nodes[std::size_t(node)].name == wall) return true;
+  return false;
+}
+
+// Σ over view samples of relight's unedited indirect and of the path tracer's one-bounce indirect at their pixels.
+std::pair<double, double> indirect_sums(const Pipeline& p, const RelightImage& img, const RenderResult& ref) {
+  double relit = 0, path = 0;
+  for (std::size_t i = 0; i < p.views.samples.size(); ++i) {
+    std::uint32_t pix = p.views.samples[i].pixel;
+    relit += double(img.indirect[i].x) + img.indirect[i].y + img.indirect[i].z;
+    path += double(ref.indirect[pix].x) + ref.indirect[pix].y + ref.indirect[pix].z;
+  }
+  return {relit, path};
 }
 
 double mean3(const std::vector<glm::vec3>& v) {
@@ -269,6 +308,55 @@ TEST_P(RelightAgainstPathTracer, UneditedMatchesOneBounceIndirectAtDefaultCullin
 }
 
 INSTANTIATE_TEST_SUITE_P(BundledScenes, RelightAgainstPathTracer, ::testing::Values("cornell", "room"));
+
+// Reflection is two-sided for gather samples too: with every wall's front facing out of the box, the gather samples
+// on the walls reflect on their backs (the side the light arrives from), so relight's one-bounce indirect matches the
+// path tracer's as it does on the correctly wound box. Reflecting on the fronts left the walls without B(g) and
+// the image about 69% too dark.
+TEST(RelightFlippedWinding, MatchesThePathTracersOneBounceIndirect) {
+  const int w = 40, h = 30;
+  auto p = build(cornell_with_flipped_walls(), 16384, w, h, 1024);
+  // Every wall sample reflects into the box; every other object keeps its front.
+  std::size_t wall_samples = 0;
+  for (std::size_t j = 0; j < p->gather.size(); ++j) {
+    bool wall = is_cornell_wall(p->asset, p->gather.node[j]);
+    wall_samples += wall;
+    ASSERT_EQ(p->gather.side[j], wall ? -1 : 1) << "sample " << j;
+    if (wall) {
+      ASSERT_GT(glm::dot(p->gather.normal[j], glm::vec3(0.0f, 1.0f, 0.0f) - p->gather.position[j]), 0.0f) << j;
+    }
+  }
+  EXPECT_GT(wall_samples, p->gather.size() / 2);
+  RelightOptions o;
+  Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+  RelightImage img = relighter.relight();
+  RenderOptions ro;
+  ro.spp = 512;
+  ro.max_bounces = 1;
+  RenderResult ref = render(*p->frame, *p->asset.camera("", 0.0), w, h, ro);
+  auto [relit, path] = indirect_sums(*p, img, ref);
+  EXPECT_LT(std::abs(relit - path) / path, 0.02) << "relight " << relit << ", path tracer " << path;
+}
+
+// The gather-to-gather transfer reflects on the same sides: with one more bounce (F) the flipped box relights like
+// the correctly wound one. The two are the same surfaces, sampled at other points (the barycentrics follow the
+// winding), so they agree within sampling noise, not bit for bit.
+TEST(RelightFlippedWinding, BouncesRelightLikeTheWoundBox) {
+  auto wound = build(scene_file("cornell"), 4096, 24, 18, 0);
+  auto flipped = build(cornell_with_flipped_walls(), 4096, 24, 18, 0);
+  RelightOptions o;
+  o.bounces = 2;
+  RelightImage a = Relighter(*wound->frame, wound->gather, wound->views, wound->rows, nullptr, o).relight();
+  RelightImage b = Relighter(*flipped->frame, flipped->gather, flipped->views, flipped->rows, nullptr, o).relight();
+  double ga = mean3(a.gather_radiance), gb = mean3(b.gather_radiance);
+  double ia = mean3(a.indirect), ib = mean3(b.indirect);
+  EXPECT_NEAR(gb, ga, 0.02 * ga) << "B(g) after two bounces";
+  EXPECT_NEAR(ib, ia, 0.02 * ia) << "indirect";
+  // And the bounces matter here: without F the indirect is clearly darker.
+  o.bounces = 0;
+  RelightImage c = Relighter(*flipped->frame, flipped->gather, flipped->views, flipped->rows, nullptr, o).relight();
+  EXPECT_LT(mean3(c.indirect), 0.9 * ib);
+}
 
 TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
   auto p = build(scene_file("cornell"), 1024, 16, 12, 0);

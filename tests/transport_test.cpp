@@ -6,7 +6,9 @@
 #include <cmath>
 #include <filesystem>
 
+#include "core/error.h"
 #include "core/rng.h"
+#include "io/container.h"
 #include "render/lighting.h"
 #include "render/render.h"
 #include "sampling/gather.h"
@@ -267,6 +269,7 @@ TEST(GatherClusterTree, SeparatesSurfacesOfDifferentOrientation) {
     s.reflectance.assign(m, AlbedoTable{});
     s.area_at_creation.assign(m, 1.0f / float(m));
     s.triangle_area.assign(m, 1.0f);
+    s.side.assign(m, 1);
     s.cluster_normal_weight = weight;
     order_by_cluster_tree(s);
     int minority = 0;
@@ -282,5 +285,58 @@ TEST(GatherClusterTree, SeparatesSurfacesOfDifferentOrientation) {
   for (std::size_t size : {16, 256, 1024}) {
     EXPECT_LT(mixed_clusters(kDefaultClusterNormalWeight, size), 0.02) << "clusters of " << size;
     EXPECT_GT(mixed_clusters(0.0, size), 0.2) << "clusters of " << size;  // 0.5 is a random mix
+  }
+}
+
+// Correctly wound scenes reflect on their fronts everywhere: walls lit on both sides (room's back wall and ceiling
+// get the sun outside and the fill light inside) and objects no light reaches directly (cornell's ceiling above its
+// lamp) keep their winding.
+TEST(GatherSides, BundledScenesKeepEveryFront) {
+  for (const char* name : {"cornell", "room", "stairs"}) {
+    SceneAsset asset = SceneAsset::load(scene_file(name));
+    SceneFrame frame(asset, 0.0);
+    GatherSet g = make_gather_set(frame, 4096, 7);
+    std::size_t back = 0;
+    for (auto side : g.side) back += side != 1;
+    EXPECT_EQ(back, 0u) << name;
+  }
+}
+
+// The reflecting side is part of the gather file; files from before it was recorded read as fronts, and a value
+// other than ±1 is refused naming the file.
+TEST(GatherSides, AreStoredAndChecked) {
+  SceneAsset asset = SceneAsset::load(scene_file("cornell"));
+  SceneFrame frame(asset, 0.0);
+  GatherSet g = make_gather_set(frame, 64, 7);
+  for (std::size_t j = 0; j < g.size(); j += 3) g.side[j] = -1;
+  ContainerWriter w("gather", nlohmann::json::object());
+  add_gather_sections(w, g);
+  Container file = Container::from_bytes(w.serialize(), "mem.gather", "gather");
+  GatherSet back = read_gather_set(file);
+  EXPECT_EQ(back.side, g.side);
+  // The same file without its 'side' section, or with a value that is not a side.
+  auto rewritten = [&](const std::vector<std::int8_t>* side) {
+    ContainerWriter copy("gather", file.header());
+    for (const SectionInfo& info : file.sections())
+      if (info.name != "side") copy.add_bytes(info.name, info.dtype, info.shape, file.bytes(info));
+    if (side) copy.add("side", *side);
+    return Container::from_bytes(copy.serialize(), "old.gather", "gather");
+  };
+  GatherSet old = read_gather_set(rewritten(nullptr));
+  EXPECT_EQ(old.side, std::vector<std::int8_t>(g.size(), 1));
+  std::vector<std::int8_t> bad = g.side;
+  bad[5] = 0;
+  try {
+    read_gather_set(rewritten(&bad));
+    ADD_FAILURE() << "side 0 was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.describe(), "old.gather: gather sample 5 has side 0 (1 = front, -1 = back)");
+  }
+  // Re-evaluated at a frame, a sample's normal points out of its side.
+  GatherSet evaluated = back;
+  evaluate_gather_set(evaluated, frame);
+  for (std::size_t j = 0; j < g.size(); ++j) {
+    SurfacePoint sp = frame.surface(g.triangle[j], g.bary[j].x, g.bary[j].y);
+    EXPECT_GT(float(g.side[j]) * glm::dot(evaluated.normal[j], sp.geometric_normal), 0.0f) << j;
   }
 }

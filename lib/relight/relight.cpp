@@ -443,7 +443,7 @@ TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& 
           if (!(r2 > 0.0f)) continue;
           glm::vec3 wi = d / std::sqrt(r2);
           float cos_j = glm::dot(g.normal[j], wi), cos_l = -glm::dot(g.normal[l], wi);
-          if (cos_j <= 0.0f || cos_l <= 0.0f) continue;  // B(g) leaves and arrives at front faces
+          if (cos_j <= 0.0f || cos_l <= 0.0f) continue;  // B(g) leaves and arrives on reflecting sides
           glm::vec3 albedo = g.reflectance[j].at(cos_j);
           if (albedo == glm::vec3(0.0f)) continue;
           value[a] = glm::dvec3(albedo) * (kInvPi * double(cos_j) * double(cos_l) * double(g.area[l]) /

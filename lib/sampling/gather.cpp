@@ -19,6 +19,16 @@
 namespace icheat {
 namespace {
 
+// Shadow rays to area lights per side when choosing sides; the decision needs only the
+// order of magnitude of each object's light.
+constexpr int kSideEmitterSamples = 4;
+// Rays per side to the surfaces a sample sees, for objects no light reaches directly.
+constexpr int kSideRays = 8;
+// An object is taken to be wound the other way when its fronts receive less than this
+// share of what its backs receive. Correctly wound walls lit on both sides (a room's wall
+// with the sun outside and a lamp inside) stay far above it.
+constexpr double kFlippedObjectFraction = 0.01;
+
 double triangle_area(const SceneFrame& f, std::uint32_t t) {
   glm::dvec3 a = f.positions[f.triangles[t].x], b = f.positions[f.triangles[t].y], c = f.positions[f.triangles[t].z];
   return 0.5 * glm::length(glm::cross(b - a, c - a));
@@ -37,19 +47,90 @@ void resize(GatherSet& s, std::size_t m) {
   s.reflectance.resize(m);
   s.area_at_creation.resize(m);
   s.triangle_area.resize(m);
+  s.side.resize(m, 1);
 }
 
-// Fills the frame-dependent fields of sample j; `area` is set by the caller.
+// Fills the frame-dependent fields of sample j; `area` is set by the caller. The sample is
+// shaded on its reflecting side (GatherSet::side), as a view sample is on the side its ray
+// arrives from: the normals point out of that side.
 ShadingPoint evaluate_sample(GatherSet& s, std::size_t j, const SceneFrame& f) {
   SurfacePoint sp = f.surface(s.triangle[j], s.bary[j].x, s.bary[j].y);
-  // Gather samples are one-sided by winding: B(g) leaves the front face.
-  ShadingPoint p = make_shading_point(f, sp, sp.geometric_normal);
+  ShadingPoint p = make_shading_point(f, sp, float(s.side[j]) * sp.geometric_normal);
   s.position[j] = sp.position;
   s.normal[j] = p.n;
   s.emission[j] = f.asset().material(sp.material).emission;
   s.node[j] = sp.node;
   s.material[j] = sp.material;
   return p;
+}
+
+// The light each side of sample j's surface receives, summed over channels: the evidence for its reflecting side.
+// Direct irradiance from the scene's lights and emitters, or with `bounced`, the light arriving from the directly
+// lit surfaces it sees (radiance along kSideRays cosine-distributed rays per side), for objects that no light
+// reaches directly.
+std::pair<double, double> side_light(const SceneFrame& f, const GatherSet& s, std::size_t j, bool bounced) {
+  SurfacePoint sp = f.surface(s.triangle[j], s.bary[j].x, s.bary[j].y);
+  DirectOptions o;
+  o.emitter_samples = kSideEmitterSamples;
+  Bsdf lambert;
+  lambert.diffuse_color = glm::vec3(1.0f);
+  lambert.specular_weight = 0.0f;
+  double e[2];
+  for (int k = 0; k < 2; ++k) {
+    glm::vec3 ng = (k == 0 ? 1.0f : -1.0f) * sp.geometric_normal;
+    Rng rng(s.seed ^ 0x7369646573696465ull, 2 * j + std::size_t(k));  // "sideside": its own stream family
+    glm::vec3 light(0.0f);
+    if (!bounced) {
+      light = direct_lighting_with(f, sp.position, ng, rng, o, [&](glm::vec3 wi) {
+        return glm::vec3(std::max(0.0f, glm::dot(ng, wi)));
+      });
+    } else {
+      for (int r = 0; r < kSideRays; ++r) {
+        BsdfSample b = sample_bsdf(lambert, ng, ng, rng.next_float(), rng.next_float(), rng.next_float());
+        if (b.pdf <= 0.0f) continue;
+        Ray ray{sp.position + ng * (1e-5f * f.scene_scale), b.wi};
+        auto hit = f.intersect(ray, 0.0f, INFINITY);
+        if (!hit) continue;
+        ShadingPoint seen = make_shading_point(f, f.surface(hit->triangle, hit->b1, hit->b2), -b.wi);
+        light += direct_lighting(f, seen, rng, o);
+      }
+    }
+    e[k] = double(light.x) + double(light.y) + double(light.z);
+  }
+  return {e[0], e[1]};
+}
+
+// Sets every sample's reflecting side (GatherSet::side): an object whose front faces receive under
+// kFlippedObjectFraction of the direct light its back faces receive is taken to be wound the other way, and all
+// its samples reflect on their back. Objects no light reaches directly on either side (a ceiling above its lamp)
+// are judged the same way by the light arriving from the lit surfaces they see; objects dark at both orders keep
+// their winding. Decided per object (glTF node), since winding is flipped per exported object, and because
+// per-sample evidence would misjudge the shadowed parts: a thin wall lit by the sun outside and in shadow inside
+// would turn its shadowed samples outward, away from every receiver in the room. Sums run in sample order, so
+// the decision is the same for any thread count.
+void choose_sides(GatherSet& s, const SceneFrame& f) {
+  std::size_t m = s.size(), nodes = f.asset().nodes.size() + 1;
+  std::vector<std::pair<double, double>> e(m);
+  std::vector<int> flip(nodes, 0);  // per node + 1: 1 flip, 0 keep, -1 undecided
+  for (bool bounced : {false, true}) {
+    parallel_chunks(m, 256, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t j = begin; j < end; ++j)
+        if (!bounced || flip[std::size_t(s.node[j] + 1)] < 0) e[j] = side_light(f, s, j, bounced);
+    });
+    std::vector<double> front(nodes, 0.0), back(nodes, 0.0);
+    for (std::size_t j = 0; j < m; ++j) {
+      std::size_t node = std::size_t(s.node[j] + 1);
+      if (bounced && flip[node] >= 0) continue;
+      front[node] += e[j].first;
+      back[node] += e[j].second;
+    }
+    for (std::size_t node = 0; node < nodes; ++node) {
+      if (bounced && flip[node] >= 0) continue;
+      bool dark = !(front[node] > 0.0) && !(back[node] > 0.0);
+      flip[node] = dark ? (bounced ? 0 : -1) : back[node] > 0.0 && front[node] <= kFlippedObjectFraction * back[node];
+    }
+  }
+  for (std::size_t j = 0; j < m; ++j) s.side[j] = flip[std::size_t(s.node[j] + 1)] > 0 ? -1 : 1;
 }
 
 }  // namespace
@@ -100,6 +181,10 @@ GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t 
       s.albedo[k] = s.reflectance[k].hemispherical();
     }
   });
+  // The sides change normals, and the cluster tree splits over normals: sides first.
+  choose_sides(s, frame);
+  for (std::size_t k = 0; k < m; ++k)
+    if (s.side[k] < 0) evaluate_sample(s, k, frame);
   order_by_cluster_tree(s);
   return s;
 }
@@ -175,6 +260,7 @@ void order_by_cluster_tree(GatherSet& s) {
   permute(s.reflectance);
   permute(s.area_at_creation);
   permute(s.triangle_area);
+  permute(s.side);
 }
 
 void add_gather_sections(ContainerWriter& w, const GatherSet& s) {
@@ -198,6 +284,7 @@ void add_gather_sections(ContainerWriter& w, const GatherSet& s) {
   w.add("emission", flat3(s.emission), {m, 3});
   w.add("node", s.node);
   w.add("material", s.material);
+  w.add("side", s.side);
   w.header()["count"] = m;
   w.header()["total_area"] = s.total_area;
   w.header()["r_min"] = s.r_min;
@@ -252,6 +339,17 @@ GatherSet read_gather_set(const Container& f) {
   s.time = f.header_field("time").get<double>();
   s.seed = std::stoull(f.header_field("seed").get<std::string>());
   s.cluster_normal_weight = f.header_field("cluster_normal_weight").get<double>();
+  // Sets written before sides were recorded reflect on the front by winding, as they were made.
+  if (f.find("side")) {
+    need("side", 0);
+    auto side = f.view<std::int8_t>("side", 1);
+    for (std::size_t j = 0; j < m; ++j) {
+      if (side[j] != 1 && side[j] != -1)
+        throw InputError(f.path(), "gather sample " + std::to_string(j) + " has side " + std::to_string(int(side[j])) +
+                                       " (1 = front, -1 = back)");
+      s.side[j] = side[j];
+    }
+  }
   for (std::size_t j = 0; j < m; ++j)
     if (!(std::isfinite(s.area[j]) && s.area[j] >= 0))
       throw InputError(f.path(), "gather sample " + std::to_string(j) + " has an invalid area");

@@ -17,14 +17,33 @@ namespace icheat {
 class Container;
 class ContainerWriter;
 
+// Two-sided reflection, one definition everywhere: a surface point reflects the light that
+// arrives on one side back into that same side (the surface is opaque), and ShadingPoint
+// turns its normals toward the side being shaded. A view sample and every path-tracer
+// vertex are shaded on the side their ray arrives from. A gather sample stands for one side
+// of its surface, its reflecting side: B(g) is the light arriving on that side, reflected
+// (gather_direct_radiance), and T and the gather-to-gather transfer carry it only to
+// receivers on that side (cosθ_j > 0 against the sample's normal, which points out of that
+// side); light a gather sample receives from other samples arrives on that side too. One
+// B per sample carries one side; the other side is dark.
+//
+// The reflecting side is the side light arrives from: the front by winding, unless the
+// sample's object gets (nearly) no direct light on its front faces and some on its backs —
+// an object exported with its winding flipped. It is chosen once, when the set is made,
+// from the scene's own lights at that frame, and stored per sample, so every frame of the
+// shot and every tool (transport, edits, relight, light overrides) uses the same side. A
+// surface lit on both sides keeps its front; an object whose winding is mixed (some
+// triangles flipped) keeps its winding.
+
 struct GatherSet {
   // Parametric location (stable across frames).
   std::vector<std::uint32_t> triangle;  // global triangle index of the SceneAsset
   std::vector<glm::vec2> bary;          // (b1, b2)
   std::vector<float> area_at_creation;  // ΔA_j when the set was made
   std::vector<float> triangle_area;     // its triangle's area then (ΔA follows it per frame)
+  std::vector<std::int8_t> side;        // the reflecting side: 1 = front by winding, -1 = back
   // Evaluated at `time`.
-  std::vector<glm::vec3> position, normal;  // normal: front face by winding, shading-smooth
+  std::vector<glm::vec3> position, normal;  // normal: out of the reflecting side, shading-smooth
   std::vector<float> area;                  // ΔA_j, m²
   std::vector<AlbedoTable> reflectance;     // directional albedo a(μ) of the full BRDF (texture applied)
   std::vector<glm::vec3> albedo, emission;  // hemispherical albedo of a(μ), emitted radiance
@@ -47,7 +66,8 @@ struct GatherSet {
 // the plane with its neighbour smears the neighbour's transport over it.
 inline constexpr double kDefaultClusterNormalWeight = 0.25;
 
-// Samples m points over `frame` (stratified by area), orders them by the cluster tree.
+// Samples m points over `frame` (stratified by area), chooses their reflecting sides,
+// orders them by the cluster tree.
 GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t seed,
                           double cluster_normal_weight = kDefaultClusterNormalWeight);
 

@@ -108,7 +108,7 @@ inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min
     dx *= inv_r, dy *= inv_r, dz *= inv_r;
     float cos_i = L.nx[a] * dx + L.ny[a] * dy + L.nz[a] * dz;
     float cos_g = L.gx[a] * dx + L.gy[a] * dy + L.gz[a] * dz;
-    float cos_j = -(q.nx * dx + q.ny * dy + q.nz * dz);  // B(g) leaves the gather sample's front
+    float cos_j = -(q.nx * dx + q.ny * dy + q.nz * dz);  // B(g) leaves the gather sample's reflecting side
     float geometric = cos_i * cos_j * q.area / std::max(r2, r_min2);  // 1/r² bounded at r_min
     float fr = L.kd[0][a], fg = L.kd[1][a], fb = L.kd[2][a];
     if constexpr (kSpecular) {
@@ -188,7 +188,7 @@ namespace {
 // skipped before any ray; the rest of one gather sample's column is traced as one
 // coherent 16-ray packet (shared end point), DESIGN §9. The visibility segment is
 // SceneFrame::visibility_segment's: each end offset along its normal to the side the
-// segment leaves from, which for a contributing pair is the front of both.
+// segment leaves from, which for a contributing pair is the side each end is shaded on.
 // sink(lane, j, t) receives every pair of lanes [0, count) in increasing j, t = 0 for
 // those that do not contribute or are occluded: the caller's dense rows need no clearing
 // (zeroing 16 rows of 3·m doubles per tile was 8% of the run).
