@@ -338,6 +338,28 @@ TEST(RelightFlippedWinding, MatchesThePathTracersOneBounceIndirect) {
   EXPECT_LT(std::abs(relit - path) / path, 0.02) << "relight " << relit << ", path tracer " << path;
 }
 
+// m = 1000 is padded to a basis of 1024, and the cluster tree splits where the padded basis does (see
+// GatherClusterTree.EveryHaarSupportOfThePaddedBasisIsOneCluster): relight matches the path tracer as at powers of
+// two, and culling to 128 coefficients of 1024 stays close to keeping all.
+TEST(Relight, NonPowerOfTwoGatherCountMatchesThePathTracer) {
+  const int w = 40, h = 30;
+  auto all = build(scene_file("cornell"), 1000, w, h, 0);
+  auto culled = build(scene_file("cornell"), 1000, w, h, 128);
+  ASSERT_EQ(all->rows.haar_size, 1024u);
+  RelightOptions o;
+  RelightImage a = Relighter(*all->frame, all->gather, all->views, all->rows, nullptr, o).relight();
+  RelightImage c = Relighter(*culled->frame, culled->gather, culled->views, culled->rows, nullptr, o).relight();
+  RenderOptions ro;
+  ro.spp = 512;
+  ro.max_bounces = 1;
+  RenderResult ref = render(*all->frame, *all->asset.camera("", 0.0), w, h, ro);
+  auto [relit, path] = indirect_sums(*all, a, ref);
+  EXPECT_LT(std::abs(relit - path) / path, 0.02) << "relight " << relit << ", path tracer " << path;
+  double kept = indirect_sums(*culled, c, ref).first;
+  // -2.9% here; about -4% with a count-median tree, whose clusters the Haar supports straddled.
+  EXPECT_LT(std::abs(kept - relit) / relit, 0.035) << "K = 128: " << kept << ", all coefficients " << relit;
+}
+
 // The gather-to-gather transfer reflects on the same sides: with one more bounce (F) the flipped box relights like
 // the correctly wound one. The two are the same surfaces, sampled at other points (the barycentrics follow the
 // winding), so they agree within sampling noise, not bit for bit.

@@ -288,6 +288,37 @@ TEST(GatherClusterTree, SeparatesSurfacesOfDifferentOrientation) {
   }
 }
 
+// A non-power-of-two m: the basis pads the index to M = haar_size(m) and splits it at M/2, M/4, ...; the tree
+// splits at the same points, so every Haar support holds the samples of one cluster. A cluster is one side of an
+// axis-aligned cut of its parent in (position, normal): for each support whose halves both hold samples, some
+// coordinate separates the halves. The count-median split (500 | 500 at the root for m = 1000) fails this from the
+// first level. m = 1024 (balanced median splits), 1000, and 513 (the root splits 512 | 1).
+TEST(GatherClusterTree, EveryHaarSupportOfThePaddedBasisIsOneCluster) {
+  SceneAsset asset = SceneAsset::load(scene_file("cornell"));
+  SceneFrame frame(asset, 0.0);
+  for (std::size_t m : {1000u, 1024u, 513u}) {
+    GatherSet g = make_gather_set(frame, m, 7);
+    const std::size_t M = haar_size(m);
+    auto coordinate = [&](std::size_t j, int c) { return c < 3 ? g.position[j][c] : g.normal[j][c - 3]; };
+    std::size_t splits = 0;
+    for (std::size_t size = M; size >= 2; size /= 2)
+      for (std::size_t lo = 0; lo + size / 2 < m; lo += size) {
+        std::size_t mid = lo + size / 2, hi = std::min(lo + size, m);
+        bool separated = false;
+        for (int c = 0; c < 6 && !separated; ++c) {
+          float left = -INFINITY, right = INFINITY;
+          for (std::size_t j = lo; j < mid; ++j) left = std::max(left, coordinate(j, c));
+          for (std::size_t j = mid; j < hi; ++j) right = std::min(right, coordinate(j, c));
+          separated = left <= right;
+        }
+        ASSERT_TRUE(separated) << "m = " << m << ": the halves of support [" << lo << ", " << lo + size
+                               << ") are not two clusters";
+        ++splits;
+      }
+    EXPECT_EQ(splits, m - 1) << "a binary tree over m leaves";
+  }
+}
+
 // Correctly wound scenes reflect on their fronts everywhere: walls lit on both sides (room's back wall and ceiling
 // get the sun outside and the fill light inside) and objects no light reaches directly (cornell's ceiling above its
 // lamp) keep their winding.

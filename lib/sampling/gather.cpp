@@ -2,6 +2,7 @@
 #include "sampling/gather.h"
 
 #include <algorithm>
+#include <bit>
 #include <cstring>
 #include <type_traits>
 #include <cmath>
@@ -214,35 +215,45 @@ void order_by_cluster_tree(GatherSet& s) {
   auto key = [&](std::uint32_t j, int axis) {
     return axis < 3 ? s.position[j][axis] : normal_weight * s.normal[j][axis - 3];
   };
-  struct Range { std::size_t lo, hi; };
-  std::vector<Range> stack = {{0, m}};
+  // Every node is one support of the padded Haar basis over the index (M = haar_size(m), the power of two at or
+  // above m; sampling sits below the wavelet module, so M is computed here the same way): the range
+  // [lo, lo + size) for a power-of-two size, cut at m. A node splits where the basis does, at lo + size/2: the left
+  // child gets exactly size/2 samples, those lowest along the split axis, and the right child the rest. A node whose
+  // samples all lie in the left half is its own left child, unsplit. So every Haar support holds exactly the samples
+  // of one cluster; for m a power of two these are the balanced median splits.
+  struct Range { std::size_t lo, size; };
+  std::vector<Range> stack = {{0, m <= 1 ? std::size_t{1} : std::bit_ceil(m)}};
   while (!stack.empty()) {
     Range r = stack.back();
     stack.pop_back();
-    if (r.hi - r.lo <= 1) continue;
-    float lo[6], hi[6];
-    for (int a = 0; a < 6; ++a) lo[a] = INFINITY, hi[a] = -INFINITY;
-    for (std::size_t k = r.lo; k < r.hi; ++k)
+    std::size_t hi = std::min(r.lo + r.size, m), half = r.size / 2, mid = r.lo + half;
+    if (hi - r.lo <= 1) continue;
+    if (mid >= hi) {
+      stack.push_back({r.lo, half});
+      continue;
+    }
+    float lo[6], hi_key[6];
+    for (int a = 0; a < 6; ++a) lo[a] = INFINITY, hi_key[a] = -INFINITY;
+    for (std::size_t k = r.lo; k < hi; ++k)
       for (int a = 0; a < 6; ++a) {
         float v = key(order[k], a);
         lo[a] = std::min(lo[a], v);
-        hi[a] = std::max(hi[a], v);
+        hi_key[a] = std::max(hi_key[a], v);
       }
     int axis = 0, spatial = 0;
     for (int a = 1; a < 6; ++a)
-      if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
+      if (hi_key[a] - lo[a] > hi_key[axis] - lo[axis]) axis = a;
     for (int a = 1; a < 3; ++a)
-      if (hi[a] - lo[a] > hi[spatial] - lo[spatial]) spatial = a;
-    std::size_t mid = r.lo + (r.hi - r.lo) / 2;
+      if (hi_key[a] - lo[a] > hi_key[spatial] - lo[spatial]) spatial = a;
     std::nth_element(order.begin() + std::ptrdiff_t(r.lo), order.begin() + std::ptrdiff_t(mid),
-                     order.begin() + std::ptrdiff_t(r.hi), [&](std::uint32_t a, std::uint32_t b) {
+                     order.begin() + std::ptrdiff_t(hi), [&](std::uint32_t a, std::uint32_t b) {
                        float pa = key(a, axis), pb = key(b, axis);
                        if (pa != pb) return pa < pb;
                        float qa = key(a, spatial), qb = key(b, spatial);
                        return qa < qb || (qa == qb && a < b);
                      });
-    stack.push_back({r.lo, mid});
-    stack.push_back({mid, r.hi});
+    stack.push_back({r.lo, half});
+    stack.push_back({mid, half});
   }
   auto permute = [&](auto& v) {
     auto copy = v;

@@ -1,7 +1,7 @@
 // The gather set (DESIGN §3, §5): m points stratified uniformly by area over every
-// surface, numbered in the leaf order of a binary cluster tree (balanced median split on
-// the longest axis of a position + orientation box), so the tree's Haar basis is a 1D
-// Haar over the index.
+// surface, numbered in the leaf order of a binary cluster tree (split on the longest axis
+// of a position + orientation box, where the padded Haar basis splits the index), so the
+// tree's Haar basis is the 1D Haar over the index.
 // Made once per shot; re-evaluated at any frame from the parametric locations.
 #pragma once
 
@@ -75,8 +75,11 @@ GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t 
 // same scene (column j stays the same surface point).
 void evaluate_gather_set(GatherSet& set, const SceneFrame& frame);
 
-// Reorders samples in place into cluster-tree leaf order (balanced median splits over
-// position and set.cluster_normal_weight-scaled normal; ties by the longest spatial axis).
+// Reorders samples in place into cluster-tree leaf order: splits over position and
+// set.cluster_normal_weight-scaled normal (ties by the longest spatial axis) at the split
+// points of the Haar basis padded to M = haar_size(m), so every Haar support covers exactly
+// the samples of one cluster (the left child of a node of support size S takes S/2 samples;
+// for m a power of two, balanced median splits).
 void order_by_cluster_tree(GatherSet& set);
 
 // Container I/O: kind "gather".
