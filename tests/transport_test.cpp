@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <numbers>
 
 #include "core/error.h"
 #include "core/rng.h"
@@ -370,4 +371,47 @@ TEST(GatherSides, AreStoredAndChecked) {
     SurfacePoint sp = frame.surface(g.triangle[j], g.bary[j].x, g.bary[j].y);
     EXPECT_GT(float(g.side[j]) * glm::dot(evaluated.normal[j], sp.geometric_normal), 0.0f) << j;
   }
+}
+
+// The gather-to-gather transfer is T's kernel with gather receivers: every entry against the formula
+//   F_c(j,l) = a_j,c(cosθ_j)/π · cosθ_j · cosθ_l · V(j,l) · ΔA_l / max(r², r_min²)
+// evaluated independently in double, with V from SceneFrame::visible, for 16 receivers of the cornell set
+// (a tile that is not the first, and the last, partial one).
+TEST(Transport, GatherTransferRowsEqualTheFormula) {
+  SceneAsset asset = SceneAsset::load(scene_file("cornell"));
+  SceneFrame frame(asset, 0.0);
+  GatherSet g = make_gather_set(frame, 1000, 7);
+  const std::size_t m = g.size();
+  std::vector<double> rows(16 * 3 * m, -1.0);
+  std::size_t pairs = 0, visible = 0, disagree = 0;
+  for (auto [first, count] : {std::pair<std::size_t, int>{320, 16}, {992, 8}}) {
+    gather_transfer_rows(frame, g, first, count, rows.data());
+    for (int a = 0; a < count; ++a) {
+      std::size_t j = first + std::size_t(a);
+      for (std::size_t l = 0; l < m; ++l) {
+        glm::dvec3 d = glm::dvec3(g.position[l]) - glm::dvec3(g.position[j]);
+        double r2 = glm::dot(d, d), r = std::sqrt(r2);
+        glm::dvec3 expected(0.0);
+        if (r2 > 0) {
+          double cos_j = glm::dot(glm::dvec3(g.normal[j]), d) / r, cos_l = -glm::dot(glm::dvec3(g.normal[l]), d) / r;
+          if (cos_j > 0 && cos_l > 0 && frame.visible(g.position[j], g.normal[j], g.position[l], g.normal[l])) {
+            expected = glm::dvec3(g.reflectance[j].at(float(cos_j))) / std::numbers::pi * cos_j * cos_l *
+                       double(g.area[l]) / std::max(r2, g.r_min * g.r_min);
+            ++visible;
+          }
+        }
+        ++pairs;
+        for (int c = 0; c < 3; ++c) {
+          double got = rows[(3 * std::size_t(a) + std::size_t(c)) * m + l];
+          ASSERT_GE(got, 0.0) << "entry not written: receiver " << j << ", source " << l;
+          // Packet and single-ray tracing may decide a grazing ray differently; those count, nothing else.
+          if (std::abs(got - expected[c]) > 1e-5 * expected[c] + 1e-12) ++disagree;
+        }
+      }
+    }
+  }
+  EXPECT_GT(visible, pairs / 4);
+  EXPECT_LE(disagree, pairs / 1000) << "of " << pairs << " pairs";
+  EXPECT_THROW(gather_transfer_rows(frame, g, 0, 17, rows.data()), std::invalid_argument);
+  EXPECT_THROW(gather_transfer_rows(frame, g, 992, 9, rows.data()), std::invalid_argument);
 }

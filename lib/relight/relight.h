@@ -105,10 +105,8 @@ struct EditUpdate {
 };
 EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std::size_t keep);
 
-// The gather-to-gather transfer F for multi-bounce: the transport formula of DESIGN §3 with gather sample j as the
-// receiver, f_r cosθ_j taken as the energy-equivalent diffuse lobe a_j(cosθ_j)/π·cosθ_j of GatherSet::reflectance
-// (the same lobe gather_direct_radiance uses, so F·B is what B(g) would be for light arriving from the other gather
-// samples):
+// The gather-to-gather transfer F for multi-bounce (transport's gather_transfer_rows: T with gather sample j as the
+// receiver, f_r cosθ_j taken as the diffuse lobe a_j(cosθ_j)/π·cosθ_j that gather_direct_radiance uses):
 //   F_c(j,l) = a_j,c(cosθ_j)/π · cosθ_j · cosθ_l · V(j,l) · ΔA_l / max(r², r_min²)
 // Rows in the Haar basis, culled to `keep` (0 = every nonzero).
 TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& gather, std::size_t keep);

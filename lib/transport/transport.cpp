@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <mutex>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "core/vector_clones.h"
@@ -74,6 +75,18 @@ struct ReceiverLanes {
       alpha2[a] = b.alpha * b.alpha;
       g1_o[a] = smith_g1(n_dot_o[a], b.alpha);
     }
+  }
+
+  // Gather sample j as a receiver, on its reflecting side: a white Lambertian f_r = 1/π (the caller scales each pair
+  // by the sample's own lobe). GatherSet keeps one normal, the shading normal, so it also stands for the geometric.
+  void set_gather(int a, const GatherSet& g, std::size_t j) {
+    glm::vec3 p = g.position[j], n = g.normal[j];
+    px[a] = p.x, py[a] = p.y, pz[a] = p.z;
+    nx[a] = gx[a] = wx[a] = n.x;
+    ny[a] = gy[a] = wy[a] = n.y;
+    nz[a] = gz[a] = wz[a] = n.z;
+    n_dot_o[a] = 1.0f;
+    for (int c = 0; c < 3; ++c) kd[c][a] = kInvPi;
   }
 };
 
@@ -193,10 +206,8 @@ namespace {
 // those that do not contribute or are occluded: the caller's dense rows need no clearing
 // (zeroing 16 rows of 3·m doubles per tile was 8% of the run).
 template <class Sink>
-void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
-                   RowCounters& counters, const Sink& sink) {
-  ReceiverLanes lanes;
-  for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
+void evaluate_lanes(const SceneFrame& frame, const ReceiverLanes& lanes, int count, const GatherSet& g,
+                    RowCounters& counters, const Sink& sink) {
   const float eps = 1e-5f * frame.scene_scale;
   const float r_min2 = float(g.r_min * g.r_min);
   ShadowPacket16 packet;
@@ -244,6 +255,15 @@ void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int 
   }
 }
 
+// The same for view samples: their receivers are shaded on the side they are seen from.
+template <class Sink>
+void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
+                   RowCounters& counters, const Sink& sink) {
+  ReceiverLanes lanes;
+  for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
+  evaluate_lanes(frame, lanes, count, g, counters, sink);
+}
+
 // Groups rows [begin, end) into tiles of up to 4×4 neighbouring pixels, in tile order.
 std::vector<std::vector<std::size_t>> make_tiles(const ViewSet& views, std::size_t begin, std::size_t end) {
   int tiles_x = (views.width + 3) / 4;
@@ -270,6 +290,30 @@ std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewS
   evaluate_tile(frame, one, 1, g, counters,
                 [&](int, std::size_t j, float r, float gr, float b) { row[j] = glm::dvec3(r, gr, b); });
   return row;
+}
+
+void gather_transfer_rows(const SceneFrame& frame, const GatherSet& g, std::size_t first, int count, double* rows) {
+  std::size_t m = g.size();
+  if (count < 0 || count > kLanes || first > m || std::size_t(count) > m - first)
+    throw std::invalid_argument("gather_transfer_rows: receivers outside the gather set or more than 16");
+  ReceiverLanes lanes;
+  for (int a = 0; a < count; ++a)
+    if (g.albedo[first + std::size_t(a)] != glm::vec3(0.0f)) lanes.set_gather(a, g, first + std::size_t(a));
+  RowCounters counters;
+  evaluate_lanes(frame, lanes, count, g, counters, [&](int a, std::size_t l, float t, float, float) {
+    double* row = rows + std::size_t(a) * 3 * m;
+    glm::dvec3 f(0.0);
+    if (t != 0.0f) {
+      // T's receiver lobe was 1/π; the sample's is a_j(cosθ_j)/π.
+      std::size_t j = first + std::size_t(a);
+      glm::vec3 d = g.position[l] - g.position[j];
+      float cos_j = glm::dot(g.normal[j], d) / glm::length(d);
+      f = glm::dvec3(g.reflectance[j].at(cos_j)) * double(t);
+    }
+    row[l] = f.x;
+    row[m + l] = f.y;
+    row[2 * m + l] = f.z;
+  });
 }
 
 TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,

@@ -58,6 +58,15 @@ struct ShadingPoint;
 bool unoccluded_pair_transport(const ShadingPoint& p, const GatherSet& g, std::size_t j, glm::dvec3& t, float& r,
                                glm::vec3& wi);
 
+// The gather-to-gather transfer F for multiple bounces: T with gather sample j as the receiver, on its reflecting
+// side, f_r·cosθ_j taken as the energy-equivalent diffuse lobe a_j(cosθ_j)/π·cosθ_j of GatherSet::reflectance (the
+// lobe gather_direct_radiance uses, so F·B is what B(g) would be for light arriving from the other gather samples):
+//   F_c(j,l) = a_j,c(cosθ_j)/π · cosθ_j · cosθ_l · V(j,l) · ΔA_l / max(r², r_min²)
+// evaluated by T's own kernel (geometric term, facing rules, visibility). Dense rows of the receivers
+// [first, first + count), count ≤ 16 (neighbours in the cluster order keep the 16 rays to one source coherent):
+// receiver a's channel c at rows[(3a + c)·m + l]. Every entry is written.
+void gather_transfer_rows(const SceneFrame& frame, const GatherSet& gather, std::size_t first, int count, double* rows);
+
 // Computes rows [row_begin, row_end) of the view set (clamped to its size).
 TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
                                 const TransportOptions& options);
