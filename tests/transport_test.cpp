@@ -324,7 +324,7 @@ TEST(GatherClusterTree, EveryHaarSupportOfThePaddedBasisIsOneCluster) {
 // get the sun outside and the fill light inside) and objects no light reaches directly (cornell's ceiling above its
 // lamp) keep their winding.
 TEST(GatherSides, BundledScenesKeepEveryFront) {
-  for (const char* name : {"cornell", "room", "stairs"}) {
+  for (const char* name : {"cornell", "room", "stairs", "anim"}) {
     SceneAsset asset = SceneAsset::load(scene_file(name));
     SceneFrame frame(asset, 0.0);
     GatherSet g = make_gather_set(frame, 4096, 7);

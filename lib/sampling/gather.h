@@ -29,7 +29,9 @@ class ContainerWriter;
 //
 // The reflecting side is the side light arrives from: the front by winding, unless the
 // sample's object gets (nearly) no direct light on its front faces and some on its backs —
-// an object exported with its winding flipped. It is chosen once, when the set is made,
+// an object exported with its winding flipped (an object no light reaches directly is
+// judged by the light it receives from the lit surfaces it sees, on each side). It is
+// chosen once, when the set is made,
 // from the scene's own lights at that frame, and stored per sample, so every frame of the
 // shot and every tool (transport, edits, relight, light overrides) uses the same side. A
 // surface lit on both sides keeps its front; an object whose winding is mixed (some
