@@ -33,14 +33,19 @@ struct Shot {
 
 // Loads `file`, lets `adjust` change the asset before the frame is built (e.g. scale the scene), and makes m gather
 // samples (seed `gather_seed`) and the w×h view samples of the scene's default camera.
-inline void load_shot(Shot& s, const std::string& file, std::size_t m, int w, int h, std::uint64_t gather_seed = 7,
-                      const std::function<void(SceneAsset&)>& adjust = {}) {
-  s.asset = SceneAsset::load(file);
-  if (adjust) adjust(s.asset);
+// make_shot does the same for an asset already loaded.
+inline void make_shot(Shot& s, SceneAsset asset, std::size_t m, int w, int h, std::uint64_t gather_seed = 7) {
+  s.asset = std::move(asset);
   s.frame = std::make_unique<SceneFrame>(s.asset, 0.0);
   s.camera = *s.asset.camera("", 0.0);
   s.gather = make_gather_set(*s.frame, m, gather_seed);
   s.views = trace_view_samples(*s.frame, s.camera, w, h);
+}
+inline void load_shot(Shot& s, const std::string& file, std::size_t m, int w, int h, std::uint64_t gather_seed = 7,
+                      const std::function<void(SceneAsset&)>& adjust = {}) {
+  SceneAsset asset = SceneAsset::load(file);
+  if (adjust) adjust(asset);
+  make_shot(s, std::move(asset), m, w, h, gather_seed);
 }
 
 }  // namespace icheat::test

@@ -5,8 +5,11 @@
 
 #include <cmath>
 #include <filesystem>
+#include <numbers>
 
+#include "core/error.h"
 #include "core/rng.h"
+#include "io/container.h"
 #include "shading/lighting.h"
 #include "render/render.h"
 #include "sampling/gather.h"
@@ -256,6 +259,7 @@ TEST(GatherClusterTree, SeparatesSurfacesOfDifferentOrientation) {
     s.reflectance.assign(m, AlbedoTable{});
     s.area_at_creation.assign(m, 1.0f / float(m));
     s.triangle_area.assign(m, 1.0f);
+    s.side.assign(m, 1);
     s.cluster_normal_weight = weight;
     order_by_cluster_tree(s);
     int minority = 0;
@@ -272,4 +276,131 @@ TEST(GatherClusterTree, SeparatesSurfacesOfDifferentOrientation) {
     EXPECT_LT(mixed_clusters(kDefaultClusterNormalWeight, size), 0.02) << "clusters of " << size;
     EXPECT_GT(mixed_clusters(0.0, size), 0.2) << "clusters of " << size;  // 0.5 is a random mix
   }
+}
+
+// A non-power-of-two m: the basis pads the index to M = haar_size(m) and splits it at M/2, M/4, ...; the tree
+// splits at the same points, so every Haar support holds the samples of one cluster. A cluster is one side of an
+// axis-aligned cut of its parent in (position, normal): for each support whose halves both hold samples, some
+// coordinate separates the halves. The count-median split (500 | 500 at the root for m = 1000) fails this from the
+// first level. m = 1024 (balanced median splits), 1000, and 513 (the root splits 512 | 1).
+TEST(GatherClusterTree, EveryHaarSupportOfThePaddedBasisIsOneCluster) {
+  SceneAsset asset = SceneAsset::load(scene_file("cornell"));
+  SceneFrame frame(asset, 0.0);
+  for (std::size_t m : {1000u, 1024u, 513u}) {
+    GatherSet g = make_gather_set(frame, m, 7);
+    const std::size_t M = haar_size(m);
+    auto coordinate = [&](std::size_t j, int c) { return c < 3 ? g.position[j][c] : g.normal[j][c - 3]; };
+    std::size_t splits = 0;
+    for (std::size_t size = M; size >= 2; size /= 2)
+      for (std::size_t lo = 0; lo + size / 2 < m; lo += size) {
+        std::size_t mid = lo + size / 2, hi = std::min(lo + size, m);
+        bool separated = false;
+        for (int c = 0; c < 6 && !separated; ++c) {
+          float left = -INFINITY, right = INFINITY;
+          for (std::size_t j = lo; j < mid; ++j) left = std::max(left, coordinate(j, c));
+          for (std::size_t j = mid; j < hi; ++j) right = std::min(right, coordinate(j, c));
+          separated = left <= right;
+        }
+        ASSERT_TRUE(separated) << "m = " << m << ": the halves of support [" << lo << ", " << lo + size
+                               << ") are not two clusters";
+        ++splits;
+      }
+    EXPECT_EQ(splits, m - 1) << "a binary tree over m leaves";
+  }
+}
+
+// Correctly wound scenes reflect on their fronts everywhere: walls lit on both sides (room's back wall and ceiling
+// get the sun outside and the fill light inside) and objects no light reaches directly (cornell's ceiling above its
+// lamp) keep their winding.
+TEST(GatherSides, BundledScenesKeepEveryFront) {
+  for (const char* name : {"cornell", "room", "stairs", "anim"}) {
+    SceneAsset asset = SceneAsset::load(scene_file(name));
+    SceneFrame frame(asset, 0.0);
+    GatherSet g = make_gather_set(frame, 4096, 7);
+    std::size_t back = 0;
+    for (auto side : g.side) back += side != 1;
+    EXPECT_EQ(back, 0u) << name;
+  }
+}
+
+// The reflecting side is part of the gather file; files from before it was recorded read as fronts, and a value
+// other than ±1 is refused naming the file.
+TEST(GatherSides, AreStoredAndChecked) {
+  SceneAsset asset = SceneAsset::load(scene_file("cornell"));
+  SceneFrame frame(asset, 0.0);
+  GatherSet g = make_gather_set(frame, 64, 7);
+  for (std::size_t j = 0; j < g.size(); j += 3) g.side[j] = -1;
+  ContainerWriter w("gather", nlohmann::json::object());
+  add_gather_sections(w, g);
+  Container file = Container::from_bytes(w.serialize(), "mem.gather", "gather");
+  GatherSet back = read_gather_set(file);
+  EXPECT_EQ(back.side, g.side);
+  // The same file without its 'side' section, or with a value that is not a side.
+  auto rewritten = [&](const std::vector<std::int8_t>* side) {
+    ContainerWriter copy("gather", file.header());
+    for (const SectionInfo& info : file.sections())
+      if (info.name != "side") copy.add_bytes(info.name, info.dtype, info.shape, file.bytes(info));
+    if (side) copy.add("side", *side);
+    return Container::from_bytes(copy.serialize(), "old.gather", "gather");
+  };
+  GatherSet old = read_gather_set(rewritten(nullptr));
+  EXPECT_EQ(old.side, std::vector<std::int8_t>(g.size(), 1));
+  std::vector<std::int8_t> bad = g.side;
+  bad[5] = 0;
+  try {
+    read_gather_set(rewritten(&bad));
+    ADD_FAILURE() << "side 0 was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.describe(), "old.gather: gather sample 5 has side 0 (1 = front, -1 = back)");
+  }
+  // Re-evaluated at a frame, a sample's normal points out of its side.
+  GatherSet evaluated = back;
+  evaluate_gather_set(evaluated, frame);
+  for (std::size_t j = 0; j < g.size(); ++j) {
+    SurfacePoint sp = frame.surface(g.triangle[j], g.bary[j].x, g.bary[j].y);
+    EXPECT_GT(float(g.side[j]) * glm::dot(evaluated.normal[j], sp.geometric_normal), 0.0f) << j;
+  }
+}
+
+// The gather-to-gather transfer is T's kernel with gather receivers: every entry against the formula
+//   F_c(j,l) = a_j,c(cosθ_j)/π · cosθ_j · cosθ_l · V(j,l) · ΔA_l / max(r², r_min²)
+// evaluated independently in double, with V from SceneFrame::visible, for 16 receivers of the cornell set
+// (a tile that is not the first, and the last, partial one).
+TEST(Transport, GatherTransferRowsEqualTheFormula) {
+  SceneAsset asset = SceneAsset::load(scene_file("cornell"));
+  SceneFrame frame(asset, 0.0);
+  GatherSet g = make_gather_set(frame, 1000, 7);
+  const std::size_t m = g.size();
+  std::vector<double> rows(16 * 3 * m, -1.0);
+  std::size_t pairs = 0, visible = 0, disagree = 0;
+  for (auto [first, count] : {std::pair<std::size_t, int>{320, 16}, {992, 8}}) {
+    gather_transfer_rows(frame, g, first, count, rows.data());
+    for (int a = 0; a < count; ++a) {
+      std::size_t j = first + std::size_t(a);
+      for (std::size_t l = 0; l < m; ++l) {
+        glm::dvec3 d = glm::dvec3(g.position[l]) - glm::dvec3(g.position[j]);
+        double r2 = glm::dot(d, d), r = std::sqrt(r2);
+        glm::dvec3 expected(0.0);
+        if (r2 > 0) {
+          double cos_j = glm::dot(glm::dvec3(g.normal[j]), d) / r, cos_l = -glm::dot(glm::dvec3(g.normal[l]), d) / r;
+          if (cos_j > 0 && cos_l > 0 && frame.visible(g.position[j], g.normal[j], g.position[l], g.normal[l])) {
+            expected = glm::dvec3(g.reflectance[j].at(float(cos_j))) / std::numbers::pi * cos_j * cos_l *
+                       double(g.area[l]) / std::max(r2, g.r_min * g.r_min);
+            ++visible;
+          }
+        }
+        ++pairs;
+        for (int c = 0; c < 3; ++c) {
+          double got = rows[(3 * std::size_t(a) + std::size_t(c)) * m + l];
+          ASSERT_GE(got, 0.0) << "entry not written: receiver " << j << ", source " << l;
+          // Packet and single-ray tracing may decide a grazing ray differently; those count, nothing else.
+          if (std::abs(got - expected[c]) > 1e-5 * expected[c] + 1e-12) ++disagree;
+        }
+      }
+    }
+  }
+  EXPECT_GT(visible, pairs / 4);
+  EXPECT_LE(disagree, pairs / 1000) << "of " << pairs << " pairs";
+  EXPECT_THROW(gather_transfer_rows(frame, g, 0, 17, rows.data()), std::invalid_argument);
+  EXPECT_THROW(gather_transfer_rows(frame, g, 992, 9, rows.data()), std::invalid_argument);
 }

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <mutex>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "core/math.h"
@@ -76,6 +77,18 @@ struct ReceiverLanes {
       g1_o[a] = smith_g1(n_dot_o[a], b.alpha);
     }
   }
+
+  // Gather sample j as a receiver, on its reflecting side: a white Lambertian f_r = 1/π (the caller scales each pair
+  // by the sample's own lobe). GatherSet keeps one normal, the shading normal, so it also stands for the geometric.
+  void set_gather(int a, const GatherSet& g, std::size_t j) {
+    glm::vec3 p = g.position[j], n = g.normal[j];
+    px[a] = p.x, py[a] = p.y, pz[a] = p.z;
+    nx[a] = gx[a] = wx[a] = n.x;
+    ny[a] = gy[a] = wy[a] = n.y;
+    nz[a] = gz[a] = wz[a] = n.z;
+    n_dot_o[a] = 1.0f;
+    for (int c = 0; c < 3; ++c) kd[c][a] = kInvPi;
+  }
 };
 
 // Gather sample j as the kernel reads it.
@@ -109,7 +122,7 @@ inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min
     dx *= inv_r, dy *= inv_r, dz *= inv_r;
     float cos_i = L.nx[a] * dx + L.ny[a] * dy + L.nz[a] * dz;
     float cos_g = L.gx[a] * dx + L.gy[a] * dy + L.gz[a] * dz;
-    float cos_j = -(q.nx * dx + q.ny * dy + q.nz * dz);  // B(g) leaves the gather sample's front
+    float cos_j = -(q.nx * dx + q.ny * dy + q.nz * dz);  // B(g) leaves the gather sample's reflecting side
     float geometric = cos_i * cos_j * q.area / std::max(r2, r_min2);  // 1/r² bounded at r_min
     float fr = L.kd[0][a], fg = L.kd[1][a], fb = L.kd[2][a];
     if constexpr (kSpecular) {
@@ -189,15 +202,13 @@ namespace {
 // skipped before any ray; the rest of one gather sample's column is traced as one
 // coherent 16-ray packet (shared end point), DESIGN §9. The visibility segment is
 // SceneFrame::visibility_segment's: each end offset along its normal to the side the
-// segment leaves from, which for a contributing pair is the front of both.
+// segment leaves from, which for a contributing pair is the side each end is shaded on.
 // sink(lane, j, t) receives every pair of lanes [0, count) in increasing j, t = 0 for
 // those that do not contribute or are occluded: the caller's dense rows need no clearing
 // (zeroing 16 rows of 3·m doubles per tile was 8% of the run).
 template <class Sink>
-void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
-                   RowCounters& counters, const Sink& sink) {
-  ReceiverLanes lanes;
-  for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
+void evaluate_lanes(const SceneFrame& frame, const ReceiverLanes& lanes, int count, const GatherSet& g,
+                    RowCounters& counters, const Sink& sink) {
   const float eps = 1e-5f * frame.scene_scale;
   const float r_min2 = float(g.r_min * g.r_min);
   ShadowPacket16 packet;
@@ -243,6 +254,15 @@ void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int 
         sink(a, j, 0.0f, 0.0f, 0.0f);
     }
   }
+}
+
+// The same for view samples: their receivers are shaded on the side they are seen from.
+template <class Sink>
+void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
+                   RowCounters& counters, const Sink& sink) {
+  ReceiverLanes lanes;
+  for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
+  evaluate_lanes(frame, lanes, count, g, counters, sink);
 }
 
 // Groups rows [begin, end) into tiles of up to 4×4 neighbouring pixels, in tile order.
@@ -295,6 +315,30 @@ TransportRows assemble_culled_rows(std::vector<CulledRow>& culled, std::size_t g
   out.value.reserve(3 * total);
   for (auto& c : culled) append_culled_row(out, c);
   return out;
+}
+
+void gather_transfer_rows(const SceneFrame& frame, const GatherSet& g, std::size_t first, int count, double* rows) {
+  std::size_t m = g.size();
+  if (count < 0 || count > kLanes || first > m || std::size_t(count) > m - first)
+    throw std::invalid_argument("gather_transfer_rows: receivers outside the gather set or more than 16");
+  ReceiverLanes lanes;
+  for (int a = 0; a < count; ++a)
+    if (g.albedo[first + std::size_t(a)] != glm::vec3(0.0f)) lanes.set_gather(a, g, first + std::size_t(a));
+  RowCounters counters;
+  evaluate_lanes(frame, lanes, count, g, counters, [&](int a, std::size_t l, float t, float, float) {
+    double* row = rows + std::size_t(a) * 3 * m;
+    glm::dvec3 f(0.0);
+    if (t != 0.0f) {
+      // T's receiver lobe was 1/π; the sample's is a_j(cosθ_j)/π.
+      std::size_t j = first + std::size_t(a);
+      glm::vec3 d = g.position[l] - g.position[j];
+      float cos_j = glm::dot(g.normal[j], d) / glm::length(d);
+      f = glm::dvec3(g.reflectance[j].at(cos_j)) * double(t);
+    }
+    row[l] = f.x;
+    row[m + l] = f.y;
+    row[2 * m + l] = f.z;
+  });
 }
 
 TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
