@@ -2,9 +2,12 @@
 """Writes the bundled glTF 2.0 scenes (scenes/) and analytic test scenes (tests/scenes/).
 
 Standard library only, deterministic: running it again rewrites the same bytes.
-Units are metres, y is up, glTF cameras/lights look down their local -z. Numbers are
-radiometric (DESIGN.md section 3): point/spot intensity in W/sr, directional intensity
-in W/m^2, emissiveFactor x KHR_materials_emissive_strength = emitted radiance.
+Units are metres, y is up, glTF cameras/lights look down their local -z. Scenes are
+designed in radiometric numbers (DESIGN.md section 3): point/spot intensity in W/sr,
+directional in W/m^2, emissiveFactor x KHR_materials_emissive_strength = emitted radiance.
+The files hold light intensities as the glTF specification defines them, candela and
+lux: the radiometric value x 683 lm/W (what the tools read by default, --light-units
+spec); expected.json keeps the radiometric values.
 
     python3 scenes/generate.py            # (re)write every scene, then verify them
     python3 scenes/generate.py --verify   # only verify the files already on disk
@@ -398,6 +401,7 @@ def torus(major, minor, segments, sides):
 
 FLOAT, UINT = 5126, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+LUMENS_PER_WATT = 683.0  # glTF's photometric light units from radiometric ones (as Blender converts)
 
 
 def r6(x):
@@ -438,6 +442,7 @@ class Gltf:
         self.bin = bytearray()
         self.nodes, self.meshes, self.materials, self.accessors, self.views = [], [], [], [], []
         self.cameras, self.lights, self.animations = [], [], []
+        self.light_radiometric = []  # W/sr or W/m^2 of each light, as designed
         self.material_index = {}
         self.mesh_parts = []      # per mesh: list of (Mesh, material index)
         self.parent = {}
@@ -545,7 +550,8 @@ class Gltf:
 
     def light_node(self, name, kind, intensity, position=None, direction=None, color=(1.0, 1.0, 1.0),
                    inner=None, outer=None, up=(0.0, 1.0, 0.0)):
-        light = {"name": name, "type": kind, "color": vec(color), "intensity": r6(intensity)}
+        light = {"name": name, "type": kind, "color": vec(color), "intensity": r6(intensity * LUMENS_PER_WATT)}
+        self.light_radiometric.append(intensity)
         if kind == "spot":
             light["spot"] = {"innerConeAngle": r6(inner), "outerConeAngle": r6(outer)}
         self.lights.append(light)
@@ -675,8 +681,9 @@ def describe_lights_and_cameras(g, doc):
         pos = vec(mat_point(m, (0.0, 0.0, 0.0)))
         fwd = vec(normalize(mat_vector(m, (0.0, 0.0, -1.0))))
         if "KHR_lights_punctual" in n.get("extensions", {}):
-            light = g.lights[n["extensions"]["KHR_lights_punctual"]["light"]]
-            entry = {"node": n["name"], "type": light["type"], "intensity": light["intensity"],
+            index = n["extensions"]["KHR_lights_punctual"]["light"]
+            light = g.lights[index]
+            entry = {"node": n["name"], "type": light["type"], "intensity": r6(g.light_radiometric[index]),
                      "color": light["color"]}
             if light["type"] != "directional":
                 entry["position"] = pos

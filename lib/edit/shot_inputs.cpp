@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "core/hash.h"
 #include "io/container.h"
+#include "scene/shot_options.h"
 #include "wavelet/haar.h"
 
 namespace icheat {
@@ -25,7 +26,8 @@ Camera recorded_camera(const Container& transport) {
 }  // namespace
 
 ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
-                            const std::string& transport_path, const std::string& edit_path) {
+                            const std::string& transport_path, LightUnits light_units,
+                            const std::string& edit_path) {
   ShotInputs in;
   in.scene_path = scene_path;
   in.gather_path = gather_path;
@@ -42,7 +44,7 @@ ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& ga
     if (edit_file->kind() != "edit" && edit_file->kind() != "cedit")
       throw InputError(edit_path, "is of kind '" + edit_file->kind() + "', expected kind 'edit' or 'cedit'");
   }
-  in.asset = SceneAsset::load(scene_path);
+  in.asset = SceneAsset::load(scene_path, light_units);
   in.scene_hash = hex64(in.asset.content_hash);
   in.gather_hash = content_hash_hex(gather_file);
   in.transport_hash = content_hash_hex(transport_file);
@@ -50,6 +52,8 @@ ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& ga
   check_made_from_scene(gather_file, in.asset.content_hash, scene_path, true);
   check_made_from_scene(transport_file, in.asset.content_hash, scene_path, false);
   check_made_from(transport_file, "gather", gather_file, "was made with another gather set", true);
+  check_light_units(gather_file, light_units);
+  check_light_units(transport_file, light_units);
 
   in.gather = read_gather_set(gather_file);
   in.transport = read_transport_file(transport_file);

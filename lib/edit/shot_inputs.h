@@ -32,8 +32,10 @@ struct ShotInputs {
 // cross-check), then loads the scene and checks that the gather set was made from this
 // scene, the transport from this gather set (and scene) and holds every row, and the edit
 // (if `edit_path` is not empty; .edit or .cedit) for this transport, gather set and view
-// set. Every mismatch is an InputError naming the file and the fact.
+// set, and that gather set and transport were made with `light_units`. Every mismatch is an
+// InputError naming the file and the fact.
 ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
-                            const std::string& transport_path, const std::string& edit_path = "");
+                            const std::string& transport_path, LightUnits light_units,
+                            const std::string& edit_path = "");
 
 }  // namespace icheat

@@ -322,11 +322,11 @@ class Loader {
       else if (g.type == "directional") l.type = LightType::Directional;
       else fail(where + ": unknown type '" + g.type + "'");
       if (g.color.size() == 3) l.color = {g.color[0], g.color[1], g.color[2]};
-      l.intensity = float(g.intensity);
+      l.intensity = float(radiometric_intensity(g.intensity, l.type, out_.light_units));
       l.range = float(g.range);
       l.inner_cone = float(g.spot.innerConeAngle);
       l.outer_cone = float(g.spot.outerConeAngle);
-      if (!finite(l.color) || !std::isfinite(l.intensity) || l.intensity < 0)
+      if (!finite(l.color) || !std::isfinite(g.intensity) || !std::isfinite(l.intensity) || l.intensity < 0)
         fail(where + ": intensity and colour must be finite and non-negative");
       if (l.type == LightType::Spot && !(l.inner_cone >= 0 && l.inner_cone < l.outer_cone && l.outer_cone <= 1.5708f))
         fail(where + ": needs 0 <= innerConeAngle < outerConeAngle <= π/2");
@@ -470,7 +470,7 @@ class Loader {
 
 }  // namespace
 
-SceneAsset SceneAsset::load(const std::string& path) {
+SceneAsset SceneAsset::load(const std::string& path, LightUnits light_units) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (auto& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
   {
@@ -503,6 +503,7 @@ SceneAsset SceneAsset::load(const std::string& path) {
   }
   SceneAsset asset;
   asset.path = path;
+  asset.light_units = light_units;
   asset.content_hash = hash_file(path);
   Loader(model, path, asset).run();
   if (asset.stats.degenerate_triangles)

@@ -29,6 +29,26 @@ Ray Camera::generate_ray(float px, float py, int width, int height) const {
   return r;
 }
 
+const char* light_units_name(LightUnits units) {
+  switch (units) {
+    case LightUnits::Spec: return "spec";
+    case LightUnits::Compat: return "compat";
+    case LightUnits::Raw: return "raw";
+  }
+  return "spec";
+}
+
+double radiometric_intensity(double intensity, LightType type, LightUnits units) {
+  // The inverse of what Blender's exporter writes for a light of W watts (point, spot) or
+  // S W/m² (sun): Spec W/(4π)·683 and S·683, Compat W/(4π) and S, Raw W and S.
+  switch (units) {
+    case LightUnits::Spec: return intensity / kLumensPerWatt;
+    case LightUnits::Compat: return intensity;
+    case LightUnits::Raw: return type == LightType::Directional ? intensity : intensity / (4.0 * kPiD);
+  }
+  return intensity;
+}
+
 Camera look_at_camera(glm::vec3 eye, glm::vec3 target, glm::vec3 up, float yfov) {
   glm::vec3 back = eye - target;
   if (!(glm::length(back) > 0.0f)) throw UsageError("camera eye and target coincide");
@@ -225,6 +245,7 @@ SceneFrame::SceneFrame(const SceneAsset& asset, double time)
     if (node.light < 0 || !node.in_scene) continue;
     PunctualLight l = asset.lights[node.light];
     if (l.name.empty()) l.name = node.name;
+    l.node_name = node.name;
     l.position = glm::vec3(world[n][3]);
     glm::vec3 d = -glm::vec3(world[n][2]);
     l.direction = glm::length(d) > 0 ? glm::normalize(d) : glm::vec3(0, 0, -1);

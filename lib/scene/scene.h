@@ -35,8 +35,23 @@ Camera look_at_camera(glm::vec3 eye, glm::vec3 target, glm::vec3 up, float yfov_
 
 enum class LightType { Point, Spot, Directional };
 
+// How a file's KHR_lights_punctual `intensity` is read: Blender's three lighting modes.
+//   Spec:   the glTF specification's photometric units, candela (point, spot) and lux
+//           (directional), converted with 683 lm/W as Blender's importer does;
+//   Compat: radiometric already, W/sr and W/m² (Blender's "Unitless");
+//   Raw:    Blender's own light values, watts of a point/spot light's total power
+//           (spread over 4π sr) and W/m² for a sun.
+enum class LightUnits { Spec, Compat, Raw };
+inline constexpr double kLumensPerWatt = 683.0;
+// "spec", "compat", "raw": the names of the command line and of file headers.
+const char* light_units_name(LightUnits units);
+// The renderer's radiometric intensity (W/sr for point and spot, W/m² for directional) of
+// a glTF `intensity` given in `units`.
+double radiometric_intensity(double intensity, LightType type, LightUnits units);
+
 struct PunctualLight {
   std::string name;
+  std::string node_name;      // the node carrying it (what Blender's outliner shows); per frame
   LightType type = LightType::Point;
   glm::vec3 color{1.0f};
   float intensity = 1.0f;     // W/sr for point and spot, W/m² for directional
@@ -108,11 +123,12 @@ struct LoadStats {
 
 class SceneAsset {
  public:
-  // Loads .gltf (with .bin or data URIs) or .glb; InputError naming the file and the
-  // accessor, node or material on any malformed content.
-  static SceneAsset load(const std::string& path);
+  // Loads .gltf (with .bin or data URIs) or .glb, light intensities read in `light_units`;
+  // InputError naming the file and the accessor, node or material on any malformed content.
+  static SceneAsset load(const std::string& path, LightUnits light_units = LightUnits::Spec);
 
   std::string path;
+  LightUnits light_units = LightUnits::Spec;  // how the file's intensities were read
   std::uint64_t content_hash = 0;  // of the glTF/glb file itself
   std::vector<Node> nodes;
   std::vector<int> roots;

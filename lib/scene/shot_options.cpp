@@ -2,10 +2,12 @@
 #include "scene/shot_options.h"
 
 #include <cmath>
+#include <map>
 #include <regex>
 
 #include "core/error.h"
 #include "core/math.h"
+#include "io/container.h"
 
 namespace icheat {
 
@@ -35,6 +37,32 @@ void add_shot_options(CLI::App& app, ShotOptions& o, const std::string& default_
       ->capture_default_str();
   app.add_option("--frame", o.frame, "frame number; scene time is frame / fps")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--fps", o.fps, "frames per second of the shot")->check(CLI::PositiveNumber)->capture_default_str();
+}
+
+void add_light_units_option(CLI::App& app, LightUnits& units) {
+  static const std::map<std::string, LightUnits> names = {
+      {"spec", LightUnits::Spec}, {"compat", LightUnits::Compat}, {"raw", LightUnits::Raw}};
+  app.add_option("--light-units", units,
+                 "how the scene's KHR_lights_punctual intensities are read (Blender's lighting modes): spec = "
+                 "candela and lux (the glTF specification, 683 lm/W), compat = W/sr and W/m² (Unitless), raw = "
+                 "watts of a point/spot light and W/m² of a sun (Raw)")
+      ->transform(CLI::CheckedTransformer(names, CLI::ignore_case))
+      ->default_str("spec");
+}
+
+LightUnits recorded_light_units(const Container& recorder) {
+  auto it = recorder.header().find("light_units");
+  if (it == recorder.header().end()) return LightUnits::Compat;
+  for (LightUnits u : {LightUnits::Spec, LightUnits::Compat, LightUnits::Raw})
+    if (it->is_string() && it->get<std::string>() == light_units_name(u)) return u;
+  throw InputError(recorder.path(), "header field 'light_units' is not spec, compat or raw");
+}
+
+void check_light_units(const Container& recorder, LightUnits units) {
+  LightUnits recorded = recorded_light_units(recorder);
+  if (recorded != units)
+    throw InputError(recorder.path(), std::string("was made with --light-units ") + light_units_name(recorded) +
+                                          ", this run reads the scene with --light-units " + light_units_name(units));
 }
 
 void validate_shot_options(const ShotOptions& o) {

@@ -9,6 +9,10 @@
 #include "scene/scene.h"
 
 namespace icheat {
+class Container;
+}
+
+namespace icheat {
 
 struct ShotOptions {
   std::string camera;            // name or index of a scene camera
@@ -25,6 +29,14 @@ struct ShotOptions {
 };
 
 void add_shot_options(CLI::App& app, ShotOptions& options, const std::string& default_resolution = "320x240");
+// --light-units spec|compat|raw, for every tool that reads a scene (spec the default).
+void add_light_units_option(CLI::App& app, LightUnits& units);
+// The light units a gather set or transport header records ("light_units"; a file without
+// the field was made when intensities were read as radiometric, i.e. compat).
+LightUnits recorded_light_units(const Container& recorder);
+// InputError (exit 3) naming `recorder` and both modes when it was made with other light
+// units than `units`: its direct light and the one this run computes would disagree.
+void check_light_units(const Container& recorder, LightUnits units);
 // Validates the resolution format; throws UsageError with the offending text.
 void validate_shot_options(const ShotOptions& options);
 

@@ -6,6 +6,7 @@
 #include "edit/apply.h"
 #include "edit/shot_inputs.h"
 #include "image/image_compare.h"
+#include "scene/shot_options.h"
 
 using namespace icheat;
 
@@ -16,16 +17,18 @@ int main(int argc, char** argv) {
   std::vector<std::string> inputs;
   std::string output;
   int light_samples = 16;
+  LightUnits light_units = LightUnits::Spec;
   auto& app = tool.app();
   tool.add_inputs(inputs, "SCENE SHOT.gather FRAME.transport SPEC.json");
   tool.add_output(output, "output raw edit file (.edit)");
   app.add_option("--light-samples", light_samples, "shadow rays per gather sample for B(g) (lighting-dependent edits)")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
+  add_light_units_option(app, light_units);
   return tool.run(argc, argv, [&] {
     if (inputs.size() != 4) throw UsageError("expected 4 inputs: SCENE SHOT.gather FRAME.transport SPEC.json");
     EditSpec spec = parse_edit_spec(inputs[3]);
-    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2]);
+    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units);
     ApplyInputs in{shot.asset, *shot.frame, shot.camera, shot.gather, shot.transport.views,
                    gather_direct_radiance(*shot.frame, shot.gather, light_samples, tool.seed()), inputs[3],
                    read_image};

@@ -30,7 +30,8 @@ nlohmann::json provenance(const Tool& tool, const SceneAsset& asset) {
   return {{"tool", tool.name()},
           {"version", toolchain_version()},
           {"scene", asset.path},
-          {"scene_hash", hex64(asset.content_hash)}};
+          {"scene_hash", hex64(asset.content_hash)},
+          {"light_units", light_units_name(asset.light_units)}};
 }
 
 }  // namespace
@@ -45,6 +46,7 @@ int main(int argc, char** argv) {
   std::size_t gather_count = 16384;
   double cluster_normal_weight = kDefaultClusterNormalWeight;
   ShotOptions shot;
+  LightUnits light_units = LightUnits::Spec;
   TransportOptions options;
   auto& app = tool.app();
   tool.add_inputs(inputs, "SCENE (--make-gather); SCENE SHOT.gather (rows); SHARD.transport... (--merge)");
@@ -65,6 +67,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1.0));
   app.add_option("--rows", rows_text, "compute only view-sample rows FIRST:END (a shard for --merge)");
   add_shot_options(app, shot);
+  add_light_units_option(app, light_units);
   return tool.run(argc, argv, [&] {
     if (int(make_gather) + int(merge) > 1) throw UsageError("--make-gather and --merge exclude each other");
     auto start = std::chrono::steady_clock::now();
@@ -79,7 +82,7 @@ int main(int argc, char** argv) {
     }
     if (make_gather) {
       if (inputs.size() != 1) throw UsageError("--make-gather takes one input, the scene");
-      SceneAsset asset = SceneAsset::load(inputs[0]);
+      SceneAsset asset = SceneAsset::load(inputs[0], light_units);
       SceneFrame frame(asset, 0.0);
       GatherSet set = make_gather_set(frame, gather_count, tool.seed(), cluster_normal_weight);
       nlohmann::json header = provenance(tool, asset);
@@ -96,9 +99,10 @@ int main(int argc, char** argv) {
     if (inputs.size() != 2) throw UsageError("rows need two inputs: SCENE SHOT.gather");
     validate_shot_options(shot);
     if (!rows_text.empty()) std::tie(options.row_begin, options.row_end) = parse_rows(rows_text);
-    SceneAsset asset = SceneAsset::load(inputs[0]);
+    SceneAsset asset = SceneAsset::load(inputs[0], light_units);
     Container gather_file = Container::open(inputs[1], "gather");
     check_made_from_scene(gather_file, asset.content_hash, inputs[0], true);
+    check_light_units(gather_file, light_units);
     GatherSet gather = read_gather_set(gather_file);
     SceneFrame frame(asset, shot.time());
     evaluate_gather_set(gather, frame);

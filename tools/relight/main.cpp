@@ -12,6 +12,7 @@
 #include "edit/shot_inputs.h"
 #include "io/container.h"
 #include "relight/relight.h"
+#include "scene/shot_options.h"
 
 using namespace icheat;
 
@@ -48,6 +49,7 @@ int main(int argc, char** argv) {
   std::string output, png, edit_path, sweep_light, sweep_out;
   float exposure = 0.0f;
   RelightOptions options;
+  LightUnits light_units = LightUnits::Spec;
   int sweep = 0;
   SweepMode sweep_mode = SweepMode::Rotate;
   std::map<std::string, SweepMode> modes = {{"rotate", SweepMode::Rotate}, {"scale", SweepMode::Scale}};
@@ -61,8 +63,10 @@ int main(int argc, char** argv) {
   app.add_option("--png", png, "also write a tone-mapped sRGB PNG of the beauty layer");
   app.add_option("--exposure", exposure, "PNG exposure in stops")->capture_default_str();
   app.add_option("--light", light_texts,
-                 "override a punctual light (world space): NAME:intensity=X, NAME:color=R,G,B, NAME:position=X,Y,Z, "
+                 "override a punctual light (world space; intensity in W/sr, or W/m² for a directional light, whatever "
+                 "--light-units): NAME:intensity=X, NAME:color=R,G,B, NAME:position=X,Y,Z, "
                  "NAME:direction=X,Y,Z; repeatable, later ones win");
+  add_light_units_option(app, light_units);
   app.add_option("--bounces", options.bounces,
                  "gather-to-gather bounces on top of the transport's one indirect bounce (0: B(g) is direct light; "
                  "N matches render-final --max-bounces N+1)")
@@ -103,7 +107,7 @@ int main(int argc, char** argv) {
     for (const auto& text : light_texts) overrides.push_back(parse_light_override(text));
 
     auto start = Clock::now();
-    ShotInputs in = load_shot_inputs(inputs[0], inputs[1], inputs[2], edit_path);
+    ShotInputs in = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, edit_path);
     SceneFrame& frame = *in.frame;
     apply_light_overrides(frame.lights, overrides, in.scene_path);
     std::size_t swept = 0;
@@ -127,6 +131,7 @@ int main(int argc, char** argv) {
                                {"icheat:command_line", tool.command_line()},
                                {"icheat:scene", in.scene_path},
                                {"icheat:scene_hash", in.scene_hash},
+                               {"icheat:light_units", light_units_name(light_units)},
                                {"icheat:" + content_hash_key("gather"), in.gather_hash},
                                {"icheat:" + content_hash_key("transport"), in.transport_hash},
                                {"icheat:frame", in.frame_number},

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   Tool tool("render-final", "Render a frame of a glTF scene to a linear EXR (and optionally a PNG preview).");
   std::string scene_path, output, png;
   ShotOptions shot;
+  LightUnits light_units = LightUnits::Spec;
   RenderOptions options;
   float exposure = 0.0f;
   std::map<std::string, Integrator> integrators = {{"path", Integrator::Path}, {"direct", Integrator::Direct}};
@@ -36,11 +37,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(-1, 1000))
       ->capture_default_str();
   add_shot_options(app, shot);
+  add_light_units_option(app, light_units);
   return tool.run(argc, argv, [&] {
     validate_shot_options(shot);
     options.seed = tool.seed();
     auto start = std::chrono::steady_clock::now();
-    SceneAsset asset = SceneAsset::load(scene_path);
+    SceneAsset asset = SceneAsset::load(scene_path, light_units);
     SceneFrame frame(asset, shot.time());
     Camera camera = resolve_camera(asset, frame, shot);
     RenderResult result = render(frame, camera, shot.width(), shot.height(), options);
@@ -52,6 +54,7 @@ int main(int argc, char** argv) {
                                {"icheat:command_line", tool.command_line()},
                                {"icheat:scene", scene_path},
                                {"icheat:scene_hash", hex64(asset.content_hash)},
+                               {"icheat:light_units", light_units_name(light_units)},
                                {"icheat:camera", camera.name},
                                {"icheat:frame", shot.frame},
                                {"icheat:spp", options.spp},
