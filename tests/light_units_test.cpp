@@ -1,5 +1,6 @@
-// glTF light units (DESIGN §3): the three lighting modes of Blender's exporter read back to
-// one radiometric light, and a shot refuses a tool given another mode than its files record.
+// Lights as Blender exports them: the three lighting modes of its exporter read back to one
+// radiometric light (DESIGN §3), a shot refuses a tool given another mode than its files
+// record, and a light is named by its own name or by its node's (the outliner's object).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +8,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "core/error.h"
 #include "core/math.h"
+#include "relight/light_overrides.h"
 #include "render/render.h"
 #include "scene/scene.h"
 #include "tool_runner.h"
@@ -151,3 +154,67 @@ TEST(LightUnits, ShotFilesRefuseAnotherMode) {
   EXPECT_EQ(bad.exit_code, 2) << bad.err;
 }
 
+TEST(LightNames, ALightIsFoundByItsNameOrItsNodesName) {
+  std::vector<PunctualLight> lights(3);
+  lights[0].name = "Light", lights[0].node_name = "Lamp";
+  lights[1].name = "Light.001", lights[1].node_name = "Desk";
+  lights[2].name = "Desk", lights[2].node_name = "Shelf";
+  EXPECT_EQ(find_light(lights, "Light", "s.gltf"), 0u);
+  EXPECT_EQ(find_light(lights, "Lamp", "s.gltf"), 0u);
+  EXPECT_EQ(find_light(lights, "Light.001", "s.gltf"), 1u);
+  EXPECT_EQ(find_light(lights, "Shelf", "s.gltf"), 2u);
+  // "Desk" is light 1's node and light 2's own name: ambiguous, a usage error listing both.
+  try {
+    find_light(lights, "Desk", "s.gltf");
+    ADD_FAILURE() << "an ambiguous name was accepted";
+  } catch (const UsageError& e) {
+    std::string what = e.what();
+    EXPECT_NE(what.find("Light.001 (node 'Desk')"), std::string::npos) << what;
+    EXPECT_NE(what.find("Desk (node 'Shelf')"), std::string::npos) << what;
+  }
+  try {
+    find_light(lights, "Moon", "s.gltf");
+    ADD_FAILURE() << "an unknown name was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("Light (node 'Lamp')"), std::string::npos) << e.what();
+  }
+  // Overrides and the sweep light resolve through the same lookup.
+  apply_light_overrides(lights, {parse_light_override("Lamp:intensity=2")}, "s.gltf");
+  EXPECT_EQ(lights[0].intensity, 2.0f);
+  EXPECT_THROW(apply_light_overrides(lights, {parse_light_override("Desk:intensity=2")}, "s.gltf"), UsageError);
+}
+
+// relight on a room whose sun sits on node "Sun object" and whose fill light sits on a node
+// named "sun": the node name finds the sun, "sun" is ambiguous (exit 2, both listed).
+TEST(LightNames, RelightAcceptsNodeNamesAndRefusesAmbiguousOnes) {
+  icheat::test::TempDir dir;
+  std::string room = source("scenes/room");
+  nlohmann::json doc = read_json(room + "/room.gltf");
+  for (auto& node : doc["nodes"]) {
+    if (node["name"] == "sun") node["name"] = "Sun object";
+    else if (node["name"] == "fill_light") node["name"] = "sun";
+  }
+  fs::copy_file(room + "/room.bin", dir / "room.bin");
+  std::string scene = dir / "renamed.gltf";
+  std::ofstream(scene) << doc.dump();
+  ASSERT_EQ(run_tool("precompute-transport",
+                     {"--make-gather", scene, "--gather", "64", "-o", dir / "shot.gather", "--quiet"}).exit_code, 0);
+  ASSERT_EQ(run_tool("precompute-transport",
+                     {scene, dir / "shot.gather", "--res", "8x6", "-o", dir / "f.transport", "--quiet"}).exit_code, 0);
+  std::vector<std::string> shot = {scene, dir / "shot.gather", dir / "f.transport"};
+  auto with = [&](std::vector<std::string> extra) {
+    auto args = shot;
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
+  };
+  auto ok = run_tool("relight", with({"--light", "Sun object:intensity=2", "--light", "fill_light:intensity=1", "-o",
+                                      dir / "p.exr", "--quiet"}));
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  auto ambiguous = run_tool("relight", with({"--light", "sun:intensity=2", "-o", dir / "q.exr"}));
+  EXPECT_EQ(ambiguous.exit_code, 2) << ambiguous.err;
+  EXPECT_NE(ambiguous.err.find("sun (node 'Sun object')"), std::string::npos) << ambiguous.err;
+  EXPECT_NE(ambiguous.err.find("fill_light (node 'sun')"), std::string::npos) << ambiguous.err;
+  EXPECT_FALSE(fs::exists(dir / "q.exr"));
+  auto sweep = run_tool("relight", with({"--sweep", "2", "--sweep-light", "sun"}));
+  EXPECT_EQ(sweep.exit_code, 2) << sweep.err;
+}

@@ -61,10 +61,24 @@ LightOverride parse_light_override(const std::string& text) {
 }
 
 std::size_t find_light(const std::vector<PunctualLight>& lights, const std::string& name, const std::string& scene) {
+  // An artist knows a light by its object (the node, what Blender's outliner shows) as often
+  // as by its light data (the glTF light's name); Blender names them apart ("Light" on "Lamp").
+  auto describe = [](const PunctualLight& l) {
+    return l.node_name.empty() || l.node_name == l.name ? l.name : l.name + " (node '" + l.node_name + "')";
+  };
+  std::vector<std::size_t> matches;
   for (std::size_t k = 0; k < lights.size(); ++k)
-    if (lights[k].name == name) return k;
+    if (lights[k].name == name || lights[k].node_name == name) matches.push_back(k);
+  if (matches.size() == 1) return matches[0];
+  if (matches.size() > 1) {
+    std::string which;
+    for (std::size_t k : matches) which += (which.empty() ? "" : ", ") + describe(lights[k]);
+    throw UsageError("light name '" + name + "' is ambiguous in " + scene + ": it names " +
+                     std::to_string(matches.size()) + " punctual lights, " + which +
+                     "; name one by a name only it has");
+  }
   std::string known;
-  for (const auto& l : lights) known += (known.empty() ? "" : ", ") + l.name;
+  for (const auto& l : lights) known += (known.empty() ? "" : ", ") + describe(l);
   throw InputError(scene, "has no punctual light '" + name + "' (" +
                               (known.empty() ? std::string("it has no punctual lights") : "its lights: " + known) + ")");
 }

@@ -20,7 +20,9 @@ struct LightOverride {
 
 // UsageError (exit 2) for malformed syntax or values.
 LightOverride parse_light_override(const std::string& text);
-// The index of light `name` in `lights`; InputError naming `scene` and listing the known lights otherwise.
+// The index of the light named `name` in `lights`, by its own name or its node's name;
+// UsageError (exit 2) listing them when it names several, InputError naming `scene` and
+// listing the known lights when it names none.
 std::size_t find_light(const std::vector<PunctualLight>& lights, const std::string& name, const std::string& scene);
 // Applies the overrides in order (a later one wins); unknown lights as find_light.
 void apply_light_overrides(std::vector<PunctualLight>& lights, const std::vector<LightOverride>& overrides,
