@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
+#include <set>
 
 #include "core/error.h"
 #include "core/math.h"
@@ -468,6 +470,54 @@ class Loader {
   std::size_t skipped_non_triangle_ = 0;
 };
 
+// The glTF extensions the loader implements. KHR_mesh_quantization only widens the accessor
+// types attributes may use, and read_floats reads every one of them.
+const std::set<std::string>& implemented_extensions() {
+  static const std::set<std::string> names = {"KHR_lights_punctual", "KHR_materials_emissive_strength",
+                                              "KHR_materials_specular", "KHR_mesh_quantization"};
+  return names;
+}
+
+// The glTF specification: a loader refuses a file whose extensionsRequired it does not
+// implement (it would draw something else than the file means). An extension that is only
+// used is ignored with one warning each, naming the materials that carry it, since the
+// materials then render without it (e.g. glass without transmission is opaque).
+void check_extensions(const tinygltf::Model& m, const std::string& path) {
+  const auto& implemented = implemented_extensions();
+  std::vector<std::string> missing;
+  for (const auto& name : m.extensionsRequired)
+    if (!implemented.count(name)) missing.push_back(name);
+  if (!missing.empty()) {
+    std::string list;
+    for (const auto& name : missing) list += (list.empty() ? "" : ", ") + name;
+    throw InputError(path, "requires glTF extension" + std::string(missing.size() > 1 ? "s " : " ") + list +
+                               " (extensionsRequired), which this loader does not implement");
+  }
+  std::map<std::string, std::vector<std::string>> users;  // extension -> materials carrying it
+  for (const auto& name : m.extensionsUsed)
+    if (!implemented.count(name)) users[name];
+  for (std::size_t i = 0; i < m.materials.size(); ++i) {
+    const auto& g = m.materials[i];
+    std::set<std::string> carried;
+    for (const auto& [name, value] : g.extensions) carried.insert(name);
+    const auto& pbr = g.pbrMetallicRoughness;
+    for (const auto* ext : {&pbr.baseColorTexture.extensions, &pbr.metallicRoughnessTexture.extensions,
+                            &g.normalTexture.extensions, &g.occlusionTexture.extensions, &g.emissiveTexture.extensions})
+      for (const auto& [name, value] : *ext) carried.insert(name);
+    std::string label = "'" + (g.name.empty() ? "material " + std::to_string(i) : g.name) + "'";
+    for (const auto& name : carried)
+      if (!implemented.count(name)) users[name].push_back(label);
+  }
+  for (const auto& [name, materials] : users) {
+    std::string list;
+    for (const auto& label : materials) list += (list.empty() ? "" : ", ") + label;
+    warn(path + ": ignores glTF extension " + name +
+         (materials.empty() ? std::string(" (not implemented)")
+                            : " (not implemented; " + std::string(materials.size() > 1 ? "materials " : "material ") +
+                                  list + (materials.size() > 1 ? " render" : " renders") + " without it)"));
+  }
+}
+
 }  // namespace
 
 SceneAsset SceneAsset::load(const std::string& path, LightUnits light_units) {
@@ -505,6 +555,7 @@ SceneAsset SceneAsset::load(const std::string& path, LightUnits light_units) {
   asset.path = path;
   asset.light_units = light_units;
   asset.content_hash = hash_file(path);
+  check_extensions(model, path);
   Loader(model, path, asset).run();
   if (asset.stats.degenerate_triangles)
     warn(path + ": " + std::to_string(asset.stats.degenerate_triangles) +
