@@ -1,12 +1,14 @@
 // glTF extensions as the specification asks a loader to treat them: a required extension it
 // does not implement refuses the file (exit 3, named); one only used is ignored with one
-// warning each, naming the materials that carry it.
+// warning each, naming the materials that carry it; KHR_materials_ior enters the BRDF.
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <string>
 
 #include "core/error.h"
 #include "scene/scene.h"
+#include "shading/bsdf.h"
 #include "tool_runner.h"
 
 using namespace icheat;
@@ -68,4 +70,27 @@ TEST(GltfExtensions, UsedExtensionsTheLoaderIgnoresWarnOnceEachNamingTheMaterial
   SceneAsset asset = SceneAsset::load(file);
   ASSERT_EQ(asset.materials.size(), 3u);
   EXPECT_EQ(asset.materials[2].specular_factor, 0.5f);
+}
+
+// KHR_materials_ior sets the dielectric F0 of the one BRDF; without it ior is glTF's 1.5.
+TEST(GltfExtensions, IorSetsTheDielectricReflectance) {
+  std::string file = fixture_scene("ior");
+  SceneAsset asset = SceneAsset::load(file);
+  ASSERT_EQ(asset.materials.size(), 2u);
+  EXPECT_EQ(asset.materials[0].ior, 1.45f);
+  EXPECT_EQ(asset.materials[1].ior, 1.5f);
+  EXPECT_NEAR(resolve_bsdf(asset.materials[0], glm::vec3(1.0f)).f0_dielectric.x, 0.0337359f, 1e-6f);
+  EXPECT_NEAR(resolve_bsdf(asset.materials[1], glm::vec3(1.0f)).f0_dielectric.x, 0.04f, 1e-7f);
+  // Below the schema's minimum of 1 the file is invalid: exit 3 naming the material.
+  icheat::test::TempDir dir;
+  std::string text = icheat::test::read_text(file);
+  std::size_t at = text.find("\"ior\": 1.45");
+  ASSERT_NE(at, std::string::npos);
+  std::string bad = dir / "bad_ior.gltf";
+  std::ofstream(bad) << text.replace(at, 11, "\"ior\": 0.5");
+  auto r = run_tool("render-final", {bad, "--eye", "0", "0", "2", "--target", "0", "0", "0", "--res", "4x4", "-o",
+                                     dir / "r.exr"});
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("material 0 ('Material')"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("KHR_materials_ior"), std::string::npos) << r.err;
 }

@@ -19,7 +19,7 @@ using D3 = glm::dvec3;
 D3 fresnel(D3 f0, double v_dot_h) { return f0 + (D3(1.0) - f0) * std::pow(1.0 - v_dot_h, 5.0); }
 
 // glTF 2.0 Appendix B: f = mix(dielectric, metal, metallic), dielectric = mix(Lambert(c_diff), specular,
-// specularFactor·F_d) with F0_d = min(0.04·specularColor, 1) and c_diff = baseColor; metal = F_m·specular with
+// specularFactor·F_d) with F0_d = min(((ior−1)/(ior+1))²·specularColor, 1) (KHR_materials_ior) and c_diff = baseColor; metal = F_m·specular with
 // F0_m = baseColor; specular = D·G/(4 n·l n·v), D the GGX distribution and G the separable Smith masking, α = r².
 D3 gltf_brdf(const Material& m, D3 n, D3 v, D3 l) {
   double nv = glm::dot(n, v), nl = glm::dot(n, l);
@@ -31,7 +31,8 @@ D3 gltf_brdf(const Material& m, D3 n, D3 v, D3 l) {
   double d = a2 / (kPi * std::pow(nh * nh * (a2 - 1.0) + 1.0, 2.0));
   auto g1 = [&](double c) { return 2.0 * c / (c + std::sqrt(a2 + (1.0 - a2) * c * c)); };
   double specular = d * g1(nv) * g1(nl) / (4.0 * nv * nl);
-  D3 f_d = double(m.specular_factor) * fresnel(glm::min(0.04 * D3(m.specular_color), D3(1.0)), vh);
+  double f0 = std::pow((double(m.ior) - 1.0) / (double(m.ior) + 1.0), 2.0);
+  D3 f_d = double(m.specular_factor) * fresnel(glm::min(f0 * D3(m.specular_color), D3(1.0)), vh);
   D3 dielectric = base / kPi * (D3(1.0) - f_d) + f_d * specular;
   D3 metal = fresnel(base, vh) * specular;
   return (1.0 - m.metallic) * dielectric + double(m.metallic) * metal;
@@ -54,6 +55,19 @@ TEST(Material, SchlickFresnelIsF0PlusOneMinusF0TimesTheFifthPower) {
   // Out of range cosines clamp: normal incidence gives F0, grazing gives 1.
   EXPECT_NEAR(schlick_fresnel(glm::vec3(0.04f), 1.5f).x, 0.04f, 1e-7f);
   EXPECT_NEAR(schlick_fresnel(glm::vec3(0.04f), -0.5f).x, 1.0f, 1e-6f);
+}
+
+TEST(Material, DielectricF0FollowsTheIndexOfRefraction) {
+  EXPECT_EQ(dielectric_f0(1.5f), 0.04f);  // glTF's fixed value, to the bit: default materials shade as before
+  EXPECT_NEAR(dielectric_f0(1.45f), 0.0337359f, 1e-6f);
+  EXPECT_EQ(dielectric_f0(1.0f), 0.0f);
+  Material m;
+  m.ior = 1.45f;
+  m.specular_color = glm::vec3(1.0f, 2.0f, 100.0f);
+  Bsdf b = resolve_bsdf(m, glm::vec3(1.0f));
+  EXPECT_NEAR(b.f0_dielectric.x, 0.0337359f, 1e-6f);
+  EXPECT_NEAR(b.f0_dielectric.y, 2.0f * 0.0337359f, 2e-6f);
+  EXPECT_EQ(b.f0_dielectric.z, 1.0f);  // clamped
 }
 
 TEST(Material, BsdfEvalMatchesTheGltfMetallicRoughnessModel) {
@@ -79,6 +93,13 @@ TEST(Material, BsdfEvalMatchesTheGltfMetallicRoughnessModel) {
   lambert.base_color = glm::vec3(0.5f);
   lambert.metallic = 0.0f;
   lambert.specular_factor = 0.0f;
+  Material blender = plastic;  // Blender's exporter writes KHR_materials_ior 1.45 on every material
+  blender.name = "blender";
+  blender.ior = 1.45f;
+  Material gem = mixed;  // a high index whose tinted F0 clamps at 1 in one channel
+  gem.name = "gem";
+  gem.ior = 2.42f;
+  gem.specular_color = glm::vec3(1.0f, 0.5f, 8.0f);
   // A tilted normal, so nothing assumes n = +z.
   D3 n = glm::normalize(D3(0.3, 0.2, 0.93)), t = glm::normalize(glm::cross(n, D3(1, 0, 0)));
   struct Pair {
@@ -87,7 +108,7 @@ TEST(Material, BsdfEvalMatchesTheGltfMetallicRoughnessModel) {
   const Pair pairs[] = {{0.0, 0.0, 0.3, 1.0},   {0.5, 0.0, 0.5, kPi},  // near the mirror direction
                         {0.7, 0.3, 0.2, 2.0},   {1.2, 0.0, 1.3, 3.0},  // grazing, near the mirror
                         {1.45, 1.0, 0.1, 4.0},  {0.9, 2.0, 0.9, 2.5}};
-  for (const Material* m : {&plastic, &metal, &mixed, &lambert}) {
+  for (const Material* m : {&plastic, &metal, &mixed, &lambert, &blender, &gem}) {
     Bsdf b = resolve_bsdf(*m, glm::vec3(1.0f));
     for (const Pair& p : pairs) {
       // The reference takes the float directions eval sees: near the mirror direction the peak is steep enough

@@ -195,6 +195,13 @@ class Loader {
           for (int k = 0; k < 3; ++k) mat.specular_color[k] = float(c.Get(k).GetNumberAsDouble());
         }
       }
+      if (auto it = g.extensions.find("KHR_materials_ior"); it != g.extensions.end()) {
+        double ior = number(it->second, "ior", 1.5);
+        // The extension's schema: ior >= 1 (1 is no reflection at all).
+        if (!(ior >= 1.0) || !std::isfinite(ior))
+          fail(where + ": KHR_materials_ior ior " + std::to_string(ior) + " is not a finite number >= 1");
+        mat.ior = float(ior);
+      }
       mat.double_sided = g.doubleSided;
       glm::vec3 params(mat.metallic, mat.roughness, mat.specular_factor);
       if (!finite(mat.base_color) || !finite(mat.emission) || !finite(params) || !finite(mat.specular_color))
@@ -474,7 +481,8 @@ class Loader {
 // types attributes may use, and read_floats reads every one of them.
 const std::set<std::string>& implemented_extensions() {
   static const std::set<std::string> names = {"KHR_lights_punctual", "KHR_materials_emissive_strength",
-                                              "KHR_materials_specular", "KHR_mesh_quantization"};
+                                              "KHR_materials_ior", "KHR_materials_specular",
+                                              "KHR_mesh_quantization"};
   return names;
 }
 

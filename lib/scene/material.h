@@ -25,6 +25,7 @@ struct Material {
   float roughness = 1.0f;
   float specular_factor = 1.0f;  // KHR_materials_specular
   glm::vec3 specular_color{1.0f};
+  float ior = 1.5f;  // KHR_materials_ior; 1.5 is glTF's fixed dielectric (F0 = 0.04)
   glm::vec3 emission{0.0f};  // emissiveFactor × emissiveStrength: radiance
   bool double_sided = false;
   bool emissive() const { return emission.x > 0 || emission.y > 0 || emission.z > 0; }

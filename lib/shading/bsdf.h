@@ -1,6 +1,7 @@
 // The BRDF every integrator shares (DESIGN §3): Lambert diffuse weighted by (1 − F) of the
 // dielectric specular layer, GGX lobe with α = roughness²,
-// F0 = mix(0.04·specularColor·specularFactor, baseColor, metallic).
+// F0 = mix(F0(ior)·specularColor·specularFactor, baseColor, metallic), F0(ior) = ((ior−1)/(ior+1))²
+// (0.04 at glTF's default ior 1.5; KHR_materials_ior sets ior, Blender writes 1.45: 0.0337).
 #pragma once
 
 #include <array>
@@ -39,6 +40,8 @@ struct AlbedoTable {
 };
 
 Bsdf resolve_bsdf(const Material& material, glm::vec3 base_color_texel);
+// Reflectance at normal incidence of a dielectric of index `ior` in air.
+float dielectric_f0(float ior);
 
 // GGX pieces shared by evaluation and sampling.
 float ggx_d(float n_dot_h, float alpha);
