@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
+#include <set>
 
 #include "core/error.h"
 #include "core/math.h"
@@ -193,6 +195,13 @@ class Loader {
           for (int k = 0; k < 3; ++k) mat.specular_color[k] = float(c.Get(k).GetNumberAsDouble());
         }
       }
+      if (auto it = g.extensions.find("KHR_materials_ior"); it != g.extensions.end()) {
+        double ior = number(it->second, "ior", 1.5);
+        // The extension's schema: ior >= 1 (1 is no reflection at all).
+        if (!(ior >= 1.0) || !std::isfinite(ior))
+          fail(where + ": KHR_materials_ior ior " + std::to_string(ior) + " is not a finite number >= 1");
+        mat.ior = float(ior);
+      }
       mat.double_sided = g.doubleSided;
       glm::vec3 params(mat.metallic, mat.roughness, mat.specular_factor);
       if (!finite(mat.base_color) || !finite(mat.emission) || !finite(params) || !finite(mat.specular_color))
@@ -322,11 +331,11 @@ class Loader {
       else if (g.type == "directional") l.type = LightType::Directional;
       else fail(where + ": unknown type '" + g.type + "'");
       if (g.color.size() == 3) l.color = {g.color[0], g.color[1], g.color[2]};
-      l.intensity = float(g.intensity);
+      l.intensity = float(radiometric_intensity(g.intensity, l.type, out_.light_units));
       l.range = float(g.range);
       l.inner_cone = float(g.spot.innerConeAngle);
       l.outer_cone = float(g.spot.outerConeAngle);
-      if (!finite(l.color) || !std::isfinite(l.intensity) || l.intensity < 0)
+      if (!finite(l.color) || !std::isfinite(g.intensity) || !std::isfinite(l.intensity) || l.intensity < 0)
         fail(where + ": intensity and colour must be finite and non-negative");
       if (l.type == LightType::Spot && !(l.inner_cone >= 0 && l.inner_cone < l.outer_cone && l.outer_cone <= 1.5708f))
         fail(where + ": needs 0 <= innerConeAngle < outerConeAngle <= π/2");
@@ -468,9 +477,58 @@ class Loader {
   std::size_t skipped_non_triangle_ = 0;
 };
 
+// The glTF extensions the loader implements. KHR_mesh_quantization only widens the accessor
+// types attributes may use, and read_floats reads every one of them.
+const std::set<std::string>& implemented_extensions() {
+  static const std::set<std::string> names = {"KHR_lights_punctual", "KHR_materials_emissive_strength",
+                                              "KHR_materials_ior", "KHR_materials_specular",
+                                              "KHR_mesh_quantization"};
+  return names;
+}
+
+// The glTF specification: a loader refuses a file whose extensionsRequired it does not
+// implement (it would draw something else than the file means). An extension that is only
+// used is ignored with one warning each, naming the materials that carry it, since the
+// materials then render without it (e.g. glass without transmission is opaque).
+void check_extensions(const tinygltf::Model& m, const std::string& path) {
+  const auto& implemented = implemented_extensions();
+  std::vector<std::string> missing;
+  for (const auto& name : m.extensionsRequired)
+    if (!implemented.count(name)) missing.push_back(name);
+  if (!missing.empty()) {
+    std::string list;
+    for (const auto& name : missing) list += (list.empty() ? "" : ", ") + name;
+    throw InputError(path, "requires glTF extension" + std::string(missing.size() > 1 ? "s " : " ") + list +
+                               " (extensionsRequired), which this loader does not implement");
+  }
+  std::map<std::string, std::vector<std::string>> users;  // extension -> materials carrying it
+  for (const auto& name : m.extensionsUsed)
+    if (!implemented.count(name)) users[name];
+  for (std::size_t i = 0; i < m.materials.size(); ++i) {
+    const auto& g = m.materials[i];
+    std::set<std::string> carried;
+    for (const auto& [name, value] : g.extensions) carried.insert(name);
+    const auto& pbr = g.pbrMetallicRoughness;
+    for (const auto* ext : {&pbr.baseColorTexture.extensions, &pbr.metallicRoughnessTexture.extensions,
+                            &g.normalTexture.extensions, &g.occlusionTexture.extensions, &g.emissiveTexture.extensions})
+      for (const auto& [name, value] : *ext) carried.insert(name);
+    std::string label = "'" + (g.name.empty() ? "material " + std::to_string(i) : g.name) + "'";
+    for (const auto& name : carried)
+      if (!implemented.count(name)) users[name].push_back(label);
+  }
+  for (const auto& [name, materials] : users) {
+    std::string list;
+    for (const auto& label : materials) list += (list.empty() ? "" : ", ") + label;
+    warn(path + ": ignores glTF extension " + name +
+         (materials.empty() ? std::string(" (not implemented)")
+                            : " (not implemented; " + std::string(materials.size() > 1 ? "materials " : "material ") +
+                                  list + (materials.size() > 1 ? " render" : " renders") + " without it)"));
+  }
+}
+
 }  // namespace
 
-SceneAsset SceneAsset::load(const std::string& path) {
+SceneAsset SceneAsset::load(const std::string& path, LightUnits light_units) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (auto& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
   {
@@ -503,7 +561,9 @@ SceneAsset SceneAsset::load(const std::string& path) {
   }
   SceneAsset asset;
   asset.path = path;
+  asset.light_units = light_units;
   asset.content_hash = hash_file(path);
+  check_extensions(model, path);
   Loader(model, path, asset).run();
   if (asset.stats.degenerate_triangles)
     warn(path + ": " + std::to_string(asset.stats.degenerate_triangles) +
