@@ -55,7 +55,7 @@ TEST(Container, CompressedSectionsRoundTripAndBadFramesAreRefused) {
   auto bytes = w.serialize();
   EXPECT_LT(bytes.size(), regular.size() * sizeof(float) / 4);
   Container c = Container::from_bytes(bytes, "mem", "cedit");
-  EXPECT_EQ(c.version_minor(), 1);
+  EXPECT_EQ(c.version_minor(), kContainerMinor);
   const SectionInfo& r = c.section("regular");
   EXPECT_EQ(r.codec, Codec::kZstd);
   EXPECT_EQ(r.size, regular.size() * sizeof(float));

@@ -47,6 +47,7 @@ EditData compress_edit(const EditData& raw, const EditCompressOptions& options, 
   out.width = raw.width;
   out.height = raw.height;
   out.header = raw.header;
+  out.views = raw.views;
   out.view_scale = raw.view_scale;
   out.view_offset = raw.view_offset;
   out.gather_scale = raw.gather_scale;

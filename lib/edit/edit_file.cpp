@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/parallel.h"
 #include "io/container.h"
+#include "sampling/view_samples.h"
 
 namespace icheat {
 
@@ -198,6 +199,19 @@ std::vector<glm::vec3> read_vector(const Container& f, const std::string& name, 
 
 }  // namespace
 
+EditViewSamples edit_view_samples(const ViewSet& views) {
+  EditViewSamples out;
+  for (const ViewSample& v : views.samples) {
+    out.pixel.push_back(v.pixel);
+    out.triangle.push_back(v.surface.triangle);
+    out.node.push_back(v.surface.node);
+    out.bary.push_back(v.bary);
+    out.position.push_back(v.surface.position);
+    out.normal.push_back(v.surface.shading_normal);
+  }
+  return out;
+}
+
 void write_edit_file(const std::string& path, const EditData& e) {
   nlohmann::json header = e.header;
   header["view_count"] = e.view_count;
@@ -217,6 +231,23 @@ void write_edit_file(const std::string& path, const EditData& e) {
   auto vec = [&](const char* name, const std::vector<glm::vec3>& v) {
     if (!v.empty()) w.add(name, flat(v), {v.size(), 3});
   };
+  if (!e.views.empty()) {
+    const EditViewSamples& v = e.views;
+    if (v.size() != e.view_count || v.triangle.size() != v.size() || v.node.size() != v.size() ||
+        v.bary.size() != v.size() || v.position.size() != v.size() || v.normal.size() != v.size())
+      throw std::logic_error("edit view samples disagree with the view count");
+    auto floats = [](const auto& a) {
+      std::vector<float> out(sizeof(a[0]) / sizeof(float) * a.size());
+      if (!a.empty()) std::memcpy(out.data(), a.data(), out.size() * sizeof(float));
+      return out;
+    };
+    w.add_compressed("view_pixel", v.pixel);
+    w.add_compressed("view_triangle", v.triangle);
+    w.add_compressed("view_node", v.node);
+    w.add_compressed("view_bary", floats(v.bary), {v.size(), 2});
+    w.add_compressed("view_position", floats(v.position), {v.size(), 3});
+    w.add_compressed("view_normal", floats(v.normal), {v.size(), 3});
+  }
   vec("view_scale", e.view_scale);
   vec("view_offset", e.view_offset);
   vec("gather_scale", e.gather_scale);
@@ -256,6 +287,42 @@ EditData read_edit_file(const Container& f, const std::string& expected_kind) {
   if (e.half_storage != (f.section("o_value").dtype == DType::F16))
     throw InputError(f.path(), "d_value and o_value are stored in different precisions");
   if (e.half_storage && !e.wavelet) throw InputError(f.path(), "a raw edit must store its rows as f32");
+  if (f.find("view_position")) {
+    std::size_t n = e.view_count;
+    auto pixel = f.view<std::uint32_t>("view_pixel", 1);
+    auto triangle = f.view<std::uint32_t>("view_triangle", 1);
+    auto node = f.view<std::int32_t>("view_node", 1);
+    auto bary = f.view<float>("view_bary", 2);
+    auto position = f.view<float>("view_position", 2);
+    auto normal = f.view<float>("view_normal", 2);
+    if (pixel.size() != n || triangle.size() != n || node.size() != n || bary.size() != 2 * n ||
+        position.size() != 3 * n || normal.size() != 3 * n)
+      throw InputError(f.path(), "view sample sections disagree with the " + std::to_string(n) + " view samples");
+    EditViewSamples& v = e.views;
+    v.pixel.assign(pixel.begin(), pixel.end());
+    v.triangle.assign(triangle.begin(), triangle.end());
+    v.node.assign(node.begin(), node.end());
+    v.bary.resize(n);
+    v.position.resize(n);
+    v.normal.resize(n);
+    if (n) {
+      std::memcpy(v.bary.data(), bary.data(), bary.size() * sizeof(float));
+      std::memcpy(v.position.data(), position.data(), position.size() * sizeof(float));
+      std::memcpy(v.normal.data(), normal.data(), normal.size() * sizeof(float));
+    }
+    std::uint64_t pixels = std::uint64_t(e.width) * std::uint64_t(e.height);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (v.pixel[i] >= pixels || (i && v.pixel[i] <= v.pixel[i - 1]))
+        throw InputError(f.path(), "view sample " + std::to_string(i) + " has a pixel out of range or out of order");
+      if (!std::isfinite(v.position[i].x + v.position[i].y + v.position[i].z + v.normal[i].x + v.normal[i].y +
+                         v.normal[i].z + v.bary[i].x + v.bary[i].y))
+        throw InputError(f.path(), "view sample " + std::to_string(i) + " holds a non-finite value");
+    }
+    for (std::size_t r = 0; r < e.rows.size(); ++r)
+      if (v.pixel[e.rows[r]] != e.pixels[r])
+        throw InputError(f.path(), "edited row " + std::to_string(e.rows[r]) + " is pixel " + std::to_string(e.pixels[r]) +
+                                       ", its view sample pixel " + std::to_string(v.pixel[e.rows[r]]));
+  }
   e.view_scale = read_vector(f, "view_scale", e.view_count);
   e.view_offset = read_vector(f, "view_offset", e.view_count);
   e.gather_scale = read_vector(f, "gather_scale", e.gather_count);

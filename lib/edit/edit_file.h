@@ -30,6 +30,18 @@ struct SparseRgbRows {
   void append_row(const std::vector<std::uint32_t>& idx, const std::vector<float>& rgb, glm::vec3 row_error = {});
 };
 
+// The keyframe's view samples (DESIGN §2: edit files are self-contained), all n of them: a
+// final renderer interpolates an edit between the samples nearest a surface point, and an
+// unedited neighbour (D = O = 0) must count as such. Empty in files made before container 1.2.
+struct EditViewSamples {
+  std::vector<std::uint32_t> pixel, triangle;
+  std::vector<std::int32_t> node;       // object (glTF node) id, -1 for none
+  std::vector<glm::vec2> bary;          // (b1, b2) on `triangle`
+  std::vector<glm::vec3> position, normal;  // at the keyframe; normal = shading normal
+  std::size_t size() const { return pixel.size(); }
+  bool empty() const { return pixel.empty(); }
+};
+
 struct EditData {
   bool wavelet = false;          // false: kind "edit" (sample domain); true: "cedit"
   bool half_storage = false;     // cedit rows rounded by round_row_to_storage and stored so (else float)
@@ -43,6 +55,7 @@ struct EditData {
                                     // offsets are 0, else on D's entries; cedit: each culled on its own)
   // Vectors (eq. 5); empty when no edit touches them. Size n (view) or m (gather).
   std::vector<glm::vec3> view_scale, view_offset, gather_scale, gather_offset;
+  EditViewSamples views;  // view sample i of the transport the edit was made for, i < view_count
   nlohmann::json header;  // provenance, parameters, report
 
   bool identity() const {
@@ -58,6 +71,10 @@ struct EditData {
 // twice changes nothing, so a rounded row is written and read back bit for bit.
 std::array<double, 3> round_row_to_storage(std::span<float> rgb);
 inline constexpr std::size_t kCeditShortIndexLimit = 65536;  // M up to which cedit indices take 16 bits
+
+struct ViewSet;
+// What an edit file keeps of the view samples (positions and normals as the frame gives them).
+EditViewSamples edit_view_samples(const ViewSet& views);
 
 void write_edit_file(const std::string& path, const EditData& edit);
 // Reads and checks an "edit" or "cedit" file (expected_kind names which; empty = either).

@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
     if (edit.header["lighting_dependent"].get<bool>())
       edit.header["lighting_hash"] = hex64(hash_bytes(in.b.data(), in.b.size() * sizeof(glm::vec3)));
     edit.haar_size = shot.transport.rows.haar_size;
+    edit.views = edit_view_samples(shot.transport.views);
     write_edit_file(output, edit);
     auto summary = report.to_json();
     tool.info("wrote " + output + ": " + std::to_string(edit.rows.size()) + " edited rows, " +
