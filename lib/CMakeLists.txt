@@ -13,7 +13,7 @@ add_library(icheat SHARED ${ICHEAT_SOURCES})
 target_include_directories(icheat PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(icheat PUBLIC
   embree TBB::tbb Imath::Imath TinyGLTF::TinyGLTF glm::glm
-  CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::XXHASH PkgConfig::ZSTD Threads::Threads)
+  CLI11::CLI11 nlohmann_json::nlohmann_json nanoflann::nanoflann PkgConfig::XXHASH PkgConfig::ZSTD Threads::Threads)
 target_compile_definitions(icheat PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIMENTAL)
 # Every symbol a library uses must resolve when it is linked, not first when a tool is.
 target_link_options(icheat PRIVATE -Wl,--no-undefined)

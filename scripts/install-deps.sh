@@ -7,7 +7,7 @@ packages=(
   cmake ninja-build g++ pkg-config python3
   libembree-dev libopenimageio-dev openimageio-tools libopenexr-dev libimath-dev
   libtinygltf-dev libglm-dev libcli11-dev nlohmann-json3-dev
-  libtbb-dev libxxhash-dev libzstd-dev libgtest-dev gnuplot-nox
+  libtbb-dev libxxhash-dev libzstd-dev libgtest-dev gnuplot-nox libnanoflann-dev
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -13,6 +13,9 @@ void write_render_exr(const std::string& path, const RenderResult& r, const nloh
     for (const char* c : {"R", "G", "B"}) names.push_back(std::string(layer) + "." + c);
   for (const char* c : {"X", "Y", "Z"}) names.push_back(std::string("normal.") + c);
   names.push_back("depth.Z");
+  bool edited = !r.edit_effect.empty();
+  if (edited)
+    for (const char* c : {"R", "G", "B"}) names.push_back(std::string("edit_effect.") + c);
   std::size_t n = std::size_t(r.width) * r.height, k = names.size();
   std::vector<float> pixels(n * k);
   for (std::size_t i = 0; i < n; ++i) {
@@ -21,6 +24,8 @@ void write_render_exr(const std::string& path, const RenderResult& r, const nloh
     for (int l = 0; l < 5; ++l)
       for (int c = 0; c < 3; ++c) p[3 * l + c] = (*layers[l])[c];
     p[15] = r.depth[i];
+    if (edited)
+      for (int c = 0; c < 3; ++c) p[16 + c] = r.edit_effect[i][c];
   }
   write_exr(path, r.width, r.height, names, pixels, metadata);
 }

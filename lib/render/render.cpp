@@ -9,6 +9,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rng.h"
+#include "render/edit_field.h"
 #include "shading/bsdf_sampling.h"
 #include "shading/lighting.h"
 
@@ -26,6 +27,7 @@ float power_heuristic(float a, float b) {
 
 struct PathRadiance {
   glm::vec3 emitted{0.0f}, direct{0.0f}, indirect{0.0f};
+  glm::vec3 edited_indirect{0.0f};  // with an edit
 };
 
 // Adds `value` (carried after `reflections` reflections) to the right layer.
@@ -35,10 +37,18 @@ void accumulate(PathRadiance& out, int reflections, glm::vec3 value) {
   else out.indirect += value;
 }
 
-// One path from the camera. `max_reflections` = max_bounces + 1, or INT_MAX.
-PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_reflections, int roulette_start) {
+// One path from the camera. `max_reflections` = max_bounces + 1, or INT_MAX. With `edit`, the
+// indirect light is also summed edited (edited_indirect); the random numbers drawn are the same.
+PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_reflections, int roulette_start,
+                        const EditField* edit = nullptr) {
   PathRadiance out;
   glm::vec3 throughput(1.0f);
+  EditReceiver receiver;
+  glm::vec3 transfer(1.0f);  // S(v, g(y)) ∘ s^g on everything leaving the second vertex y
+  auto add = [&](int reflections, glm::vec3 value) {
+    accumulate(out, reflections, value);
+    if (edit && reflections >= 2) out.edited_indirect += transfer * value;
+  };
   float previous_bsdf_pdf = 0.0f;  // 0 after the camera: emission is seen without MIS
   for (int depth = 0;; ++depth) {
     auto hit = frame.intersect(ray, 0.0f, kInf);
@@ -53,16 +63,23 @@ PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_refl
         float pdf_light = emitter_pdf_area(frame, p.surface.triangle) * hit->t * hit->t / std::max(cos_e, 1e-12f);
         weight = power_heuristic(previous_bsdf_pdf, pdf_light);
       }
-      accumulate(out, depth, throughput * le * weight);
+      add(depth, throughput * le * weight);
     }
     if (depth >= max_reflections) break;
+    if (edit && depth == 0) receiver = edit->receiver(p.surface);
+    if (edit && depth == 1) {
+      // y: what leaves it (its emission, above, is direct light at x) goes through the edit.
+      std::uint32_t j = edit->gather_column(p.surface.position, p.surface.shading_normal);
+      transfer = edit->transfer_scale(receiver, j);
+      out.edited_indirect += throughput * transfer * edit->gather_offset(j);
+    }
     glm::vec3 x = p.surface.position;
     // Next-event estimation: every punctual light, plus one emitter sample with MIS.
     for (const auto& light : frame.lights) {
       PunctualIncidence inc = punctual_incidence(frame, light, x, p.ng);
       if (inc.radiance == glm::vec3(0.0f)) continue;
       glm::vec3 c = p.bsdf.eval(p.n, p.wo, inc.wi) * inc.radiance * std::max(0.0f, glm::dot(p.n, inc.wi));
-      accumulate(out, depth + 1, throughput * c);
+      add(depth + 1, throughput * c);
     }
     float u_pick = rng.next_float(), u1 = rng.next_float(), u2 = rng.next_float();
     if (!frame.emitters.empty()) {
@@ -80,7 +97,7 @@ PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_refl
           float pdf_bsdf = bsdf_pdf(p.bsdf, p.n, p.wo, wi);
           glm::vec3 f = p.bsdf.eval(p.n, p.wo, wi);
           float w = power_heuristic(pdf_light, pdf_bsdf);
-          accumulate(out, depth + 1, throughput * f * s.radiance * (std::max(0.0f, glm::dot(p.n, wi)) * w / pdf_light));
+          add(depth + 1, throughput * f * s.radiance * (std::max(0.0f, glm::dot(p.n, wi)) * w / pdf_light));
         }
       }
     }
@@ -99,6 +116,10 @@ PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_refl
     ray.origin = x + p.ng * (1e-5f * frame.scene_scale);
     ray.direction = bs.wi;
   }
+  // The exact terms at x, then the view vectors: only where x has indirect light at all.
+  if (edit && max_reflections >= 2 && receiver.count > 0)
+    out.edited_indirect = edit->view_scale(receiver) * (out.edited_indirect + edit->offset_term(receiver)) +
+                          edit->view_offset(receiver);
   return out;
 }
 
@@ -112,6 +133,36 @@ glm::vec2 pixel_offset(int s, int n, Rng& rng) {
 
 }  // namespace
 
+std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const GatherSet& gather, const RenderOptions& o,
+                                            int paths) {
+  // A camera path at max_bounces reaches its second vertex after one reflection: what
+  // leaves that vertex has at most max_bounces reflections of its own.
+  int max_reflections = o.max_bounces < 0 ? std::numeric_limits<int>::max() : o.max_bounces;
+  std::size_t m = gather.size();
+  std::vector<glm::vec3> b(m, glm::vec3(0.0f));
+  if (max_reflections < 1) return b;
+  // Streams of their own, after every pixel's: the frame's paths stay those of the render without an edit.
+  std::uint64_t stream0 = std::uint64_t(1) << 40;
+  parallel_chunks(m, 64, [&](std::size_t j0, std::size_t j1) {
+    for (std::size_t j = j0; j < j1; ++j) {
+      Rng rng(o.seed, stream0 + j);
+      glm::vec3 n = gather.normal[j];
+      // A ray onto the sample along its normal: the path tracer's own estimate of the light leaving it toward n.
+      Ray ray;
+      ray.origin = gather.position[j] + n * (1e-4f * frame.scene_scale);
+      ray.direction = -n;
+      glm::vec3 sum(0.0f);
+      for (int s = 0; s < paths; ++s) {
+        PathRadiance pr = trace_path(frame, ray, rng, max_reflections, o.roulette_start);
+        glm::vec3 leaving = pr.direct + pr.indirect;  // its own emission (pr.emitted) excluded
+        if (finite3(leaving)) sum += leaving;  // a non-finite path counts as 0, as in render()
+      }
+      b[j] = sum / float(std::max(paths, 1));
+    }
+  });
+  return b;
+}
+
 RenderResult render(const SceneFrame& frame, const Camera& camera, int width, int height, const RenderOptions& o) {
   RenderResult r;
   r.width = width;
@@ -123,6 +174,8 @@ RenderResult render(const SceneFrame& frame, const Camera& camera, int width, in
   r.albedo.assign(n, glm::vec3(0.0f));
   r.normal.assign(n, glm::vec3(0.0f));
   r.depth.assign(n, 0.0f);
+  bool edited = o.edit && o.integrator == Integrator::Path;
+  if (edited) r.edit_effect.assign(n, glm::vec3(0.0f));
   int max_reflections = o.max_bounces < 0 ? std::numeric_limits<int>::max() : o.max_bounces + 1;
   int spp = std::max(1, o.spp);
   std::atomic<std::uint64_t> nonfinite{0};
@@ -159,23 +212,30 @@ RenderResult render(const SceneFrame& frame, const Camera& camera, int width, in
         for (int s = 0; s < spp; ++s) {
           glm::vec2 off = pixel_offset(s, spp, rng);
           Ray ray = camera.generate_ray(float(x) + off.x, float(y) + off.y, width, height);
-          PathRadiance pr = trace_path(frame, ray, rng, max_reflections, o.roulette_start);
-          if (!finite3(pr.emitted) || !finite3(pr.direct) || !finite3(pr.indirect)) {
+          PathRadiance pr = trace_path(frame, ray, rng, max_reflections, o.roulette_start, o.edit);
+          if (!finite3(pr.emitted) || !finite3(pr.direct) || !finite3(pr.indirect) || !finite3(pr.edited_indirect)) {
             ++dropped;  // counted and reported by the tool; never written to a pixel
             continue;
           }
           sum.emitted += pr.emitted;
           sum.direct += pr.direct;
           sum.indirect += pr.indirect;
+          sum.edited_indirect += pr.edited_indirect;
         }
         float inv = 1.0f / float(spp);
         sum.emitted *= inv;
         sum.direct *= inv;
         sum.indirect *= inv;
+        sum.edited_indirect *= inv;
+      }
+      glm::vec3 indirect = sum.indirect;
+      if (edited) {
+        indirect = sum.edited_indirect;
+        r.edit_effect[pix] = sum.edited_indirect - sum.indirect;
       }
       r.direct[pix] = sum.direct;
-      r.indirect[pix] = sum.indirect;
-      r.beauty[pix] = sum.emitted + sum.direct + sum.indirect;
+      r.indirect[pix] = indirect;
+      r.beauty[pix] = sum.emitted + sum.direct + indirect;
       nonfinite += dropped;
     }
     progress.advance(1);

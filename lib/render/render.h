@@ -9,9 +9,12 @@
 #include <string>
 #include <vector>
 
+#include "sampling/gather.h"
 #include "scene/scene.h"
 
 namespace icheat {
+
+class EditField;
 
 enum class Integrator { Direct, Path };
 
@@ -21,6 +24,11 @@ struct RenderOptions {
   int max_bounces = -1;    // indirect bounces; -1 = unlimited (Russian roulette ends paths)
   std::uint64_t seed = 1;
   int roulette_start = 3;  // reflections before Russian roulette may stop a path
+  // Path: the edit applied to the indirect light of the camera path's first surface point
+  // (DESIGN §4): the light leaving the next vertex y times S(v, g(y)) ∘ s^g, plus o^g, the
+  // offset term at the first point, then the view vectors. Direct light is never edited. It
+  // draws no random numbers: with and without an edit the same seed traces the same paths.
+  const EditField* edit = nullptr;
 };
 
 // Linear radiance layers, row-major, y = 0 at the top.
@@ -32,9 +40,16 @@ struct RenderResult {
   std::vector<glm::vec3> albedo;    // first-hit diffuse colour plus specular F0 share
   std::vector<glm::vec3> normal;    // first-hit shading normal (world), 0 where nothing is seen
   std::vector<float> depth;         // first-hit distance along the ray, 0 where nothing is seen
+  std::vector<glm::vec3> edit_effect;  // with an edit: edited minus unedited indirect (indirect holds the edited)
   std::uint64_t nonfinite_samples = 0;  // guarded and dropped; reported, never written
   std::uint64_t primary_rays = 0;
 };
+
+// B(g_j) by the path tracer itself: the radiance leaving each gather sample along its normal,
+// its own emission excluded, with `max_bounces` (as RenderOptions) less one reflection, so it is
+// what a camera path at max_bounces sees leaving its second vertex. `paths` per sample.
+std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const GatherSet& gather, const RenderOptions& options,
+                                            int paths);
 
 RenderResult render(const SceneFrame& frame, const Camera& camera, int width, int height, const RenderOptions& options);
 

@@ -1,10 +1,15 @@
 // render-final: renders a frame of a glTF scene (reference path tracer or direct preview).
 #include <chrono>
 #include <map>
+#include <memory>
+#include <optional>
 
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/hash.h"
+#include "edit/edit_file.h"
+#include "io/container.h"
+#include "render/edit_field.h"
 #include "image/render_output.h"
 #include "render/render.h"
 #include "scene/scene.h"
@@ -14,7 +19,8 @@ using namespace icheat;
 
 int main(int argc, char** argv) {
   Tool tool("render-final", "Render a frame of a glTF scene to a linear EXR (and optionally a PNG preview).");
-  std::string scene_path, output, png;
+  std::string scene_path, output, png, gather_path, edit_path;
+  int gather_paths = 64;
   ShotOptions shot;
   RenderOptions options;
   float exposure = 0.0f;
@@ -35,14 +41,57 @@ int main(int argc, char** argv) {
                  "indirect bounces: 0 = direct light only, 1 = one indirect bounce, -1 = unlimited")
       ->check(CLI::Range(-1, 1000))
       ->capture_default_str();
+  app.add_option("--gather", gather_path, "the shot's gather set (needed by --edit)");
+  app.add_option("--edit", edit_path,
+                 "apply this edit (.edit or .cedit, made with --gather) to the indirect light (path integrator); "
+                 "adds the edit_effect layer (edited minus unedited indirect, same paths)");
+  app.add_option("--gather-paths", gather_paths, "paths per gather sample for B(g) of the edit's offset term")
+      ->check(CLI::Range(1, 1 << 16))
+      ->capture_default_str();
   add_shot_options(app, shot);
   return tool.run(argc, argv, [&] {
     validate_shot_options(shot);
+    if (!edit_path.empty() && gather_path.empty())
+      throw UsageError("--edit needs --gather SHOT.gather: the gather set the edit was made with");
+    if (edit_path.empty() && !gather_path.empty()) throw UsageError("--gather is used only with --edit EDIT.cedit");
+    if (!edit_path.empty() && options.integrator != Integrator::Path)
+      throw UsageError("--edit applies to indirect light: use --integrator path");
     options.seed = tool.seed();
     auto start = std::chrono::steady_clock::now();
+    // Kinds and versions before the scene loads.
+    std::optional<Container> gather_file, edit_file;
+    if (!edit_path.empty()) {
+      gather_file.emplace(Container::open(gather_path, "gather"));
+      edit_file.emplace(Container::open(edit_path));
+      if (edit_file->kind() != "edit" && edit_file->kind() != "cedit")
+        throw InputError(edit_path, "is of kind '" + edit_file->kind() + "', expected kind 'edit' or 'cedit'");
+    }
     SceneAsset asset = SceneAsset::load(scene_path);
     SceneFrame frame(asset, shot.time());
     Camera camera = resolve_camera(asset, frame, shot);
+    std::optional<GatherSet> gather;
+    std::optional<EditData> edit;
+    std::unique_ptr<EditField> field;
+    if (edit_file) {
+      check_made_from_scene(*gather_file, asset.content_hash, scene_path, true);
+      check_made_from_scene(*edit_file, asset.content_hash, scene_path, true);
+      check_made_from(*edit_file, "gather", *gather_file, "was made for another gather set", true);
+      edit = read_edit_file(*edit_file);
+      if (edit->views.empty())
+        throw InputError(edit_path, "carries no view samples (written by container " +
+                                        std::to_string(edit_file->version_major()) + "." +
+                                        std::to_string(edit_file->version_minor()) +
+                                        ", before 1.2): re-run apply-edit and compress-edits to make it applicable "
+                                        "by render-final");
+      gather = read_gather_set(*gather_file);
+      if (edit->gather_count != gather->size())
+        throw InputError(edit_path, "was made for " + std::to_string(edit->gather_count) + " gather samples, " +
+                                        gather_path + " has " + std::to_string(gather->size()));
+      evaluate_gather_set(*gather, frame);
+      field = std::make_unique<EditField>(frame, *gather, *edit, edit_path);
+      if (field->has_offset_rows()) field->set_gather_radiance(gather_path_radiance(frame, *gather, options, gather_paths));
+      options.edit = field.get();
+    }
     RenderResult result = render(frame, camera, shot.width(), shot.height(), options);
     double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (result.nonfinite_samples)
@@ -57,6 +106,12 @@ int main(int argc, char** argv) {
                                {"icheat:spp", options.spp},
                                {"icheat:max_bounces", options.max_bounces},
                                {"icheat:seed", std::to_string(options.seed)}};
+    if (edit_file) {
+      metadata["icheat:edit"] = edit_path;
+      metadata["icheat:edit_hash"] = content_hash_hex(*edit_file);
+      metadata["icheat:gather"] = gather_path;
+      metadata["icheat:gather_hash"] = content_hash_hex(*gather_file);
+    }
     write_render_exr(output, result, metadata);
     if (!png.empty()) write_render_png(png, result, exposure);
     tool.info("wrote " + output + (png.empty() ? "" : " and " + png) + " (" + std::to_string(result.width) + "x" +

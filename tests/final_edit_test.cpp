@@ -1,0 +1,242 @@
+// render-final with an edit (DESIGN §4, "Estimators that must agree"): the path tracer applies
+// S(v, g(y)) to the light leaving the second path vertex, with the same random numbers as
+// without the edit; its edit effect agrees with relight's; bad inputs write nothing.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "core/hash.h"
+#include "edit/compress.h"
+#include "edit/edit_file.h"
+#include "image/image_compare.h"
+#include "io/container.h"
+#include "render/edit_field.h"
+#include "render/render.h"
+#include "shot_fixture.h"
+#include "tool_runner.h"
+#include "wavelet/haar.h"
+
+using namespace icheat;
+using icheat::test::run_tool;
+
+namespace {
+
+// An all-views × all-gather scale by s as stored rows (not folded into vectors): D = s − 1 on
+// every pair, in the sample domain.
+EditData all_pairs_scale(const test::Shot& shot, float s) {
+  EditData e;
+  e.view_count = shot.views.samples.size();
+  e.gather_count = shot.gather.size();
+  e.haar_size = haar_size(e.gather_count);
+  e.width = shot.views.width;
+  e.height = shot.views.height;
+  std::vector<std::uint32_t> index(e.gather_count);
+  for (std::size_t j = 0; j < index.size(); ++j) index[j] = std::uint32_t(j);
+  std::vector<float> d(3 * e.gather_count, s - 1.0f);
+  for (std::size_t i = 0; i < e.view_count; ++i) {
+    e.rows.push_back(std::uint32_t(i));
+    e.pixels.push_back(shot.views.samples[i].pixel);
+    e.d.append_row(index, d);
+    e.o.append_row({}, {});
+  }
+  e.views = edit_view_samples(shot.views);
+  return e;
+}
+
+RenderOptions one_bounce() {
+  RenderOptions o;
+  o.spp = 4;
+  o.max_bounces = 1;
+  o.seed = 3;
+  return o;
+}
+
+// Edited indirect = s × unedited, pixel by pixel, to float rounding; direct light untouched.
+void expect_scaled_indirect(const test::Shot& shot, const EditData& edit, float s, const std::string& label) {
+  EditField field(*shot.frame, shot.gather, edit, label);
+  RenderOptions o = one_bounce();
+  RenderResult plain = render(*shot.frame, shot.camera, 40, 30, o);
+  o.edit = &field;
+  RenderResult edited = render(*shot.frame, shot.camera, 40, 30, o);
+  ASSERT_EQ(edited.edit_effect.size(), plain.indirect.size());
+  float largest = 0;
+  for (auto v : plain.indirect) largest = std::max({largest, v.x, v.y, v.z});
+  ASSERT_GT(largest, 0.0f);
+  double sum = 0;
+  for (std::size_t p = 0; p < plain.indirect.size(); ++p) {
+    for (int c = 0; c < 3; ++c) {
+      ASSERT_EQ(edited.direct[p][c], plain.direct[p][c]) << label << ": direct light changed at pixel " << p;
+      float expected = s * plain.indirect[p][c];
+      ASSERT_NEAR(edited.indirect[p][c], expected, 1e-5f * largest + 1e-5f * expected) << label << ": pixel " << p;
+      ASSERT_NEAR(edited.edit_effect[p][c], edited.indirect[p][c] - plain.indirect[p][c], 1e-6f * largest);
+    }
+    sum += plain.indirect[p].x;
+  }
+  EXPECT_GT(sum, 0.0);
+}
+
+}  // namespace
+
+TEST(FinalEdit, AllPairsScaleMultipliesOneBounceIndirectByS) {
+  test::Shot shot;
+  test::load_shot(shot, test::scene_file("cornell"), 1024, 20, 15);
+  EditData raw = all_pairs_scale(shot, 1.75f);
+  expect_scaled_indirect(shot, raw, 1.75f, "edit");
+  // The same edit through the Haar basis (float storage: a constant row is one coefficient).
+  nlohmann::json report;
+  EditCompressOptions options;
+  options.keep = 0;
+  options.half_storage = false;
+  EditData cedit = compress_edit(raw, options, report);
+  expect_scaled_indirect(shot, cedit, 1.75f, "cedit");
+}
+
+// The edit's view samples survive the file round trip, and the field finds for a view
+// sample's own point that sample (same object, same normal) with the largest weight.
+TEST(FinalEdit, EditFilesCarryTheirViewSamples) {
+  test::Shot shot;
+  test::load_shot(shot, test::scene_file("cornell"), 256, 12, 9);
+  EditData e = all_pairs_scale(shot, 2.0f);
+  test::TempDir dir;
+  write_edit_file(dir / "a.edit", e);
+  Container f = Container::open(dir / "a.edit", "edit");
+  EXPECT_EQ(f.version_minor(), kContainerMinor);
+  EditData back = read_edit_file(f);
+  ASSERT_EQ(back.views.size(), shot.views.samples.size());
+  for (std::size_t i = 0; i < back.views.size(); ++i) {
+    const ViewSample& v = shot.views.samples[i];
+    EXPECT_EQ(back.views.pixel[i], v.pixel);
+    EXPECT_EQ(back.views.triangle[i], v.surface.triangle);
+    EXPECT_EQ(back.views.node[i], v.surface.node);
+    EXPECT_EQ(back.views.position[i], v.surface.position);
+    EXPECT_EQ(back.views.normal[i], v.surface.shading_normal);
+  }
+  EditField field(*shot.frame, shot.gather, back, "a.edit");
+  for (std::size_t i = 0; i < back.views.size(); i += 7) {
+    EditReceiver r = field.receiver(shot.views.samples[i].surface);
+    ASSERT_GE(r.count, 1);
+    EXPECT_EQ(r.view[0], i);
+    EXPECT_GT(r.weight[0], 0.99f);  // at distance 0 the sample's own row dominates
+  }
+}
+
+namespace {
+
+std::string cornell() { return test::scene_file("cornell"); }
+std::string room() { return test::scene_file("room"); }
+
+std::string ok(const test::RunResult& r) { return r.exit_code == 0 ? std::string() : r.err + r.out; }
+
+// A tiny shot of `scene` made by the tools: gather set (seed), transport, an all × all scale edit.
+struct ToolShot {
+  test::TempDir dir;
+  std::string scene;
+  ToolShot(const std::string& scene_file, const std::string& seed) : scene(scene_file) {
+    std::ofstream(dir / "scale.json")
+        << R"({"version": 1, "edits": [{"name": "all", "view": "all", "gather": "all", "op": {"type": "scale", "rgb": [1.5, 1.5, 1.5]}}]})";
+    EXPECT_EQ(ok(run_tool("precompute-transport", {"--make-gather", scene, "--gather", "256", "--seed", seed, "-o",
+                                                   dir / "shot.gather", "--quiet"})),
+              "");
+    EXPECT_EQ(ok(run_tool("precompute-transport",
+                          {scene, dir / "shot.gather", "--res", "16x12", "--keep", "64", "-o", dir / "f.transport", "--quiet"})),
+              "");
+    EXPECT_EQ(ok(run_tool("apply-edit", {scene, dir / "shot.gather", dir / "f.transport", dir / "scale.json", "-o",
+                                         dir / "k.edit", "--quiet"})),
+              "");
+  }
+};
+
+}  // namespace
+
+TEST(FinalEdit, BadInputsExitWithTheFactAndWriteNothing) {
+  ToolShot a(cornell(), "1"), b(cornell(), "2"), other(room(), "1");
+  test::TempDir out;
+  auto render = [&](const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {cornell(), "--res", "16x12", "--spp", "1", "-o", out / "frame.exr", "--quiet"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return run_tool("render-final", args);
+  };
+  EXPECT_EQ(ok(render({"--gather", a.dir / "shot.gather", "--edit", a.dir / "k.edit"})), "");
+  std::filesystem::remove(out / "frame.exr");
+
+  auto r = render({"--edit", a.dir / "k.edit"});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("--edit needs --gather"), std::string::npos) << r.err;
+
+  // Another gather set of the same scene: both content hashes named.
+  Container ga = Container::open(a.dir / "shot.gather", "gather"), gb = Container::open(b.dir / "shot.gather", "gather");
+  r = render({"--gather", b.dir / "shot.gather", "--edit", a.dir / "k.edit"});
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("another gather set"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(content_hash_hex(ga)), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(content_hash_hex(gb)), std::string::npos) << r.err;
+
+  // An edit of another scene: both scene hashes named.
+  r = render({"--gather", a.dir / "shot.gather", "--edit", other.dir / "k.edit"});
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("another scene"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(hex64(SceneAsset::load(cornell()).content_hash)), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(hex64(SceneAsset::load(room()).content_hash)), std::string::npos) << r.err;
+
+  // An edit written before edit files carried their view samples.
+  EditData old = read_edit_file(Container::open(a.dir / "k.edit", "edit"));
+  old.views = {};
+  write_edit_file(out / "old.edit", old);
+  r = render({"--gather", a.dir / "shot.gather", "--edit", out / "old.edit"});
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("re-run apply-edit and compress-edits"), std::string::npos) << r.err;
+  std::filesystem::remove(out / "old.edit");
+
+  EXPECT_TRUE(out.entries().empty());
+}
+
+// Renderer independence (DESIGN §4) on the cornell fig2b spec: the edit effect ΔL of the path
+// tracer (its edit_effect layer) against relight's edited_indirect − indirect, bounce counts
+// matched (relight --bounces 0 is render-final --max-bounces 1). Per channel the image means
+// agree within 3% of mean |ΔL|, and the relative RMSE is at most 0.25 (pixel footprints at
+// object edges, where the path tracer averages over the pixel and relight takes its centre,
+// are most of it: 0.36 at 64x48, 0.17 at 128x96, 256 spp).
+TEST(FinalEdit, PathTracerEditEffectMatchesRelightOnFig2b) {
+  test::TempDir dir;
+  std::string spec = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json";
+  const std::string res = "128x96";
+  ASSERT_EQ(ok(run_tool("precompute-transport",
+                        {"--make-gather", cornell(), "--gather", "4096", "-o", dir / "shot.gather", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("precompute-transport",
+                        {cornell(), dir / "shot.gather", "--res", res, "--keep", "256", "-o", dir / "f.transport", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("apply-edit", {cornell(), dir / "shot.gather", dir / "f.transport", spec, "-o", dir / "k.edit",
+                                       "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
+  ASSERT_EQ(ok(run_tool("relight", {cornell(), dir / "shot.gather", dir / "f.transport", "--edit", dir / "k.cedit",
+                                    "--bounces", "0", "-o", dir / "preview.exr", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("render-final", {cornell(), "--res", res, "--spp", "256", "--max-bounces", "1", "--gather",
+                                         dir / "shot.gather", "--edit", dir / "k.cedit", "-o", dir / "final.exr",
+                                         "--quiet"},
+                        std::chrono::seconds(300))),
+            "");
+  RgbImage edited = read_exr_rgb(dir / "preview.exr", "edited_indirect");
+  RgbImage unedited = read_exr_rgb(dir / "preview.exr", "indirect");
+  RgbImage final_effect = read_exr_rgb(dir / "final.exr", "edit_effect");
+  RgbImage preview_effect = edited;
+  for (std::size_t p = 0; p < edited.pixels.size(); ++p) preview_effect.pixels[p] = edited.pixels[p] - unedited.pixels[p];
+  ASSERT_EQ(final_effect.pixels.size(), preview_effect.pixels.size());
+  for (int c = 0; c < 3; ++c) {
+    double mean_final = 0, mean_preview = 0, mean_abs = 0;
+    for (std::size_t p = 0; p < preview_effect.pixels.size(); ++p) {
+      mean_final += final_effect.pixels[p][c];
+      mean_preview += preview_effect.pixels[p][c];
+      mean_abs += std::abs(preview_effect.pixels[p][c]);
+    }
+    ASSERT_GT(mean_abs, 0.0) << "channel " << c << ": the edit changes nothing";
+    EXPECT_LE(std::abs(mean_final - mean_preview), 0.03 * mean_abs) << "channel " << c;
+  }
+  ImageError e = compare_images(final_effect, preview_effect, "edit effect");
+  EXPECT_LE(e.relative_rmse, 0.25);
+}
