@@ -20,7 +20,7 @@ using namespace icheat;
 int main(int argc, char** argv) {
   Tool tool("render-final", "Render a frame of a glTF scene to a linear EXR (and optionally a PNG preview).");
   std::string scene_path, output, png, gather_path, edit_path;
-  int gather_paths = 64;
+  int gather_paths = 16;  // the offset term sums O∘B over many samples: their noise averages out
   ShotOptions shot;
   RenderOptions options;
   float exposure = 0.0f;
