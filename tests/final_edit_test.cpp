@@ -196,9 +196,9 @@ TEST(FinalEdit, BadInputsExitWithTheFactAndWriteNothing) {
 // Renderer independence (DESIGN §4) on the cornell fig2b spec: the edit effect ΔL of the path
 // tracer (its edit_effect layer) against relight's edited_indirect − indirect, bounce counts
 // matched (relight --bounces 0 is render-final --max-bounces 1). Per channel the image means
-// agree within 3% of mean |ΔL|, and the relative RMSE is at most 0.25 (pixel footprints at
-// object edges, where the path tracer averages over the pixel and relight takes its centre,
-// are most of it: 0.36 at 64x48, 0.17 at 128x96, 256 spp).
+// agree within 3% of mean |ΔL|, and the relative RMSE is at most 0.25. The resolution is
+// chosen so that pixels at object edges (the path tracer averages over the pixel, relight
+// takes its centre) do not dominate the RMSE (README, render-final).
 TEST(FinalEdit, PathTracerEditEffectMatchesRelightOnFig2b) {
   test::TempDir dir;
   std::string spec = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json";

@@ -26,6 +26,7 @@ using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<fl
 
 // Neighbours searched for a compatible one: surfaces of other objects or orientations nearer
 // than the first compatible sample (a corner) are skipped over.
+constexpr std::size_t kViewFirstCandidates = 8;
 constexpr std::size_t kViewCandidates = 32;
 constexpr std::size_t kGatherCandidates = 8;
 
@@ -62,8 +63,22 @@ EditField::EditField(const SceneFrame& frame, const GatherSet& gather, const Edi
     view_node_[i] = s.node;
   }
   trees_ = std::make_unique<Trees>(view_position_, gather.position);
+  for (std::size_t i = 0; i < n; ++i) {
+    bool edited = (!edit.view_scale.empty() && edit.view_scale[i] != glm::vec3(1.0f)) ||
+                  (!edit.view_offset.empty() && edit.view_offset[i] != glm::vec3(0.0f));
+    if (!edited) continue;
+    if (view_node_[i] < 0) continue;
+    if (node_edited_.size() <= std::size_t(view_node_[i])) node_edited_.resize(std::size_t(view_node_[i]) + 1, 0);
+    node_edited_[std::size_t(view_node_[i])] = 1;
+  }
   row_of_view_.assign(edit.view_count, -1);
-  for (std::size_t r = 0; r < edit.rows.size(); ++r) row_of_view_[edit.rows[r]] = std::int32_t(r);
+  for (std::size_t r = 0; r < edit.rows.size(); ++r) {
+    row_of_view_[edit.rows[r]] = std::int32_t(r);
+    std::int32_t node = view_node_[edit.rows[r]];
+    if (node < 0) continue;
+    if (node_edited_.size() <= std::size_t(node)) node_edited_.resize(std::size_t(node) + 1, 0);
+    node_edited_[std::size_t(node)] = 1;
+  }
   for (std::size_t r = 0; r < edit.rows.size(); ++r)
     if (edit.o.offset[r + 1] > edit.o.offset[r]) has_offset_rows_ = true;
   // D of every edited row to runs of equal sample-domain values, once.
@@ -106,24 +121,34 @@ EditField::~EditField() = default;
 
 EditReceiver EditField::receiver(const SurfacePoint& x) const {
   EditReceiver out;
-  std::size_t n = edit_.views.size();
-  if (n == 0) return out;
+  std::size_t n = view_position_.size();
+  // An object none of whose samples is edited gets nothing from its (same-object) neighbours.
+  if (n == 0 || x.node < 0 || std::size_t(x.node) >= node_edited_.size() || !node_edited_[std::size_t(x.node)])
+    return out;
   std::array<std::uint32_t, kViewCandidates> index;
   std::array<float, kViewCandidates> dist2;
   float q[3] = {x.position.x, x.position.y, x.position.z};
-  std::size_t found = trees_->view_tree.knnSearch(q, std::min(kViewCandidates, n), index.data(), dist2.data());
-  float total = 0.0f;
-  for (std::size_t k = 0; k < found && out.count < 3; ++k) {
-    std::uint32_t v = index[k];
-    if (view_node_[v] != x.node) continue;
-    if (glm::dot(view_normal_[v], x.shading_normal) < kCompatibleCosine) continue;
-    // Inverse distance, bounded where x lies on a sample (a pixel centre seen again).
-    float w = 1.0f / std::max(std::sqrt(dist2[k]), 1e-6f);
-    out.view[std::size_t(out.count)] = v;
-    out.row[std::size_t(out.count)] = row_of_view_[v];
-    out.weight[std::size_t(out.count)] = w;
-    total += w;
-    ++out.count;
+  // A few candidates first (enough on open surfaces: one search per camera ray is most of
+  // the edit's cost), all of kViewCandidates where fewer than 3 of them are compatible.
+  std::size_t found = 0;
+  for (std::size_t want : {kViewFirstCandidates, kViewCandidates}) {
+    out = EditReceiver{};
+    found = trees_->view_tree.knnSearch(q, std::min(want, n), index.data(), dist2.data());
+    float total = 0.0f;
+    for (std::size_t k = 0; k < found && out.count < 3; ++k) {
+      std::uint32_t v = index[k];
+      if (view_node_[v] != x.node) continue;
+      if (glm::dot(view_normal_[v], x.shading_normal) < kCompatibleCosine) continue;
+      // Inverse distance, bounded where x lies on a sample (a pixel centre seen again).
+      float w = 1.0f / std::max(std::sqrt(dist2[k]), 1e-6f);
+      out.view[std::size_t(out.count)] = v;
+      out.row[std::size_t(out.count)] = row_of_view_[v];
+      out.weight[std::size_t(out.count)] = w;
+      total += w;
+      ++out.count;
+    }
+    for (int k = 0; k < out.count; ++k) out.weight[std::size_t(k)] /= total;
+    if (out.count == 3 || found == n) break;
   }
   if (out.count == 0) {
     // A surface of the object that no pixel centre saw at this orientation (a box side seen
@@ -132,13 +157,19 @@ EditReceiver EditField::receiver(const SurfacePoint& x) const {
       if (view_node_[index[k]] != x.node) continue;
       out.view[0] = index[k];
       out.row[0] = row_of_view_[index[k]];
-      out.weight[0] = total = 1.0f;
+      out.weight[0] = 1.0f;
       out.count = 1;
       break;
     }
   }
-  for (int k = 0; k < out.count; ++k) out.weight[std::size_t(k)] /= total;
   return out;
+}
+
+bool EditField::transfers(const EditReceiver& r) const {
+  if (!edit_.gather_scale.empty() || !edit_.gather_offset.empty()) return true;
+  for (int k = 0; k < r.count; ++k)
+    if (r.row[std::size_t(k)] >= 0) return true;
+  return false;
 }
 
 std::uint32_t EditField::gather_column(glm::vec3 y, glm::vec3 normal) const {

@@ -39,6 +39,9 @@ class EditField {
 
   // The up to 3 nearest keyframe view samples on the same object whose normals are compatible.
   EditReceiver receiver(const SurfacePoint& x) const;
+  // Whether the light leaving the next vertex may change for this receiver (an edited
+  // neighbour or gather vectors); if not, transfer_scale is 1 and gather_offset 0.
+  bool transfers(const EditReceiver& r) const;
   // g(y): the nearest gather sample whose normal is compatible with `normal` (else the nearest).
   std::uint32_t gather_column(glm::vec3 y, glm::vec3 normal) const;
   // The factor on the light leaving gather column j as the receiver sees it: S(v, j) ∘ s^g_j.
@@ -73,6 +76,7 @@ class EditField {
   const GatherSet& gather_;
   std::vector<glm::vec3> view_position_, view_normal_;  // on the rendered frame
   std::vector<std::int32_t> view_node_;
+  std::vector<std::uint8_t> node_edited_;  // per node: some sample has an edited row or view vector
   std::unique_ptr<Trees> trees_;
   std::vector<std::int32_t> row_of_view_;  // edited row per view sample, −1 if unedited
   std::vector<Runs> d_;                    // per edited row

@@ -67,7 +67,7 @@ PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_refl
     }
     if (depth >= max_reflections) break;
     if (edit && depth == 0) receiver = edit->receiver(p.surface);
-    if (edit && depth == 1) {
+    if (edit && depth == 1 && edit->transfers(receiver)) {
       // y: what leaves it (its emission, above, is direct light at x) goes through the edit.
       std::uint32_t j = edit->gather_column(p.surface.position, p.surface.shading_normal);
       transfer = edit->transfer_scale(receiver, j);
