@@ -240,3 +240,51 @@ TEST(FinalEdit, PathTracerEditEffectMatchesRelightOnFig2b) {
   ImageError e = compare_images(final_effect, preview_effect, "edit effect");
   EXPECT_LE(e.relative_rmse, 0.25);
 }
+
+// The offset term: with O = c on every pair (D = 0), every receiver's term is
+// Σ_j c ∘ B'(g_j), whatever its weights, so the edit effect is that constant on every pixel
+// whose paths all start on a surface. And B(g) by the path tracer at one bounce (direct light
+// leaving each gather sample) agrees with the gather set's own direct-light estimate.
+TEST(FinalEdit, OffsetTermIsSummedExactlyOverTheGatherSet) {
+  test::Shot shot;
+  test::load_shot(shot, test::scene_file("cornell"), 512, 16, 12);
+  EditData e = all_pairs_scale(shot, 1.0f);
+  const glm::vec3 c(0.002f, 0.001f, 0.0005f);
+  std::vector<std::uint32_t> index(e.gather_count);
+  for (std::size_t j = 0; j < index.size(); ++j) index[j] = std::uint32_t(j);
+  std::vector<float> offsets;
+  for (std::size_t j = 0; j < e.gather_count; ++j) offsets.insert(offsets.end(), {c.x, c.y, c.z});
+  e.o = {};
+  for (std::size_t i = 0; i < e.view_count; ++i) e.o.append_row(index, offsets);
+  EditField field(*shot.frame, shot.gather, e, "mem");
+  ASSERT_TRUE(field.has_offset_rows());
+
+  RenderOptions o1 = one_bounce();
+  std::vector<glm::vec3> b = gather_path_radiance(*shot.frame, shot.gather, o1, 64);
+  std::vector<glm::vec3> direct = gather_direct_radiance(*shot.frame, shot.gather, 64, 5);
+  glm::dvec3 sum_b(0.0), sum_direct(0.0);
+  for (std::size_t j = 0; j < b.size(); ++j) {
+    ASSERT_TRUE(std::isfinite(b[j].x + b[j].y + b[j].z));
+    sum_b += glm::dvec3(b[j]);
+    sum_direct += glm::dvec3(direct[j]);
+  }
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(sum_b[k], sum_direct[k], 0.05 * sum_direct[k]) << "channel " << k;
+
+  field.set_gather_radiance(b);
+  RenderOptions o = o1;
+  o.edit = &field;
+  RenderResult r = render(*shot.frame, shot.camera, 16, 12, o);
+  // Each of a pixel's spp paths adds the term when it starts on a surface (a path through
+  // the box's open front adds nothing): the effect is h/spp of it, h paths hitting.
+  glm::vec3 expected = c * glm::vec3(sum_b);
+  std::size_t full = 0;
+  for (std::size_t p = 0; p < r.edit_effect.size(); ++p) {
+    float h = std::round(r.edit_effect[p].x / expected.x * float(o.spp));
+    ASSERT_GE(h, 0.0f);
+    ASSERT_LE(h, float(o.spp));
+    for (int k = 0; k < 3; ++k)
+      ASSERT_NEAR(r.edit_effect[p][k], h / float(o.spp) * expected[k], 1e-4f * expected[k]) << "pixel " << p;
+    full += h == float(o.spp);
+  }
+  EXPECT_GT(full, r.edit_effect.size() / 2);
+}
