@@ -1,4 +1,4 @@
-// Test helper: the small in-memory shots the pipeline tests build (a scene, its frame at t = 0, the shot camera, a
+// Test fixture: the small in-memory shots the pipeline tests build (a scene, its frame at t = 0, the shot camera, a
 // gather set and the view samples, made the way precompute-transport makes them), and where the scenes are.
 #pragma once
 
