@@ -70,14 +70,27 @@ bool is_cornell_wall(const SceneAsset& a, int node) {
 }
 
 // Σ over view samples of relight's unedited indirect and of the path tracer's one-bounce indirect at their pixels.
-std::pair<double, double> indirect_sums(const Pipeline& p, const RelightImage& img, const RenderResult& ref) {
+// Σ RGB of a relit layer over the view samples, and of the path tracer's same layer at their pixels.
+std::pair<double, double> layer_sums(const Pipeline& p, const std::vector<glm::vec3>& relit_layer,
+                                     const std::vector<glm::vec3>& path_layer) {
   double relit = 0, path = 0;
   for (std::size_t i = 0; i < p.views.samples.size(); ++i) {
     std::uint32_t pix = p.views.samples[i].pixel;
-    relit += double(img.indirect[i].x) + img.indirect[i].y + img.indirect[i].z;
-    path += double(ref.indirect[pix].x) + ref.indirect[pix].y + ref.indirect[pix].z;
+    relit += double(relit_layer[i].x) + relit_layer[i].y + relit_layer[i].z;
+    path += double(path_layer[pix].x) + path_layer[pix].y + path_layer[pix].z;
   }
   return {relit, path};
+}
+std::pair<double, double> indirect_sums(const Pipeline& p, const RelightImage& img, const RenderResult& ref) {
+  return layer_sums(p, img.indirect, ref.indirect);
+}
+
+// The path tracer's reference for relight at its default bounce: 512 spp, one indirect bounce.
+RenderResult one_bounce_reference(const Pipeline& p, int w, int h) {
+  RenderOptions ro;
+  ro.spp = 512;
+  ro.max_bounces = 1;
+  return render(*p.frame, *p.asset.camera("", 0.0), w, h, ro);
 }
 
 double mean3(const std::vector<glm::vec3>& v) {
@@ -275,18 +288,9 @@ TEST_P(RelightAgainstPathTracer, UneditedMatchesOneBounceIndirectAtDefaultCullin
   RelightOptions o;
   Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
   RelightImage img = relighter.relight();
-  RenderOptions ro;
-  ro.spp = 512;
-  ro.max_bounces = 1;
-  RenderResult ref = render(*p->frame, *p->asset.camera("", 0.0), w, h, ro);
-  double relit = 0, path = 0, relit_direct = 0, path_direct = 0;
-  for (std::size_t i = 0; i < p->views.samples.size(); ++i) {
-    std::uint32_t pix = p->views.samples[i].pixel;
-    relit += img.indirect[i].x + img.indirect[i].y + img.indirect[i].z;
-    path += ref.indirect[pix].x + ref.indirect[pix].y + ref.indirect[pix].z;
-    relit_direct += img.direct[i].x + img.direct[i].y + img.direct[i].z;
-    path_direct += ref.direct[pix].x + ref.direct[pix].y + ref.direct[pix].z;
-  }
+  RenderResult ref = one_bounce_reference(*p, w, h);
+  auto [relit, path] = indirect_sums(*p, img, ref);
+  auto [relit_direct, path_direct] = layer_sums(*p, img.direct, ref.direct);
   double relative = (relit - path) / path, relative_direct = (relit_direct - path_direct) / path_direct;
   EXPECT_LT(std::abs(relative), 0.02) << scene << ": indirect mean, relight against the path tracer";
   EXPECT_LT(std::abs(relative_direct), 0.01) << scene << ": direct mean, relight against the path tracer";
@@ -315,10 +319,7 @@ TEST(RelightFlippedWinding, MatchesThePathTracersOneBounceIndirect) {
   RelightOptions o;
   Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
   RelightImage img = relighter.relight();
-  RenderOptions ro;
-  ro.spp = 512;
-  ro.max_bounces = 1;
-  RenderResult ref = render(*p->frame, *p->asset.camera("", 0.0), w, h, ro);
+  RenderResult ref = one_bounce_reference(*p, w, h);
   auto [relit, path] = indirect_sums(*p, img, ref);
   EXPECT_LT(std::abs(relit - path) / path, 0.02) << "relight " << relit << ", path tracer " << path;
 }
@@ -334,10 +335,7 @@ TEST(Relight, NonPowerOfTwoGatherCountMatchesThePathTracer) {
   RelightOptions o;
   RelightImage a = Relighter(*all->frame, all->gather, all->views, all->rows, nullptr, o).relight();
   RelightImage c = Relighter(*culled->frame, culled->gather, culled->views, culled->rows, nullptr, o).relight();
-  RenderOptions ro;
-  ro.spp = 512;
-  ro.max_bounces = 1;
-  RenderResult ref = render(*all->frame, *all->asset.camera("", 0.0), w, h, ro);
+  RenderResult ref = one_bounce_reference(*all, w, h);
   auto [relit, path] = indirect_sums(*all, a, ref);
   EXPECT_LT(std::abs(relit - path) / path, 0.02) << "relight " << relit << ", path tracer " << path;
   double kept = indirect_sums(*culled, c, ref).first;
