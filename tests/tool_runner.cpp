@@ -43,7 +43,7 @@ std::vector<std::pair<std::string, std::string>> parse_tool_paths() {
 }  // namespace
 
 RunResult run_program(const std::string& program, const std::vector<std::string>& args,
-                      std::chrono::milliseconds timeout, const std::string& cwd) {
+                      std::chrono::milliseconds timeout, const std::string& cwd, const std::string& stdin_path) {
   int out_pipe[2], err_pipe[2];
   if (::pipe2(out_pipe, O_CLOEXEC) != 0) fail("pipe", errno);
   if (::pipe2(err_pipe, O_CLOEXEC) != 0) {
@@ -55,7 +55,7 @@ RunResult run_program(const std::string& program, const std::vector<std::string>
 
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 0, stdin_path.empty() ? "/dev/null" : stdin_path.c_str(), O_RDONLY, 0);
   posix_spawn_file_actions_adddup2(&actions, out_pipe[1], 1);
   posix_spawn_file_actions_adddup2(&actions, err_pipe[1], 2);
   if (!cwd.empty()) posix_spawn_file_actions_addchdir_np(&actions, cwd.c_str());
@@ -131,6 +131,11 @@ std::string tool_path(const std::string& name) {
 
 RunResult run_tool(const std::string& name, const std::vector<std::string>& args, std::chrono::milliseconds timeout) {
   return run_program(tool_path(name), args, timeout);
+}
+
+RunResult run_tool_with_stdin(const std::string& name, const std::vector<std::string>& args,
+                              const std::string& stdin_path, std::chrono::milliseconds timeout) {
+  return run_program(tool_path(name), args, timeout, "", stdin_path);
 }
 
 TempDir::TempDir() {

@@ -14,10 +14,11 @@ struct RunResult {
   std::string out, err;
 };
 
-// Runs `program` with `args` (argv[1..]), stdin from /dev/null, in `cwd` if not empty.
+// Runs `program` with `args` (argv[1..]), stdin from `stdin_path` (/dev/null when empty), in `cwd` if not empty.
 // After `timeout` the process is killed (SIGKILL) and timed_out is set.
 RunResult run_program(const std::string& program, const std::vector<std::string>& args,
-                      std::chrono::milliseconds timeout = std::chrono::seconds(60), const std::string& cwd = "");
+                      std::chrono::milliseconds timeout = std::chrono::seconds(60), const std::string& cwd = "",
+                      const std::string& stdin_path = "");
 
 // Every tool of the build (CMake's ICHEAT_TOOLS), in definition order.
 std::vector<std::string> all_tools();
@@ -26,6 +27,10 @@ std::string tool_path(const std::string& name);
 // run_program(tool_path(name), args).
 RunResult run_tool(const std::string& name, const std::vector<std::string>& args,
                    std::chrono::milliseconds timeout = std::chrono::seconds(60));
+// run_tool with stdin read from the file `stdin_path`.
+RunResult run_tool_with_stdin(const std::string& name, const std::vector<std::string>& args,
+                              const std::string& stdin_path,
+                              std::chrono::milliseconds timeout = std::chrono::seconds(60));
 
 // A fresh directory under the system temp dir, removed with its contents on destruction.
 class TempDir {

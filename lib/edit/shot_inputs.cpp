@@ -23,7 +23,54 @@ Camera recorded_camera(const Container& transport) {
   return camera;
 }
 
+Container open_edit_file(const std::string& edit_path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(edit_path, ec)) throw InputError(edit_path, "no such file");
+  Container f = Container::open(edit_path);
+  if (f.kind() != "edit" && f.kind() != "cedit")
+    throw InputError(edit_path, "is of kind '" + f.kind() + "', expected kind 'edit' or 'cedit'");
+  return f;
+}
+
+// The edit's belongs-together checks against the loaded shot (DESIGN §6).
+ShotEdit checked_shot_edit(const ShotInputs& in, const Container& f) {
+  const std::string& edit_path = f.path();
+  const Container& transport_file = *in.transport_file;
+  const TransportRows& rows = in.transport.rows;
+  const std::string& transport_path = in.transport_path;
+  std::size_t n = in.transport.views.samples.size();
+  check_made_from(f, "transport", transport_file, "was made for another transport", false);
+  check_made_from(f, "gather", *in.gather_file, "was made for another gather set", false);
+  check_made_from_scene(f, in.asset.content_hash, in.scene_path, false);
+  EditData e = read_edit_file(f);
+  if (e.view_count != n)
+    throw InputError(edit_path, "was made for " + std::to_string(e.view_count) + " view samples, " + transport_path +
+                                    " has " + std::to_string(n));
+  if (e.gather_count != rows.gather_count || e.haar_size != rows.haar_size)
+    throw InputError(edit_path, "was made for " + std::to_string(e.gather_count) + " gather samples (basis " +
+                                    std::to_string(e.haar_size) + "), " + transport_path + " has " +
+                                    std::to_string(rows.gather_count) + " (basis " + std::to_string(rows.haar_size) +
+                                    ")");
+  const ViewSet& views = in.transport.views;
+  if (e.width != views.width || e.height != views.height)
+    throw InputError(edit_path, "was made for a " + std::to_string(e.width) + "x" + std::to_string(e.height) +
+                                    " image, " + transport_path + " is " + std::to_string(views.width) + "x" +
+                                    std::to_string(views.height));
+  for (std::size_t r = 0; r < e.rows.size(); ++r)
+    if (r < e.pixels.size() && e.pixels[r] != views.samples[e.rows[r]].pixel)
+      throw InputError(edit_path, "edited row " + std::to_string(e.rows[r]) + " is pixel " +
+                                      std::to_string(e.pixels[r]) + ", in " + transport_path + " it is pixel " +
+                                      std::to_string(views.samples[e.rows[r]].pixel) + " (another view set)");
+  return {std::move(e), content_hash_hex(f)};
+}
+
 }  // namespace
+
+ShotEdit load_shot_edit(const ShotInputs& in, const std::string& edit_path) {
+  if (!in.gather_file || !in.transport_file) throw std::logic_error("load_shot_edit: the shot inputs are not loaded");
+  return checked_shot_edit(in, open_edit_file(edit_path));
+}
+
 
 ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
                             const std::string& transport_path, LightUnits light_units,
@@ -37,13 +84,7 @@ ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& ga
   Container gather_file = Container::open(gather_path, "gather");
   Container transport_file = Container::open(transport_path, "transport");
   std::optional<Container> edit_file;
-  if (!edit_path.empty()) {
-    std::error_code ec;
-    if (!std::filesystem::exists(edit_path, ec)) throw InputError(edit_path, "no such file");
-    edit_file.emplace(Container::open(edit_path));
-    if (edit_file->kind() != "edit" && edit_file->kind() != "cedit")
-      throw InputError(edit_path, "is of kind '" + edit_file->kind() + "', expected kind 'edit' or 'cedit'");
-  }
+  if (!edit_path.empty()) edit_file.emplace(open_edit_file(edit_path));
   in.asset = SceneAsset::load(scene_path, light_units);
   in.scene_hash = hex64(in.asset.content_hash);
   in.gather_hash = content_hash_hex(gather_file);
@@ -77,32 +118,12 @@ ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& ga
   restore_view_surfaces(in.transport.views, *in.frame, transport_path);
   in.camera = recorded_camera(transport_file);
 
-  if (edit_file) {
-    const Container& f = *edit_file;
-    check_made_from(f, "transport", transport_file, "was made for another transport", false);
-    check_made_from(f, "gather", gather_file, "was made for another gather set", false);
-    check_made_from_scene(f, in.asset.content_hash, scene_path, false);
-    EditData e = read_edit_file(f);
-    if (e.view_count != n)
-      throw InputError(edit_path, "was made for " + std::to_string(e.view_count) + " view samples, " + transport_path +
-                                      " has " + std::to_string(n));
-    if (e.gather_count != rows.gather_count || e.haar_size != rows.haar_size)
-      throw InputError(edit_path, "was made for " + std::to_string(e.gather_count) + " gather samples (basis " +
-                                      std::to_string(e.haar_size) + "), " + transport_path + " has " +
-                                      std::to_string(rows.gather_count) + " (basis " + std::to_string(rows.haar_size) +
-                                      ")");
-    const ViewSet& views = in.transport.views;
-    if (e.width != views.width || e.height != views.height)
-      throw InputError(edit_path, "was made for a " + std::to_string(e.width) + "x" + std::to_string(e.height) +
-                                      " image, " + transport_path + " is " + std::to_string(views.width) + "x" +
-                                      std::to_string(views.height));
-    for (std::size_t r = 0; r < e.rows.size(); ++r)
-      if (r < e.pixels.size() && e.pixels[r] != views.samples[e.rows[r]].pixel)
-        throw InputError(edit_path, "edited row " + std::to_string(e.rows[r]) + " is pixel " +
-                                        std::to_string(e.pixels[r]) + ", in " + transport_path + " it is pixel " +
-                                        std::to_string(views.samples[e.rows[r]].pixel) + " (another view set)");
-    in.edit = std::move(e);
-    in.edit_hash = content_hash_hex(f);
+  in.gather_file.emplace(std::move(gather_file));
+  in.transport_file.emplace(std::move(transport_file));
+  if (!edit_path.empty()) {
+    ShotEdit e = checked_shot_edit(in, *edit_file);
+    in.edit = std::move(e.data);
+    in.edit_hash = std::move(e.hash);
   }
   return in;
 }

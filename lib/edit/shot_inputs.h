@@ -8,6 +8,7 @@
 #include <string>
 
 #include "edit/edit_file.h"
+#include "io/container.h"
 #include "sampling/gather.h"
 #include "scene/scene.h"
 #include "transport/transport.h"
@@ -26,6 +27,8 @@ struct ShotInputs {
   std::string scene_path, gather_path, transport_path, edit_path;
   // hex64 of each file's content (Container::content_hash for the containers); edit_hash empty without an edit.
   std::string scene_hash, gather_hash, transport_hash, edit_hash;
+  // The opened gather set and transport, kept so edits named later are checked against them without re-reading.
+  std::optional<Container> gather_file, transport_file;
 };
 
 // Opens every container first (magic, version, kind: a wrong kind is reported before any
@@ -37,5 +40,13 @@ struct ShotInputs {
 ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
                             const std::string& transport_path, LightUnits light_units,
                             const std::string& edit_path = "");
+
+// An edit file (.edit or .cedit) checked against the loaded shot as load_shot_inputs checks it: made for this
+// transport, gather set, scene and view set. InputError naming the file and the fact.
+struct ShotEdit {
+  EditData data;
+  std::string hash;  // hex64 of the file's content hash
+};
+ShotEdit load_shot_edit(const ShotInputs& in, const std::string& edit_path);
 
 }  // namespace icheat

@@ -3,6 +3,9 @@
 
 #include <vector>
 
+#include <optional>
+
+#include "core/atomic_file.h"
 #include "image/image.h"
 
 namespace icheat {
@@ -30,6 +33,19 @@ void write_relight_png(const std::string& path, const ViewSet& views, const Reli
     for (int c = 0; c < 3; ++c) rgb[3 * std::size_t(views.samples[i].pixel) + std::size_t(c)] = beauty[c];
   }
   write_png(path, views.width, views.height, 3, rgb, exposure_stops);
+}
+
+void write_relight_outputs(const std::string& exr, const std::string& png, const ViewSet& views,
+                           const RelightImage& image, const nlohmann::json& metadata, float exposure_stops) {
+  AtomicOutput exr_out(exr);
+  write_relight_exr(exr_out.temp_path(), views, image, metadata);
+  std::optional<AtomicOutput> png_out;
+  if (!png.empty()) {
+    png_out.emplace(png);
+    write_relight_png(png_out->temp_path(), views, image, exposure_stops);
+  }
+  exr_out.commit();
+  if (png_out) png_out->commit();
 }
 
 }  // namespace icheat

@@ -14,5 +14,9 @@ namespace icheat {
 void write_relight_exr(const std::string& path, const ViewSet& views, const RelightImage& image,
                        const nlohmann::json& metadata);
 void write_relight_png(const std::string& path, const ViewSet& views, const RelightImage& image, float exposure_stops);
+// The EXR and, when `png` is not empty, the PNG, all or nothing: both are written under temporary names and renamed
+// only when both are complete.
+void write_relight_outputs(const std::string& exr, const std::string& png, const ViewSet& views,
+                           const RelightImage& image, const nlohmann::json& metadata, float exposure_stops);
 
 }  // namespace icheat

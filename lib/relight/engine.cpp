@@ -33,7 +33,7 @@ class LightsSwap {
 
 Relighter::Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& views, const TransportRows& rows,
                      const EditData* edit, const RelightOptions& options)
-    : frame_(frame), gather_(gather), views_(views), rows_(rows), edit_(edit), options_(options) {
+    : frame_(frame), gather_(gather), views_(views), rows_(rows), options_(options) {
   if (rows.row_begin != 0 || rows.rows() != views.samples.size() || rows.gather_count != gather.size())
     throw std::invalid_argument("Relighter: the transport rows do not cover the view set and gather set");
   if (edit && (edit->view_count != views.samples.size() || edit->gather_count != gather.size()))
@@ -47,7 +47,6 @@ Relighter::Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& 
       emitted_[i] = emitted_radiance(frame_, points_[i]);
     }
   });
-  if (edit && !edit->rows.empty()) edit_update_ = compute_edit_update(rows, *edit, options.edit_keep);
   if (options.bounces > 0) {
     auto start = Clock::now();
     transfer_ = compute_gather_transfer(frame, gather, options.bounce_keep);
@@ -56,10 +55,23 @@ Relighter::Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& 
   // Compact rows are made from the exact ones (the matrix update reads float T), once.
   if (options.compact && rows.haar_size <= kCompactMaxHaarSize) {
     compact_t_ = compact_rows(rows);
-    if (edit_update_) compact_e_ = compact_rows(edit_update_->e);
     if (transfer_) compact_f_ = compact_rows(*transfer_);
   }
+  if (edit) use_edit(prepare_edit(edit));
 }
+
+std::shared_ptr<const PreparedEdit> Relighter::prepare_edit(const EditData* edit) const {
+  if (!edit) return nullptr;
+  if (edit->view_count != views_.samples.size() || edit->gather_count != gather_.size())
+    throw std::invalid_argument("Relighter: the edit does not fit the view set and gather set");
+  auto prepared = std::make_shared<PreparedEdit>();
+  prepared->edit = edit;
+  if (!edit->rows.empty()) prepared->update = compute_edit_update(rows_, *edit, options_.edit_keep);
+  if (prepared->update && compact_t_) prepared->compact = compact_rows(prepared->update->e);
+  return prepared;
+}
+
+void Relighter::use_edit(std::shared_ptr<const PreparedEdit> edit) { edit_ = std::move(edit); }
 
 Relighter::Direct Relighter::direct_from(const std::vector<PunctualLight>& lights, bool emitters,
                                          RelightTimings& timings) {
@@ -112,14 +124,15 @@ RelightImage Relighter::shade(const Direct& direct, RelightTimings timings) {
 
   // B' = s^g∘B + o^g: the last bounce's source, the one the artist controls.
   auto start = Clock::now();
-  bool gather_vectors = edit_ && (!edit_->gather_scale.empty() || !edit_->gather_offset.empty());
+  const EditData* edit = edit_ ? edit_->edit : nullptr;
+  bool gather_vectors = edit && (!edit->gather_scale.empty() || !edit->gather_offset.empty());
   auto wb = pack_coefficients(gather_vector_coefficients(b, M));
   std::vector<PackedCoefficient> wb_edited;
   if (gather_vectors) {
     std::vector<glm::vec3> edited = b;
     for (std::size_t j = 0; j < m; ++j) {
-      if (!edit_->gather_scale.empty()) edited[j] *= edit_->gather_scale[j];
-      if (!edit_->gather_offset.empty()) edited[j] += edit_->gather_offset[j];
+      if (!edit->gather_scale.empty()) edited[j] *= edit->gather_scale[j];
+      if (!edit->gather_offset.empty()) edited[j] += edit->gather_offset[j];
     }
     wb_edited = pack_coefficients(gather_vector_coefficients(edited, M));
   }
@@ -138,16 +151,17 @@ RelightImage Relighter::shade(const Direct& direct, RelightTimings timings) {
   auto multiplied = Clock::now();
   timings.product += std::chrono::duration<double>(multiplied - transformed).count();
 
-  if (edit_) {
-    if (edit_update_) {
-      auto e = product(edit_update_->e, compact_e_, wb_prime);
-      img.coefficients_read += edit_update_->e.index.size();
-      for (std::size_t r = 0; r < e.size(); ++r) img.edited_indirect[edit_update_->view_rows[r]] += e[r];
+  if (edit) {
+    if (edit_->update) {
+      const EditUpdate& update = *edit_->update;
+      auto e = product(update.e, edit_->compact, wb_prime);
+      img.coefficients_read += update.e.index.size();
+      for (std::size_t r = 0; r < e.size(); ++r) img.edited_indirect[update.view_rows[r]] += e[r];
     }
-    if (!edit_->view_scale.empty())
-      for (std::size_t i = 0; i < img.edited_indirect.size(); ++i) img.edited_indirect[i] *= edit_->view_scale[i];
-    if (!edit_->view_offset.empty())
-      for (std::size_t i = 0; i < img.edited_indirect.size(); ++i) img.edited_indirect[i] += edit_->view_offset[i];
+    if (!edit->view_scale.empty())
+      for (std::size_t i = 0; i < img.edited_indirect.size(); ++i) img.edited_indirect[i] *= edit->view_scale[i];
+    if (!edit->view_offset.empty())
+      for (std::size_t i = 0; i < img.edited_indirect.size(); ++i) img.edited_indirect[i] += edit->view_offset[i];
   }
   timings.edit_product += seconds_since(multiplied);
   img.timings = timings;

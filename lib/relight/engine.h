@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <glm/glm.hpp>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <vector>
@@ -54,6 +55,14 @@ struct RelightImage {
 // STREAM triad of the development machine (DESIGN §9), the ceiling the sparse product is compared against.
 inline constexpr double kStreamBytesPerSecond = 40e9;
 
+// An edit made ready for a Relighter: its matrix update (and the update's compact rows), computed once. Relighters
+// over the same rows and options can share it; it keeps a reference to the EditData, which must outlive it.
+struct PreparedEdit {
+  const EditData* edit = nullptr;
+  std::optional<EditUpdate> update;     // empty when the edit has only vectors
+  std::optional<CompactRows> compact;   // the update's rows as the products stream them (options.compact)
+};
+
 class Relighter {
  public:
   // `frame` is at the transport's time with any light overrides applied; `gather` evaluated at that frame; `views`
@@ -70,10 +79,15 @@ class Relighter {
   void hold_all_lights_but(std::size_t light);
   RelightImage relight_swept();
 
-  const EditUpdate* edit_update() const { return edit_update_ ? &*edit_update_ : nullptr; }
+  // The edit the next relight() applies: one made by prepare_edit for these rows and options, or null for none.
+  // Switching edits costs nothing beyond the first preparation of each.
+  std::shared_ptr<const PreparedEdit> prepare_edit(const EditData* edit) const;
+  void use_edit(std::shared_ptr<const PreparedEdit> edit);
+
+  const EditUpdate* edit_update() const { return edit_ && edit_->update ? &*edit_->update : nullptr; }
   // The rows the products read when options.compact (T, then E and F when present); null otherwise.
   const CompactRows* compact_transport() const { return compact_t_ ? &*compact_t_ : nullptr; }
-  const CompactRows* compact_edit() const { return compact_e_ ? &*compact_e_ : nullptr; }
+  const CompactRows* compact_edit() const { return edit_ && edit_->compact ? &*edit_->compact : nullptr; }
   // Bytes per coefficient the products stream: 8 compact, 16 float.
   double coefficient_bytes() const { return compact_t_ ? 8.0 : 16.0; }
   const TransportRows* gather_transfer() const { return transfer_ ? &*transfer_ : nullptr; }
@@ -92,13 +106,12 @@ class Relighter {
   const GatherSet& gather_;
   const ViewSet& views_;
   const TransportRows& rows_;
-  const EditData* edit_;
+  std::shared_ptr<const PreparedEdit> edit_;
   RelightOptions options_;
   std::vector<ShadingPoint> points_;  // the view samples ready for shading, made once (textures looked up)
   std::vector<glm::vec3> emitted_;
-  std::optional<EditUpdate> edit_update_;
   std::optional<TransportRows> transfer_;
-  std::optional<CompactRows> compact_t_, compact_e_, compact_f_;
+  std::optional<CompactRows> compact_t_, compact_f_;
   double transfer_seconds_ = 0.0;
   std::optional<std::size_t> swept_;
   Direct held_;

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <iostream>
 #include <map>
 
 #include "core/cli.h"
@@ -12,6 +13,7 @@
 #include "edit/shot_inputs.h"
 #include "io/container.h"
 #include "relight/relight.h"
+#include "relight/serve.h"
 #include "scene/shot_options.h"
 
 using namespace icheat;
@@ -51,6 +53,7 @@ int main(int argc, char** argv) {
   RelightOptions options;
   LightUnits light_units = LightUnits::Spec;
   int sweep = 0;
+  bool serve = false;
   SweepMode sweep_mode = SweepMode::Rotate;
   std::map<std::string, SweepMode> modes = {{"rotate", SweepMode::Rotate}, {"scale", SweepMode::Scale}};
   std::map<std::string, bool> formats = {{"compact", true}, {"float", false}};
@@ -96,9 +99,21 @@ int main(int argc, char** argv) {
       ->transform(CLI::CheckedTransformer(modes, CLI::ignore_case))
       ->default_str("rotate");
   app.add_option("--sweep-out", sweep_out, "write the sweep's frames as DIR/fNNNN.exr (default: only time them)");
+  app.add_flag("--serve", serve,
+               "one process, many frames: load the shot once, then read one JSON request per stdin line, "
+               "{\"id\": ..., \"output\": \"f.exr\", \"light\": [\"NAME:intensity=X\", ...], \"edit\": \"k.cedit\" or null, "
+               "\"png\": \"f.png\"} (only output required; lights apply after this command line's --light), and "
+               "write one JSON reply line per request on stdout: {\"id\", \"ok\": true, \"output\", \"seconds\"} or "
+               "{\"id\", \"ok\": false, \"code\": EXIT CODE, \"error\"}. A failed request leaves no output and the "
+               "process goes on; the named edit stays loaded, its matrix update done once, until another is named; "
+               "a served frame's bytes are those of the one-shot run with the same --edit, --light, -o and --png. "
+               "End of input ends the process with exit 0");
   return tool.run(argc, argv, [&] {
     if (inputs.size() != 3) throw UsageError("needs three inputs: SCENE SHOT.gather FRAME.transport");
-    if (output.empty() && sweep == 0) throw UsageError("-o/--output is required (unless --sweep)");
+    if (serve && (!output.empty() || !png.empty() || !edit_path.empty() || sweep > 0 || tool.json()))
+      throw UsageError("--serve takes -o, --png and --edit per request, on stdin; it cannot be combined with them, "
+                       "--sweep or --json");
+    if (output.empty() && sweep == 0 && !serve) throw UsageError("-o/--output is required (unless --sweep or --serve)");
     if (!png.empty() && output.empty()) throw UsageError("--png needs -o/--output");
     if (sweep == 0 && (!sweep_out.empty() || !sweep_light.empty()))
       throw UsageError("--sweep-out and --sweep-light need --sweep N");
@@ -123,28 +138,22 @@ int main(int argc, char** argv) {
 
     Relighter relighter(frame, in.gather, in.transport.views, in.transport.rows, in.edit ? &*in.edit : nullptr,
                         options);
-    RelightImage image = relighter.relight();
     const ViewSet& views = in.transport.views;
+    if (serve) {
+      RelightServer server(in, relighter, tool.name(), tool.command_line(), light_units, options, !overrides.empty(),
+                           [&](const ServeRequest& r, const RelightImage& img, const nlohmann::json& metadata) {
+                             write_relight_outputs(r.output, r.png, views, img, metadata, exposure);
+                           });
+      tool.info("loaded " + inputs[2] + " in " + std::to_string(load_seconds).substr(0, 5) +
+                " s; serving requests from stdin");
+      server.run(std::cin, std::cout);
+      return;
+    }
+    RelightImage image = relighter.relight();
     const TransportRows& rows = in.transport.rows;
-    nlohmann::json metadata = {{"icheat:tool", tool.name()},
-                               {"icheat:version", toolchain_version()},
-                               {"icheat:command_line", tool.command_line()},
-                               {"icheat:scene", in.scene_path},
-                               {"icheat:scene_hash", in.scene_hash},
-                               {"icheat:light_units", light_units_name(light_units)},
-                               {"icheat:" + content_hash_key("gather"), in.gather_hash},
-                               {"icheat:" + content_hash_key("transport"), in.transport_hash},
-                               {"icheat:frame", in.frame_number},
-                               {"icheat:bounces", options.bounces},
-                               {"icheat:seed", std::to_string(options.seed)}};
-    if (in.edit) {
-      metadata["icheat:edit"] = edit_path;
-      metadata["icheat:" + content_hash_key("edit")] = in.edit_hash;
-    }
-    if (!output.empty()) {
-      write_relight_exr(output, views, image, metadata);
-      if (!png.empty()) write_relight_png(png, views, image, exposure);
-    }
+    nlohmann::json metadata = relight_metadata(in, tool.name(), tool.command_line(), light_units, options,
+                                               in.edit ? edit_path : "", in.edit_hash);
+    if (!output.empty()) write_relight_outputs(output, png, views, image, metadata, exposure);
 
     std::size_t n = views.samples.size();
     double per_row = n ? double(rows.index.size()) / double(n) : 0.0;
