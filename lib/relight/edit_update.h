@@ -10,15 +10,27 @@
 
 namespace icheat {
 
-// The paper's matrix update: E_i = D_i∘T_i + O_i for every edited row, formed in the sample domain (T_i, D_i, O_i
-// rebuilt to m values per channel), then transformed and culled to `keep` coefficients (0 = every nonzero). Done
-// once per loaded edit; only the products are repeated when lighting changes.
+// The paper's matrix update: E_i = D_i∘T_i + O_i for every edited row, in the gather set's Haar basis over the m
+// real columns (the padding is zero), culled to `keep` coefficients (0 = every nonzero). Done once per loaded edit;
+// only the products are repeated when lighting changes.
 struct EditUpdate {
   std::vector<std::uint32_t> view_rows;  // the view sample of each E row (the edit's rows, ascending)
   TransportRows e;                       // E in the gather set's Haar basis; row_error = the cull's relative error
   double seconds = 0.0;                  // wall time
   double rows_per_second() const { return seconds > 0 ? double(view_rows.size()) / seconds : 0.0; }
 };
+
+// Never densifies (DESIGN §4): D and O are piecewise constant with breakpoints only where their coefficients'
+// supports begin, split or end. A T coefficient over which D is constant becomes D's value times it, at its own
+// index; the few that straddle a breakpoint of D are multiplied with D piece by piece and the product's jumps
+// transformed exactly (a unit step at p has Haar coefficients only on the log M supports around p). O is added in
+// its own coefficients. Cost per row O(K_T log K_D + (K_D + S) log M), S the straddling coefficients, instead of
+// O(m). Culling keeps the `keep` coefficients of largest combined RGB energy, ties to the lower index (DESIGN §5).
 EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std::size_t keep);
+
+// The same update formed in the sample domain: T, D and O rebuilt to m values per channel, combined and
+// transformed again. The reference the sparse one is tested and benchmarked against; equal to it up to double
+// rounding before the cull.
+EditUpdate compute_edit_update_dense(const TransportRows& t, const EditData& edit, std::size_t keep);
 
 }  // namespace icheat

@@ -1,0 +1,131 @@
+// The matrix update E = D∘T + O formed sparsely over D's breakpoints equals the sample-domain reference.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "core/rng.h"
+#include "relight/edit_update.h"
+#include "wavelet/haar.h"
+
+using namespace icheat;
+
+namespace {
+
+// `count` distinct ascending indices below `limit`, biased to coarse levels as culled rows are, with RGB values.
+void random_row(Rng& rng, std::size_t limit, std::size_t count, std::vector<std::uint32_t>& index,
+                std::vector<float>& value) {
+  std::set<std::uint32_t> picked;
+  while (picked.size() < std::min(count, limit)) {
+    double u = rng.next_double();
+    picked.insert(std::uint32_t(std::min<double>(double(limit) - 1, std::floor(double(limit) * u * u * u))));
+  }
+  index.assign(picked.begin(), picked.end());
+  value.resize(3 * index.size());
+  for (auto& v : value) v = float(rng.next_double() * 2.0 - 1.0);
+}
+
+// Row r of `rows` rebuilt to m sample-domain values per channel (in double).
+std::vector<double> dense(const TransportRows& rows, std::size_t r, std::size_t m) {
+  std::size_t M = rows.haar_size;
+  std::vector<double> out(3 * m);
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> coef(M, 0.0), samples(m), scratch(M);
+    for (std::uint64_t k = rows.row_offset[r]; k < rows.row_offset[r + 1]; ++k)
+      coef[rows.index[k]] = rows.value[3 * k + std::size_t(c)];
+    haar_inverse_truncated(coef, samples, scratch);
+    std::copy(samples.begin(), samples.end(), out.begin() + std::ptrdiff_t(std::size_t(c) * m));
+  }
+  return out;
+}
+
+struct Case {
+  TransportRows t;
+  EditData edit;
+};
+
+// Random transport rows over m columns (M the next power of two) and an edit of every other row: Haar rows
+// (wavelet) or sample-domain rows on a random subset of columns.
+Case make_case(std::size_t m, bool wavelet, std::uint64_t seed) {
+  Rng rng(seed, 0);
+  Case c;
+  std::size_t M = haar_size(m), n = 40;
+  c.t.gather_count = m;
+  c.t.haar_size = M;
+  for (std::size_t r = 0; r < n; ++r) {
+    std::vector<std::uint32_t> idx;
+    std::vector<float> val;
+    random_row(rng, M, 1 + r * 7 % 200, idx, val);
+    c.t.index.insert(c.t.index.end(), idx.begin(), idx.end());
+    c.t.value.insert(c.t.value.end(), val.begin(), val.end());
+    c.t.row_offset.push_back(c.t.index.size());
+    c.t.row_error.insert(c.t.row_error.end(), 3, 0.0f);
+    c.t.row_energy.insert(c.t.row_energy.end(), 3, 1.0f);
+  }
+  EditData& e = c.edit;
+  e.wavelet = wavelet;
+  e.view_count = n;
+  e.gather_count = m;
+  e.haar_size = M;
+  for (std::uint32_t r = 0; r < n; r += 2) {
+    e.rows.push_back(r);
+    std::vector<std::uint32_t> idx;
+    std::vector<float> val;
+    std::size_t limit = wavelet ? M : m;
+    random_row(rng, limit, r % 6 == 0 ? 0 : 1 + r % 30, idx, val);  // some rows have no D (offsets only)
+    e.d.append_row(idx, val);
+    if (!wavelet && r % 4 == 0) {
+      e.o.append_row(idx, val);  // an .edit's O lies on D's entries
+    } else {
+      random_row(rng, limit, r % 5 == 0 ? 0 : 1 + r % 20, idx, val);
+      if (!wavelet) e.o.append_row({}, {});
+      else e.o.append_row(idx, val);
+    }
+  }
+  return c;
+}
+
+}  // namespace
+
+class EditUpdateSparse : public ::testing::TestWithParam<std::tuple<std::size_t, bool>> {};
+
+TEST_P(EditUpdateSparse, EqualsTheSampleDomainUpdate) {
+  auto [m, wavelet] = GetParam();
+  Case c = make_case(m, wavelet, 7 + m);
+  // Every nonzero coefficient: the two updates are the same function, up to double rounding (then float storage).
+  EditUpdate sparse = compute_edit_update(c.t, c.edit, 0), reference = compute_edit_update_dense(c.t, c.edit, 0);
+  ASSERT_EQ(sparse.view_rows, reference.view_rows);
+  ASSERT_EQ(sparse.e.rows(), reference.e.rows());
+  double worst = 0.0;
+  for (std::size_t r = 0; r < sparse.e.rows(); ++r) {
+    auto a = dense(sparse.e, r, m), b = dense(reference.e, r, m);
+    double norm = 0.0, diff = 0.0;
+    for (std::size_t k = 0; k < a.size(); ++k) norm += b[k] * b[k], diff += (a[k] - b[k]) * (a[k] - b[k]);
+    EXPECT_LE(std::sqrt(diff), 1e-6 * std::sqrt(norm) + 1e-12) << "row " << r;
+    worst = std::max(worst, norm);
+    for (int ch = 0; ch < 3; ++ch)
+      EXPECT_NEAR(sparse.e.row_energy[3 * r + std::size_t(ch)], reference.e.row_energy[3 * r + std::size_t(ch)],
+                  1e-5 * (1.0 + reference.e.row_energy[3 * r + std::size_t(ch)]));
+  }
+  EXPECT_GT(worst, 0.0);  // the rows are not all zero
+
+  // Culled to 24: the same row (the dense path may keep rounding noise where the sparse one has exact zeros, and
+  // no ties among random values), and the same reported error.
+  EditUpdate sparse_k = compute_edit_update(c.t, c.edit, 24), reference_k = compute_edit_update_dense(c.t, c.edit, 24);
+  ASSERT_EQ(sparse_k.e.rows(), reference_k.e.rows());
+  for (std::size_t r = 0; r < sparse_k.e.rows(); ++r) {
+    EXPECT_LE(sparse_k.e.row_offset[r + 1] - sparse_k.e.row_offset[r], 24u);
+    auto a = dense(sparse_k.e, r, m), b = dense(reference_k.e, r, m), full = dense(reference.e, r, m);
+    double norm = 0.0, diff = 0.0;
+    for (std::size_t k = 0; k < a.size(); ++k) norm += full[k] * full[k], diff += (a[k] - b[k]) * (a[k] - b[k]);
+    EXPECT_LE(std::sqrt(diff), 1e-6 * std::sqrt(norm) + 1e-12) << "row " << r;
+  }
+  for (std::size_t k = 0; k < sparse_k.e.row_error.size(); ++k)
+    EXPECT_NEAR(sparse_k.e.row_error[k], reference_k.e.row_error[k], 1e-5f);
+}
+
+// Powers of two and not (the padding: E lives on the m real columns only), Haar and sample-domain edits.
+INSTANTIATE_TEST_SUITE_P(Sizes, EditUpdateSparse,
+                         ::testing::Combine(::testing::Values(std::size_t(512), std::size_t(300), std::size_t(1)),
+                                            ::testing::Bool()));
