@@ -15,3 +15,7 @@ target_link_libraries(stream_triad PRIVATE Threads::Threads)
 # XXH3 throughput: Debian's libxxhash (plain and run-time dispatch) against core/hash_xxh3_*.cpp.
 add_executable(xxh3_bench xxh3_bench.cpp)
 target_link_libraries(xxh3_bench PRIVATE icheat)
+
+# The edit's matrix update, sparse against the dense reference (bench/relight.sh).
+add_executable(edit_update_bench edit_update_bench.cpp)
+target_link_libraries(edit_update_bench PRIVATE icheat)

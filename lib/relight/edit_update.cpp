@@ -236,12 +236,16 @@ class SparseUpdate {
     if (d.at.empty()) return;
     std::uint32_t first = d.at.front(), last = d.at.back();
     events_.clear();
+    // Rows are in ascending index order, so within a level the supports advance left to right and one cursor walks
+    // d's breakpoints; it restarts whenever a support begins left of the previous one (a new level, or any order).
+    std::size_t q = 0, previous_begin = 0;
     for (std::size_t e = 0; e < x.count; ++e) {
       std::uint32_t k = x.index[e];
       Support s = support(k);
+      if (s.begin < previous_begin) q = 0;
+      previous_begin = s.begin;
       if (s.begin >= last || s.end <= first) continue;  // d is 0 on the whole support
-      auto above = std::upper_bound(d.at.begin(), d.at.end(), std::uint32_t(s.begin));
-      std::size_t q = std::size_t(above - d.at.begin());  // d.at[q] is the first breakpoint after begin
+      while (q < d.at.size() && d.at[q] <= s.begin) ++q;  // d.at[q] is the first breakpoint after begin
       if (q < d.at.size() && d.at[q] < s.end) {
         push_steps(k, x.at(e));
         continue;
@@ -253,7 +257,8 @@ class SparseUpdate {
     if (events_.empty()) return;
     std::sort(events_.begin(), events_.end(), [](const Event& a, const Event& b) { return a.at < b.at; });
     glm::dvec3 xs(0.0), dv(0.0), g_previous(0.0);
-    std::size_t e = 0, q = 0;
+    std::size_t e = 0;
+    q = 0;
     while (true) {
       std::uint32_t p = last;
       if (e < events_.size()) p = std::min(p, events_[e].at);

@@ -1,0 +1,97 @@
+// The matrix update E = D∘T + O of a shot's edit, sparse (relight's) against the dense sample-domain reference,
+// measured in the same run: updates per second (median of --repeat runs each) and how far apart the two are.
+// Usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K] [--repeat N]
+// [--threads T]. Prints JSON.
+#include <time.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "edit/shot_inputs.h"
+#include "relight/edit_update.h"
+#include "wavelet/haar.h"
+
+using namespace icheat;
+
+namespace {
+
+// CPU seconds of every thread of the process: on a shared machine wall time also counts the waits for a core.
+double cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// Relative L2 distance between two culled updates, rebuilt to the sample domain, over all rows.
+double distance(const TransportRows& a, const TransportRows& b) {
+  std::size_t M = a.haar_size;
+  double diff = 0.0, norm = 0.0;
+  std::vector<double> ca(M), cb(M), scratch(M);
+  for (std::size_t r = 0; r < a.rows(); ++r)
+    for (int c = 0; c < 3; ++c) {
+      std::fill(ca.begin(), ca.end(), 0.0);
+      std::fill(cb.begin(), cb.end(), 0.0);
+      for (auto k = a.row_offset[r]; k < a.row_offset[r + 1]; ++k) ca[a.index[k]] = a.value[3 * k + std::size_t(c)];
+      for (auto k = b.row_offset[r]; k < b.row_offset[r + 1]; ++k) cb[b.index[k]] = b.value[3 * k + std::size_t(c)];
+      for (std::size_t k = 0; k < M; ++k) diff += (ca[k] - cb[k]) * (ca[k] - cb[k]), norm += cb[k] * cb[k];
+    }
+  return norm > 0 ? std::sqrt(diff / norm) : 0.0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 5) {
+    std::fprintf(stderr, "usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K] [--repeat N] [--threads T]\n");
+    return 2;
+  }
+  std::size_t keep = 256;
+  int repeat = 5, threads = 0;
+  for (int i = 5; i + 1 < argc; i += 2) {
+    std::string o = argv[i];
+    if (o == "--keep") keep = std::stoul(argv[i + 1]);
+    else if (o == "--repeat") repeat = std::stoi(argv[i + 1]);
+    else if (o == "--threads") threads = std::stoi(argv[i + 1]);
+  }
+  std::optional<tbb::global_control> limit;
+  if (threads > 0) limit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
+  try {
+    ShotInputs in = load_shot_inputs(argv[1], argv[2], argv[3], LightUnits::Spec, argv[4]);
+    std::vector<double> sparse_s, dense_s, sparse_cpu, dense_cpu;
+    EditUpdate sparse, dense;
+    for (int k = 0; k < repeat; ++k) {
+      double c0 = cpu_seconds();
+      sparse = compute_edit_update(in.transport.rows, *in.edit, keep);
+      double c1 = cpu_seconds();
+      dense = compute_edit_update_dense(in.transport.rows, *in.edit, keep);
+      double c2 = cpu_seconds();
+      sparse_s.push_back(sparse.seconds);
+      dense_s.push_back(dense.seconds);
+      sparse_cpu.push_back(c1 - c0);
+      dense_cpu.push_back(c2 - c1);
+    }
+    double s = median(sparse_s), d = median(dense_s), sc = median(sparse_cpu), dc = median(dense_cpu);
+    std::printf("{\"rows\": %zu, \"keep\": %zu, \"sparse_seconds\": %.6f, \"dense_seconds\": %.6f, "
+                "\"sparse_cpu_seconds\": %.6f, \"dense_cpu_seconds\": %.6f, "
+                "\"sparse_updates_per_second\": %.3f, \"dense_updates_per_second\": %.3f, "
+                "\"sparse_updates_per_second_2_cores_cpu\": %.3f, \"dense_updates_per_second_2_cores_cpu\": %.3f, "
+                "\"speedup\": %.3f, \"speedup_cpu\": %.3f, \"relative_l2_distance\": %.3g}\n",
+                sparse.view_rows.size(), keep, s, d, sc, dc, 1.0 / s, 1.0 / d, 2.0 / sc, 2.0 / dc, d / s, dc / sc,
+                distance(sparse.e, dense.e));
+  } catch (const Error& e) {
+    std::fprintf(stderr, "edit_update_bench: error: %s\n", e.describe().c_str());
+    return int(e.code());
+  }
+  return 0;
+}
