@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "core/atomic_file.h"
+#include "core/error.h"
 #include "image/image.h"
 
 namespace icheat {
@@ -37,12 +38,24 @@ void write_relight_png(const std::string& path, const ViewSet& views, const Reli
 
 void write_relight_outputs(const std::string& exr, const std::string& png, const ViewSet& views,
                            const RelightImage& image, const nlohmann::json& metadata, float exposure_stops) {
+  // A failure names the output asked for, not its temporary.
+  auto named = [](const Error& e, const AtomicOutput& out) {
+    return Error(e.code(), e.file() == out.temp_path() ? out.path() : e.file(), e.fact());
+  };
   AtomicOutput exr_out(exr);
-  write_relight_exr(exr_out.temp_path(), views, image, metadata);
+  try {
+    write_relight_exr(exr_out.temp_path(), views, image, metadata);
+  } catch (const Error& e) {
+    throw named(e, exr_out);
+  }
   std::optional<AtomicOutput> png_out;
   if (!png.empty()) {
     png_out.emplace(png);
-    write_relight_png(png_out->temp_path(), views, image, exposure_stops);
+    try {
+      write_relight_png(png_out->temp_path(), views, image, exposure_stops);
+    } catch (const Error& e) {
+      throw named(e, *png_out);
+    }
   }
   exr_out.commit();
   if (png_out) png_out->commit();
