@@ -3,6 +3,10 @@
 
 #include <vector>
 
+#include <optional>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
 #include "image/image.h"
 
 namespace icheat {
@@ -30,6 +34,31 @@ void write_relight_png(const std::string& path, const ViewSet& views, const Reli
     for (int c = 0; c < 3; ++c) rgb[3 * std::size_t(views.samples[i].pixel) + std::size_t(c)] = beauty[c];
   }
   write_png(path, views.width, views.height, 3, rgb, exposure_stops);
+}
+
+void write_relight_outputs(const std::string& exr, const std::string& png, const ViewSet& views,
+                           const RelightImage& image, const nlohmann::json& metadata, float exposure_stops) {
+  // A failure names the output asked for, not its temporary.
+  auto named = [](const Error& e, const AtomicOutput& out) {
+    return Error(e.code(), e.file() == out.temp_path() ? out.path() : e.file(), e.fact());
+  };
+  AtomicOutput exr_out(exr);
+  try {
+    write_relight_exr(exr_out.temp_path(), views, image, metadata);
+  } catch (const Error& e) {
+    throw named(e, exr_out);
+  }
+  std::optional<AtomicOutput> png_out;
+  if (!png.empty()) {
+    png_out.emplace(png);
+    try {
+      write_relight_png(png_out->temp_path(), views, image, exposure_stops);
+    } catch (const Error& e) {
+      throw named(e, *png_out);
+    }
+  }
+  exr_out.commit();
+  if (png_out) png_out->commit();
 }
 
 }  // namespace icheat
