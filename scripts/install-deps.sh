@@ -2,6 +2,8 @@
 # Installs the Debian packages the build, tests and benchmarks need, only when missing.
 # Runs apt-get update once, then one apt-get install. Needs root; otherwise prints the
 # exact command and stops with exit 1.
+#   install-deps.sh          the build, the shot, the benchmarks
+#   install-deps.sh --farm   and a Slurm for scripts/local-slurm.sh and the farm test
 set -eu
 packages=(
   cmake ninja-build g++ pkg-config python3
@@ -9,9 +11,16 @@ packages=(
   libtinygltf-dev libglm-dev libcli11-dev nlohmann-json3-dev
   libtbb-dev libxxhash-dev libzstd-dev libgtest-dev gnuplot-nox libnanoflann-dev
 )
+case "${1:-}" in
+  "") ;;
+  --farm) packages+=(slurm-wlm munge) ;;
+  *) echo "install-deps: usage: install-deps.sh [--farm]" >&2; exit 2 ;;
+esac
+# One dpkg-query for all of them: the names of those installed, one a line.
+installed="$(dpkg-query -W -f='${Package} ${db:Status-Abbrev}\n' "${packages[@]}" 2>/dev/null | awk '$2 == "ii" {print $1}' || true)"
 missing=()
 for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  [[ $'\n'"$installed"$'\n' == *$'\n'"$p"$'\n'* ]] || missing+=("$p")
 done
 [ ${#missing[@]} -eq 0 ] && exit 0
 cmd="apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends ${missing[*]}"

@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# The farm layer (mk/farm.mk) on a local one-node Slurm (scripts/local-slurm.sh), on a small
+# shot: cornell 80x60, gather 1024, 16 spp, frames 0-2 (frame 0 the whole default shot, frames 1
+# and 2 their transport and unedited preview), 2 row shards per transport.
+#   farm_test.sh compare BUILD WORK  the shot without FARM and with FARM=slurm: the same
+#                                    files, every container section's checksum equal and
+#                                    every output byte-identical (same output paths)
+#   farm_test.sh cancel BUILD WORK   one shard's job cancelled: the run fails, leaves no
+#                                    partial output; the same make command then submits
+#                                    only that shard and what follows, and completes
+# Exit 77 (ctest: skipped) when it cannot run: not root, or Slurm not installed
+# (scripts/install-deps.sh --farm installs it).
+set -euo pipefail
+mode="$1" build="$(cd "$2" && pwd)" work="$3"
+src="$(cd "$(dirname "$0")/../.." && pwd)"
+cd "$src"
+
+[ "$(id -u)" = 0 ] || { echo "farm test: skipped, the local Slurm needs root"; exit 77; }
+for c in sbatch slurmctld slurmd munged; do
+  command -v "$c" >/dev/null || { echo "farm test: skipped, $c is missing (scripts/install-deps.sh --farm)"; exit 77; }
+done
+started=0
+scripts/local-slurm.sh status >/dev/null 2>&1 || { scripts/local-slurm.sh start; started=1; }
+[ "$started" = 1 ] && trap 'scripts/local-slurm.sh stop >/dev/null' EXIT
+. scripts/farm/common.sh
+
+# make of the shot; -o build -o setup: the tools are built already (ctest runs after the build).
+shot=(-f Makefile.shots -o build -o setup --no-print-directory BUILD="$build" SCENE=cornell RES=80x60 GATHER=1024 SPP=16)
+goals() {  # goals of frame $1 in output folder $2
+  if [ "$1" = 0 ]; then echo all; else echo "$2/cornell/$(printf f%04d "$1")_unedited.exr"; fi
+}
+fail() { echo "farm test: FAILED: $*" >&2; exit 1; }
+rm -rf "$work"; mkdir -p "$work"
+out="$work/shot"
+
+# Section names and checksums of a container file, one "name checksum" a line.
+sections() {
+  "$build/inspect" --json "$1" | python3 -c '
+import json, sys
+for s in json.load(sys.stdin)["files"][0]["sections"]: print(s["name"], s["checksum"])'
+}
+same_sections() {
+  local a b
+  a="$(sections "$1")"; b="$(sections "$2")"
+  [ -n "$a" ] && [ "$a" = "$b" ] || fail "$2: section checksums differ from $1:"$'\n'"$(diff <(echo "$a") <(echo "$b"))"
+}
+
+if [ "$mode" = compare ]; then
+  for n in 0 1 2; do make "${shot[@]}" OUT="$out" FRAME=$n $(goals $n "$out") >/dev/null; done
+  mv "$out" "$work/local"
+  # Every frame's jobs are queued at once (FARM_WAIT=0); the same commands again wait for them.
+  for n in 0 1 2; do make "${shot[@]}" OUT="$out" FRAME=$n FARM=slurm SHARDS=2 FARM_WAIT=0 $(goals $n "$out"); done
+  for n in 0 1 2; do make "${shot[@]}" OUT="$out" FRAME=$n FARM=slurm SHARDS=2 $(goals $n "$out"); done
+  (cd "$work/local/cornell" && find . -type f | sort) > "$work/local.files"
+  (cd "$out/cornell" && find . -path ./farm -prune -o -type f -print | sort) > "$work/farm.files"
+  diff "$work/local.files" "$work/farm.files" || fail "the farm run made other files than the local run"
+  containers=0
+  while read -r f; do
+    case "$f" in *.gather|*.transport|*.edit|*.cedit) same_sections "$work/local/cornell/$f" "$out/cornell/$f"; containers=$((containers + 1)) ;; esac
+    cmp "$work/local/cornell/$f" "$out/cornell/$f" || fail "$f differs"
+  done < "$work/local.files"
+  [ "$containers" = 6 ] || fail "expected 6 container files (gather, 3 transports, edit, cedit), found $containers"
+  [ -z "$(ls "$out/cornell/farm/shards")" ] || fail "shards left after their merges"
+  for n in 0 1 2; do
+    ls "$out/cornell/farm/logs/$(printf f%04d $n).transport.shard1."*.log >/dev/null || fail "no log of frame $n's shard 1"
+  done
+  echo "farm test: $(wc -l < "$work/local.files") files identical, $containers containers' sections equal"
+  exit 0
+fi
+
+[ "$mode" = cancel ] || { echo "usage: farm_test.sh compare|cancel BUILD WORK" >&2; exit 2; }
+goal="$out/cornell/f0000_unedited.exr"
+shard1="$out/cornell/farm/shards/f0000.transport.rows2400-4800"
+make "${shot[@]}" OUT="$work/local" FRAME=0 "$work/local/cornell/f0000.transport" >/dev/null
+# Held jobs, so that shard 1 is cancelled before it can run; the rest is released after.
+make "${shot[@]}" OUT="$out" FRAME=0 FARM=slurm SHARDS=2 FARM_WAIT=0 FARM_SBATCH=--hold "$goal"
+run="$(ls "$out"/cornell/farm/runs/*.jobs)"
+task="$(cat "$out/cornell/farm/jobs/farm/shards/f0000.transport.rows2400-4800.job")"
+scancel "$task"
+xargs -r scontrol release < "$run" 2>/dev/null || true
+if scripts/farm/wait.sh "$run"; then fail "the run with a cancelled shard reported success"; fi
+[ -e "$out/cornell/farm/shards/f0000.transport.rows0-2400" ] || fail "shard 0 was not made"
+for f in "$shard1" "$out/cornell/f0000.transport" "$goal"; do [ ! -e "$f" ] || fail "$f exists after its job was cancelled"; done
+[ -z "$(find "$out" -name '.tmp-*')" ] || fail "temporary files left: $(find "$out" -name '.tmp-*')"
+gather_time="$(stat -c %Y.%y "$out/cornell/shot.gather")"
+log="$work/rerun.log"
+make "${shot[@]}" OUT="$out" FRAME=0 FARM=slurm SHARDS=2 "$goal" | tee "$log"
+grep -q "f0000.transport: shards 1 of 2, array job" "$log" || fail "the re-run did not submit shard 1 alone"
+! grep -q "shot.gather: job" "$log" || fail "the re-run submitted the gather set again"
+[ "$(stat -c %Y.%y "$out/cornell/shot.gather")" = "$gather_time" ] || fail "the gather set was remade"
+[ -e "$goal" ] || fail "$goal missing after the re-run"
+same_sections "$work/local/cornell/f0000.transport" "$out/cornell/f0000.transport"
+echo "farm test: the cancelled shard was re-submitted alone and the transport equals the local one"
