@@ -41,3 +41,14 @@ endif()
 
 # lib/ modules include one another in one direction only (cmake/check_layering.cmake).
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DLIB_DIR=${PROJECT_SOURCE_DIR}/lib -P ${PROJECT_SOURCE_DIR}/cmake/check_layering.cmake)
+
+# The render farm layer (mk/farm.mk) on a local one-node Slurm that the test starts
+# (scripts/local-slurm.sh): the shot with and without FARM=slurm, and a cancelled shard.
+# Needs root and slurm-wlm (scripts/install-deps.sh --farm, which `make -f Makefile.shots
+# test` runs); skipped otherwise. One at a time: they share the local cluster.
+foreach(mode compare cancel)
+  add_test(NAME farm_${mode}
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/farm/farm_test.sh ${mode} $<TARGET_FILE_DIR:precompute-transport>
+                   ${CMAKE_CURRENT_BINARY_DIR}/farm_${mode})
+  set_tests_properties(farm_${mode} PROPERTIES LABELS farm TIMEOUT 600 SKIP_RETURN_CODE 77 RESOURCE_LOCK local_slurm)
+endforeach()

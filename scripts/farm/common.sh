@@ -48,9 +48,9 @@ farm_queued_job() {
   return 0
 }
 
-# afterok:ID:ID... for those of FILES whose jobs are still queued. A missing file with no
-# queued job cannot be waited for: make submits prerequisites first, so that job has
-# failed or was cancelled since (its log says why).
+# --dependency=afterok:ID:... on the queued jobs of FILES and the ids in $FARM_AFTER
+# (colon-separated). A missing file with no queued job cannot be waited for: make submits
+# prerequisites first, so that job has failed or was cancelled since (its log says why).
 farm_dependency() {
   local ids="" f id
   for f in "$@"; do
@@ -59,6 +59,7 @@ farm_dependency() {
     elif [ ! -e "$f" ]; then farm_die "$f: missing and no job is queued to make it (see $FARM_DIR/logs/$(farm_rel "$f").*.log)"
     fi
   done
+  ids="$ids${FARM_AFTER:+:$FARM_AFTER}"
   [ -n "$ids" ] && printf -- '--dependency=afterok%s' "$ids"
   return 0
 }

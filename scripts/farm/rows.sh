@@ -53,7 +53,7 @@ if [ "${FARM_STAGE:-}" != submit ]; then
 fi
 
 # The missing shards, as one array: task k computes shard k.
-missing=() queued=()
+missing=() queued=() array=
 for ((k = 0; k < shards; ++k)); do
   made "${files[k]}" && continue
   id="$(farm_queued_job "${files[k]}")"
@@ -81,9 +81,16 @@ if [ ${#missing[@]} -gt 0 ]; then
   done
   echo "farm: $rel: shards $list of $shards, array job $array${dep:+ ($dep)}"
 fi
-[ ${#queued[@]} -gt 0 ] && echo "farm: $rel: shard jobs ${queued[*]} are already queued" &&
-  for id in "${queued[@]}"; do [ -n "${FARM_RUN:-}" ] && echo "$id" >> "$FARM_RUN"; done
+if [ ${#queued[@]} -gt 0 ]; then
+  echo "farm: $rel: shard jobs ${queued[*]} are already queued"
+  [ -z "${FARM_RUN:-}" ] || printf '%s\n' "${queued[@]}" >> "$FARM_RUN"
+fi
 
-# The merge waits for every shard's job; the shards go once the merged file is written.
-merge_script_cmd=("$tool" --merge "${files[@]}" -o "$target" --quiet)
-FARM_CLEANUP="${files[*]}" exec "$here/submit.sh" merge "$target" "$prereqs ${files[*]}" -- "${merge_script_cmd[@]}"
+# The merge waits for every shard's job: on a new array as a whole (Slurm takes afterok on
+# one task of an array whose task was cancelled while pending as satisfied; on the array,
+# as failed), on a queued task of an earlier run by its id. The shards go once the merged
+# file is written.
+after="${array:-}"
+for id in ${queued[@]+"${queued[@]}"}; do after="${after:+$after:}$id"; done
+merge_cmd=("$tool" --merge "${files[@]}" -o "$target" --quiet)
+FARM_AFTER="$after" FARM_CLEANUP="${files[*]}" exec "$here/submit.sh" merge "$target" "$prereqs" -- "${merge_cmd[@]}"

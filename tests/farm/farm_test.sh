@@ -24,47 +24,27 @@ scripts/local-slurm.sh status >/dev/null 2>&1 || { scripts/local-slurm.sh start;
 [ "$started" = 1 ] && trap 'scripts/local-slurm.sh stop >/dev/null' EXIT
 . scripts/farm/common.sh
 
-# make of the shot; -o build -o setup: the tools are built already (ctest runs after the build).
-shot=(-f Makefile.shots -o build -o setup --no-print-directory BUILD="$build" SCENE=cornell RES=80x60 GATHER=1024 SPP=16)
-goals() {  # goals of frame $1 in output folder $2
-  if [ "$1" = 0 ]; then echo all; else echo "$2/cornell/$(printf f%04d "$1")_unedited.exr"; fi
-}
+# The shot's make variables (tests/farm/shot.sh runs frames 0-2 with them).
+vars=(RES=80x60 GATHER=1024 SPP=16)
+shot=(-f Makefile.shots -o build -o setup --no-print-directory BUILD="$build" SCENE=cornell "${vars[@]}")
 fail() { echo "farm test: FAILED: $*" >&2; exit 1; }
 rm -rf "$work"; mkdir -p "$work"
 out="$work/shot"
 
-# Section names and checksums of a container file, one "name checksum" a line.
-sections() {
-  "$build/inspect" --json "$1" | python3 -c '
-import json, sys
-for s in json.load(sys.stdin)["files"][0]["sections"]: print(s["name"], s["checksum"])'
-}
-same_sections() {
-  local a b
-  a="$(sections "$1")"; b="$(sections "$2")"
-  [ -n "$a" ] && [ "$a" = "$b" ] || fail "$2: section checksums differ from $1:"$'\n'"$(diff <(echo "$a") <(echo "$b"))"
-}
-
 if [ "$mode" = compare ]; then
-  for n in 0 1 2; do make "${shot[@]}" OUT="$out" FRAME=$n $(goals $n "$out") >/dev/null; done
+  tests/farm/shot.sh "$build" "$out" 0 1 2 -- "${vars[@]}" >/dev/null
   mv "$out" "$work/local"
-  # Every frame's jobs are queued at once (FARM_WAIT=0); the same commands again wait for them.
-  for n in 0 1 2; do make "${shot[@]}" OUT="$out" FRAME=$n FARM=slurm SHARDS=2 FARM_WAIT=0 $(goals $n "$out"); done
-  for n in 0 1 2; do make "${shot[@]}" OUT="$out" FRAME=$n FARM=slurm SHARDS=2 $(goals $n "$out"); done
-  (cd "$work/local/cornell" && find . -type f | sort) > "$work/local.files"
-  (cd "$out/cornell" && find . -path ./farm -prune -o -type f -print | sort) > "$work/farm.files"
-  diff "$work/local.files" "$work/farm.files" || fail "the farm run made other files than the local run"
-  containers=0
-  while read -r f; do
-    case "$f" in *.gather|*.transport|*.edit|*.cedit) same_sections "$work/local/cornell/$f" "$out/cornell/$f"; containers=$((containers + 1)) ;; esac
-    cmp "$work/local/cornell/$f" "$out/cornell/$f" || fail "$f differs"
-  done < "$work/local.files"
-  [ "$containers" = 6 ] || fail "expected 6 container files (gather, 3 transports, edit, cedit), found $containers"
+  tests/farm/shot.sh "$build" "$out" 0 1 2 -- "${vars[@]}" FARM=slurm SHARDS=2
+  compared="$(tests/farm/same_data.sh "$build" "$work/local/cornell" "$out/cornell")" || fail "the farm's data differ"
+  [ "$compared" = "6 containers 6 images" ] || fail "compared $compared, expected 6 containers (gather, 3 transports, edit, cedit) and 6 images"
+  # The same output paths, so the same bytes everywhere (headers and EXR metadata too).
+  (cd "$work/local/cornell" && find . -type f) | while read -r f; do cmp "$work/local/cornell/$f" "$out/cornell/$f" || exit 1; done ||
+    fail "files differ"
   [ -z "$(ls "$out/cornell/farm/shards")" ] || fail "shards left after their merges"
   for n in 0 1 2; do
     ls "$out/cornell/farm/logs/$(printf f%04d $n).transport.shard1."*.log >/dev/null || fail "no log of frame $n's shard 1"
   done
-  echo "farm test: $(wc -l < "$work/local.files") files identical, $containers containers' sections equal"
+  echo "farm test: $compared with equal sections, every file byte-identical"
   exit 0
 fi
 
@@ -82,12 +62,16 @@ if scripts/farm/wait.sh "$run"; then fail "the run with a cancelled shard report
 [ -e "$out/cornell/farm/shards/f0000.transport.rows0-2400" ] || fail "shard 0 was not made"
 for f in "$shard1" "$out/cornell/f0000.transport" "$goal"; do [ ! -e "$f" ] || fail "$f exists after its job was cancelled"; done
 [ -z "$(find "$out" -name '.tmp-*')" ] || fail "temporary files left: $(find "$out" -name '.tmp-*')"
+! ls "$out"/cornell/farm/logs/f0000.transport.[0-9]*.log 2>/dev/null || fail "the merge ran without its shard"
 gather_time="$(stat -c %Y.%y "$out/cornell/shot.gather")"
 log="$work/rerun.log"
 make "${shot[@]}" OUT="$out" FRAME=0 FARM=slurm SHARDS=2 "$goal" | tee "$log"
-grep -q "f0000.transport: shards 1 of 2, array job" "$log" || fail "the re-run did not submit shard 1 alone"
+array="$(sed -n 's/^farm: f0000.transport: shards 1 of 2, array job \([0-9]*\).*/\1/p' "$log")"
+[ -n "$array" ] || fail "the re-run did not submit shard 1 alone"
+grep -q "f0000.transport: job [0-9]* (merge, --dependency=afterok:.*$array" "$log" || fail "the merge does not wait for array $array"
 ! grep -q "shot.gather: job" "$log" || fail "the re-run submitted the gather set again"
 [ "$(stat -c %Y.%y "$out/cornell/shot.gather")" = "$gather_time" ] || fail "the gather set was remade"
 [ -e "$goal" ] || fail "$goal missing after the re-run"
-same_sections "$work/local/cornell/f0000.transport" "$out/cornell/f0000.transport"
+tests/farm/same_data.sh "$build" "$work/local/cornell/f0000.transport" "$out/cornell/f0000.transport" ||
+  fail "the re-run's transport differs from the local one"
 echo "farm test: the cancelled shard was re-submitted alone and the transport equals the local one"
