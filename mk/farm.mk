@@ -51,6 +51,9 @@ farm_calc       = $(shell echo $$(( $(1) )))
 FARM_PIXELS     = $(call farm_calc,$(subst x,*,$(RES)))
 FARM_K          = $(if $(filter 0,$(KEEP)),$(GATHER),$(KEEP))
 FARM_SHARD_ROWS = $(call farm_calc,($(FARM_PIXELS) + $(SHARDS) - 1) / $(SHARDS))
+FARM_CPUS_default   ?= $(FARM_CPUS)
+FARM_MEM_default    ?= 2048
+FARM_TIME_default   ?= 30
 FARM_CPUS_gather    ?= $(FARM_CPUS)
 FARM_MEM_gather     ?= 1024
 FARM_TIME_gather    ?= 15
@@ -106,7 +109,11 @@ RUN_ROWS   = $(FARM_SCRIPTS)/rows.sh $(FARM_ROWS_ARGS)
 AFTER_JOBS = :
 export FARM_STAGE FARM_RUN FARM_DIR FARM_PARTITION FARM_SBATCH
 export FARM_SHOT = $(SHOT)
-export $(filter FARM_MEM_% FARM_TIME_% FARM_CPUS_%,$(.VARIABLES))
+# The requests, computed once here: exported recursive variables would be expanded (a shell
+# each) for every recipe line.
+FARM_REQUESTS := $(filter FARM_MEM_% FARM_TIME_% FARM_CPUS_%,$(.VARIABLES))
+$(foreach v,$(FARM_REQUESTS),$(eval $(v) := $($(v))))
+export $(FARM_REQUESTS)
 
 else ifeq ($(FARM_STAGE),check)
 # ---- Check pass: nothing may be left to make.

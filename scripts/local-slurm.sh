@@ -45,12 +45,13 @@ write_conf() {
   local host node
   host="$(hostname -s)"
   # `slurmd -C` prints this node's line of slurm.conf (CPUs, sockets, cores, threads,
-  # RealMemory in MiB); its second line is the uptime.
+  # RealMemory in MiB); its second line is the uptime. The daemons talk over the loopback
+  # address, so the host name need not resolve.
   node="$(slurmd -C | head -1)"
   cat > "$conf.tmp" <<CONF
 # Written by scripts/local-slurm.sh: a one-node cluster on $host.
 ClusterName=icheat-local
-SlurmctldHost=$host
+SlurmctldHost=$host(127.0.0.1)
 SlurmctldPort=6917
 SlurmdPort=6918
 SlurmUser=root
@@ -78,7 +79,7 @@ AccountingStorageType=accounting_storage/none
 ReturnToService=2
 MinJobAge=600
 SlurmdTimeout=60
-$node State=UNKNOWN
+$node NodeAddr=127.0.0.1 State=UNKNOWN
 PartitionName=farm Nodes=$host Default=YES MaxTime=INFINITE State=UP
 CONF
   if cmp -s "$conf.tmp" "$conf"; then rm "$conf.tmp"; else mv "$conf.tmp" "$conf"; fi

@@ -38,6 +38,15 @@ farm_queued() {
   esac
 }
 
+# Made: FILE exists and is newer than every one of PREREQUISITES, and none of them is
+# missing or has a job in the queue (about to be made again).
+farm_made() {
+  local f="$1" p; shift
+  [ -e "$f" ] || return 1
+  for p in "$@"; do [ -e "$p" ] && [ "$f" -nt "$p" ] || return 1; done
+  for p in "$@"; do [ -z "$(farm_queued_job "$p")" ] || return 1; done
+}
+
 # The queued job of the record of FILE, if any.
 farm_queued_job() {
   local rec id
@@ -70,8 +79,10 @@ farm_dependency() {
 farm_sbatch() {
   local step="$1" name="$2" script="$3"; shift 3
   local mem time cpus id
-  mem="$(printenv "FARM_MEM_$step" || true)"; time="$(printenv "FARM_TIME_$step" || true)"
-  cpus="$(printenv "FARM_CPUS_$step" || true)"
+  # A step without requests of its own (a new recipe) gets the defaults' (FARM_MEM_default, ...).
+  mem="$(printenv "FARM_MEM_$step" || printenv FARM_MEM_default || true)"
+  time="$(printenv "FARM_TIME_$step" || printenv FARM_TIME_default || true)"
+  cpus="$(printenv "FARM_CPUS_$step" || printenv FARM_CPUS_default || true)"
   # shellcheck disable=SC2086  # FARM_SBATCH is a list of options
   id="$(sbatch --parsable --job-name="icheat-$step-$(basename "$name")" --kill-on-invalid-dep=yes \
         ${mem:+--mem=$mem} ${time:+--time=$time} --cpus-per-task="${cpus:-1}" \
@@ -86,7 +97,7 @@ farm_sbatch() {
 # $FARM_CLEANUP names (a merge's shards) once the command has succeeded.
 farm_write_script() {
   local path="$1"; shift
-  mkdir -p "$(dirname "$path")"
+  mkdir -p "${path%/*}"
   { echo '#!/bin/bash'
     echo 'set -eu'
     printf '%q ' "$@"; echo

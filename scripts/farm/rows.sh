@@ -35,12 +35,8 @@ for ((k = 0; k < shards; ++k)); do
 done
 mkdir -p "$(dirname "${files[0]}")"
 
-# Made: the file exists and is newer than every prerequisite.
-made() {
-  [ -e "$1" ] || return 1
-  local p
-  for p in $prereqs; do [ "$1" -nt "$p" ] || return 1; done
-}
+# shellcheck disable=SC2086  # the prerequisites are make's word list $^
+made() { farm_made "$1" $prereqs; }
 
 tool="$1"
 if [ "${FARM_STAGE:-}" != submit ]; then

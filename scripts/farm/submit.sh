@@ -13,7 +13,7 @@ step="$1" target="$2" prereqs="$3"; shift 4
 rel="$(farm_rel "$target")"
 rec="$(farm_record "$target")"
 script="$FARM_DIR/jobs/$rel.sh"
-mkdir -p "$(dirname "$rec")" "$(dirname "$FARM_DIR/logs/$rel")"
+mkdir -p "${rec%/*}" "$(dirname "$FARM_DIR/logs/$rel")"
 farm_write_script "$script.new" "$@"
 queued="$(farm_queued_job "$target")"
 if [ -n "$queued" ] && cmp -s "$script.new" "$script"; then
@@ -24,6 +24,13 @@ if [ -n "$queued" ] && cmp -s "$script.new" "$script"; then
 fi
 # A queued job of another command line (changed variables) is replaced.
 [ -n "$queued" ] && scancel "$queued"
+# The job of an earlier run may have finished since make looked.
+# shellcheck disable=SC2086  # the prerequisites are make's word list $^
+if [ -z "$queued" ] && farm_made "$target" $prereqs && cmp -s "$script.new" "$script"; then
+  rm "$script.new"
+  echo "farm: $rel: made by job $(cat "$rec" 2>/dev/null || echo '?') meanwhile"
+  exit 0
+fi
 mv "$script.new" "$script"
 # shellcheck disable=SC2086  # the prerequisites are make's word list $^
 dep="$(farm_dependency $prereqs)"
