@@ -81,7 +81,7 @@ FARM_ROWS_ARGS = $(1) $@ $(FARM_PIXELS) $(SHARDS) "$^" --
 ifeq ($(FARM),)
 # ---- Local: the recipes' own commands; row shards one after another when SHARDS > 1.
 RUN_STEP   =
-RUN_ROWS   = $(if $(filter-out 0 1,$(SHARDS)),$(FARM_SCRIPTS)/rows.sh $(FARM_ROWS_ARGS))
+RUN_ROWS   = $(if $(filter-out 0 1,$(SHARDS)),FARM_DIR=$(FARM_DIR) FARM_SHOT=$(SHOT) $(FARM_SCRIPTS)/rows.sh $(FARM_ROWS_ARGS))
 AFTER_JOBS =
 
 else ifeq ($(FARM_STAGE),)
