@@ -9,16 +9,21 @@ here="$(cd "$(dirname "$0")" && pwd)"
 . "$here/common.sh"
 ids=()
 for a in "$@"; do
-  if [ -f "$a" ]; then mapfile -t -O "${#ids[@]}" ids < "$a"; else ids+=("$a"); fi
+  if [[ "$a" =~ ^[0-9]+(_[0-9]+)?$ ]]; then ids+=("$a")
+  elif [ -f "$a" ]; then mapfile -t -O "${#ids[@]}" ids < "$a"
+  fi  # a list that is gone (make clean) has nothing to wait for
 done
 [ ${#ids[@]} -gt 0 ] || exit 0
 list="$(printf '%s\n' "${ids[@]}" | sort -u | paste -sd, -)"
-last=""
+last="" errors=0
 while :; do
   out="$(squeue -h -j "$list" -o '%i %T %r' 2>&1)" || case "$out" in
     *"Invalid job id"*) out="" ;;
-    *) echo "farm: squeue: $out (retrying)" >&2; sleep "${FARM_POLL:-1}"; continue ;;
+    *) errors=$((errors + 1))
+       [ "$errors" -le 60 ] || farm_die "squeue keeps failing: $out"
+       echo "farm: squeue: $out (retrying)" >&2; sleep "${FARM_POLL:-1}"; continue ;;
   esac
+  errors=0
   [ -z "$out" ] && break
   # Jobs waiting on a failed job: cancel them (Slurm's kill_invalid_depend may be off).
   printf '%s\n' "$out" | awk '/DependencyNeverSatisfied/ {print $1}' | xargs -r scancel
@@ -35,7 +40,11 @@ for id in ${list//,/ }; do
     state="$(grep -o 'JobState=[A-Z_]*' <<< "$line" | cut -d= -f2)"
     [ "$state" = COMPLETED ] && continue
     failed=1
-    echo "farm: job $(grep -o 'JobId=[0-9]*' <<< "$line" | cut -d= -f2)$(grep -o ' ArrayTaskId=[0-9]*' <<< "$line" | sed 's/ ArrayTaskId=/_/') ($(grep -o 'JobName=[^ ]*' <<< "$line" | cut -d= -f2)): $state; log: $(grep -o 'StdOut=[^ ]*' <<< "$line" | cut -d= -f2)" >&2
+    job="$(grep -o 'JobId=[0-9]*' <<< "$line" | head -1 | cut -d= -f2)"
+    task="$(grep -o ' ArrayTaskId=[0-9]*' <<< "$line" | cut -d= -f2)"
+    [ -n "$task" ] && job="$(grep -o 'ArrayJobId=[0-9]*' <<< "$line" | cut -d= -f2)_$task"
+    reason="$(grep -o ' Reason=[^ ]*' <<< "$line" | cut -d= -f2)"
+    echo "farm: job $job ($(grep -o 'JobName=[^ ]*' <<< "$line" | cut -d= -f2)): $state${reason:+ ($reason)}; log: $(grep -o 'StdOut=[^ ]*' <<< "$line" | cut -d= -f2)" >&2
   done <<< "$info"
 done
 exit "$failed"
