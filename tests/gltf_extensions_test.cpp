@@ -79,8 +79,8 @@ TEST(GltfExtensions, IorSetsTheDielectricReflectance) {
   ASSERT_EQ(asset.materials.size(), 2u);
   EXPECT_EQ(asset.materials[0].ior, 1.45f);
   EXPECT_EQ(asset.materials[1].ior, 1.5f);
-  EXPECT_NEAR(resolve_bsdf(asset.materials[0], glm::vec3(1.0f)).f0_dielectric.x, 0.0337359f, 1e-6f);
-  EXPECT_NEAR(resolve_bsdf(asset.materials[1], glm::vec3(1.0f)).f0_dielectric.x, 0.04f, 1e-7f);
+  EXPECT_NEAR(resolve_bsdf(asset.materials[0], material_inputs(asset.materials[0], {}, {})).f0_dielectric.x, 0.0337359f, 1e-6f);
+  EXPECT_NEAR(resolve_bsdf(asset.materials[1], material_inputs(asset.materials[1], {}, {})).f0_dielectric.x, 0.04f, 1e-7f);
   // Below the schema's minimum of 1 the file is invalid: exit 3 naming the material.
   icheat::test::TempDir dir;
   std::string text = icheat::test::read_text(file);

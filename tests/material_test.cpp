@@ -64,7 +64,7 @@ TEST(Material, DielectricF0FollowsTheIndexOfRefraction) {
   Material m;
   m.ior = 1.45f;
   m.specular_color = glm::vec3(1.0f, 2.0f, 100.0f);
-  Bsdf b = resolve_bsdf(m, glm::vec3(1.0f));
+  Bsdf b = resolve_bsdf(m, material_inputs(m, {}, {}));
   EXPECT_NEAR(b.f0_dielectric.x, 0.0337359f, 1e-6f);
   EXPECT_NEAR(b.f0_dielectric.y, 2.0f * 0.0337359f, 2e-6f);
   EXPECT_EQ(b.f0_dielectric.z, 1.0f);  // clamped
@@ -109,7 +109,7 @@ TEST(Material, BsdfEvalMatchesTheGltfMetallicRoughnessModel) {
                         {0.7, 0.3, 0.2, 2.0},   {1.2, 0.0, 1.3, 3.0},  // grazing, near the mirror
                         {1.45, 1.0, 0.1, 4.0},  {0.9, 2.0, 0.9, 2.5}};
   for (const Material* m : {&plastic, &metal, &mixed, &lambert, &blender, &gem}) {
-    Bsdf b = resolve_bsdf(*m, glm::vec3(1.0f));
+    Bsdf b = resolve_bsdf(*m, material_inputs(*m, {}, {}));
     for (const Pair& p : pairs) {
       // The reference takes the float directions eval sees: near the mirror direction the peak is steep enough
       // that rounding the inputs alone moves it by 1e-4.

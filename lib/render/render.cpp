@@ -189,8 +189,7 @@ RenderResult render(const SceneFrame& frame, const Camera& camera, int width, in
       auto hit = frame.intersect(centre, 0.0f, kInf);
       if (hit) {
         ShadingPoint p = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -centre.direction);
-        r.albedo[pix] = p.bsdf.diffuse_color + (1.0f - p.bsdf.metallic) * p.bsdf.specular_weight * p.bsdf.f0_dielectric +
-                        p.bsdf.metallic * p.bsdf.f0_metal;
+        r.albedo[pix] = p.bsdf.layer_albedo();
         r.normal[pix] = p.surface.shading_normal;
         r.depth[pix] = hit->t;
       }

@@ -60,7 +60,7 @@ ShadingPoint evaluate_sample(GatherSet& s, std::size_t j, const SceneFrame& f) {
   ShadingPoint p = make_shading_point(f, sp, float(s.side[j]) * sp.geometric_normal);
   s.position[j] = sp.position;
   s.normal[j] = p.n;
-  s.emission[j] = f.asset().material(sp.material).emission;
+  s.emission[j] = material_emission(f.asset().material(sp.material), f.asset().textures, sp.uv);
   s.node[j] = sp.node;
   s.material[j] = sp.material;
   return p;
@@ -176,10 +176,10 @@ GatherSet make_gather_set(const SceneFrame& frame, std::size_t m, std::uint64_t 
       s.area[k] = s.area_at_creation[k] = float(total / double(m));
       s.triangle_area[k] = float(triangle_area(frame, t));
       ShadingPoint p = evaluate_sample(s, k, frame);
-      // Untextured materials share one table; textured ones vary per sample.
+      // Materials without BRDF textures share one table; textured ones vary per sample.
       const Material& mat = frame.asset().material(p.surface.material);
-      s.reflectance[k] = mat.base_color_texture < 0 ? untextured_reflectance(p.surface.material, p.bsdf)
-                                                    : directional_albedo(p.bsdf);
+      s.reflectance[k] = !mat.textured_bsdf() ? untextured_reflectance(p.surface.material, p.bsdf)
+                                              : directional_albedo(p.bsdf);
       s.albedo[k] = s.reflectance[k].hemispherical();
     }
   });

@@ -15,6 +15,7 @@
 #include "core/math.h"
 #include "core/hash.h"
 #include "scene/scene.h"
+#include "scene/tangents.h"
 
 namespace icheat {
 namespace {
@@ -24,7 +25,6 @@ class Loader {
   Loader(const tinygltf::Model& model, std::string path, SceneAsset& out) : m_(model), path_(std::move(path)), out_(out) {}
 
   void run() {
-    load_textures();
     load_materials();
     load_meshes();
     load_cameras();
@@ -129,41 +129,77 @@ class Loader {
     return out;
   }
 
-  void load_textures() {
-    // One Texture per glTF texture (its image decoded, converted from sRGB to linear).
-    for (std::size_t t = 0; t < m_.textures.size(); ++t) {
-      const auto& tex = m_.textures[t];
-      Texture out;
-      out.name = tex.name;
-      if (tex.source < 0 || tex.source >= int(m_.images.size()))
-        fail("texture " + std::to_string(t) + ": image " + std::to_string(tex.source) + " does not exist");
-      const auto& img = m_.images[tex.source];
-      if (img.image.empty() || img.width <= 0 || img.height <= 0)
-        fail("image " + std::to_string(tex.source) + " ('" + img.uri + "'): no pixels were decoded");
-      // tinygltf hands every image over as RGBA, 8 or 16 bits per channel.
-      std::size_t texels = std::size_t(img.width) * img.height;
-      if (img.component != 4 || (img.bits != 8 && img.bits != 16) ||
-          img.image.size() != texels * 4 * std::size_t(img.bits / 8))
-        fail("image " + std::to_string(tex.source) + " ('" + img.uri + "'): decoded to an unexpected layout (" +
-             std::to_string(img.component) + " channels of " + std::to_string(img.bits) + " bits)");
-      out.width = img.width;
-      out.height = img.height;
-      out.texels.resize(texels);
-      if (img.bits == 8) {
-        float lut[256];
-        for (int i = 0; i < 256; ++i) lut[i] = srgb_to_linear(i / 255.0f);
-        for (std::size_t p = 0; p < texels; ++p)
-          out.texels[p] = {lut[img.image[p * 4]], lut[img.image[p * 4 + 1]], lut[img.image[p * 4 + 2]]};
-      } else {
-        auto channel = [&](std::size_t p, int c) {
-          std::uint16_t v;
-          std::memcpy(&v, &img.image[(p * 4 + c) * 2], 2);
-          return srgb_to_linear(float(v) / 65535.0f);
-        };
-        for (std::size_t p = 0; p < texels; ++p) out.texels[p] = {channel(p, 0), channel(p, 1), channel(p, 2)};
-      }
-      out_.textures.push_back(std::move(out));
+  // The SceneAsset texture of glTF texture `t` decoded as colour (sRGB to linear) or as data
+  // (stored values): decoded once per use, so an image both uses share is decoded twice.
+  int texture(int t, bool srgb, const std::string& where) {
+    if (t < 0 || t >= int(m_.textures.size())) fail(where + ": texture " + std::to_string(t) + " does not exist");
+    auto key = std::make_pair(t, srgb);
+    if (auto it = decoded_.find(key); it != decoded_.end()) return it->second;
+    const auto& tex = m_.textures[std::size_t(t)];
+    Texture out;
+    out.name = tex.name;
+    out.srgb = srgb;
+    if (tex.source < 0 || tex.source >= int(m_.images.size()))
+      fail("texture " + std::to_string(t) + ": image " + std::to_string(tex.source) + " does not exist");
+    const auto& img = m_.images[tex.source];
+    if (img.image.empty() || img.width <= 0 || img.height <= 0)
+      fail("image " + std::to_string(tex.source) + " ('" + img.uri + "'): no pixels were decoded");
+    // tinygltf hands every image over as RGBA, 8 or 16 bits per channel.
+    std::size_t texels = std::size_t(img.width) * img.height;
+    if (img.component != 4 || (img.bits != 8 && img.bits != 16) ||
+        img.image.size() != texels * 4 * std::size_t(img.bits / 8))
+      fail("image " + std::to_string(tex.source) + " ('" + img.uri + "'): decoded to an unexpected layout (" +
+           std::to_string(img.component) + " channels of " + std::to_string(img.bits) + " bits)");
+    out.width = img.width;
+    out.height = img.height;
+    out.texels.resize(texels);
+    auto decode = [srgb](float v) { return srgb ? srgb_to_linear(v) : v; };
+    if (img.bits == 8) {
+      float lut[256];
+      for (int i = 0; i < 256; ++i) lut[i] = decode(i / 255.0f);
+      for (std::size_t p = 0; p < texels; ++p)
+        out.texels[p] = {lut[img.image[p * 4]], lut[img.image[p * 4 + 1]], lut[img.image[p * 4 + 2]]};
+    } else {
+      auto channel = [&](std::size_t p, int c) {
+        std::uint16_t v;
+        std::memcpy(&v, &img.image[(p * 4 + c) * 2], 2);
+        return decode(float(v) / 65535.0f);
+      };
+      for (std::size_t p = 0; p < texels; ++p) out.texels[p] = {channel(p, 0), channel(p, 1), channel(p, 2)};
     }
+    out_.textures.push_back(std::move(out));
+    int index = int(out_.textures.size()) - 1;
+    decoded_[key] = index;
+    return index;
+  }
+
+  // One textureInfo: its texture decoded in the right colour space, its coordinate set and
+  // KHR_texture_transform (whose texCoord overrides the textureInfo's, as the extension says).
+  TextureRef texture_ref(int index, int texcoord, const tinygltf::ExtensionMap& extensions, bool srgb,
+                         const std::string& where) {
+    TextureRef ref;
+    if (index < 0) return ref;
+    ref.texture = texture(index, srgb, where);
+    ref.texcoord = texcoord;
+    if (auto it = extensions.find("KHR_texture_transform"); it != extensions.end()) {
+      const auto& x = it->second;
+      auto pair = [&](const char* key, glm::vec2 fallback) {
+        if (!x.Has(key)) return fallback;
+        const auto& v = x.Get(key);
+        if (!v.IsArray() || v.ArrayLen() != 2 || !v.Get(0).IsNumber() || !v.Get(1).IsNumber())
+          fail(where + ": KHR_texture_transform " + key + " must be 2 numbers");
+        return glm::vec2(float(v.Get(0).GetNumberAsDouble()), float(v.Get(1).GetNumberAsDouble()));
+      };
+      glm::vec2 offset = pair("offset", glm::vec2(0.0f)), scale = pair("scale", glm::vec2(1.0f));
+      float rotation = float(number(x, "rotation", 0.0));
+      if (!std::isfinite(offset.x + offset.y + scale.x + scale.y + rotation))
+        fail(where + ": KHR_texture_transform has a non-finite value");
+      ref.transform = texture_transform(offset, rotation, scale);
+      if (x.Has("texCoord")) ref.texcoord = int(number(x, "texCoord", 0));
+    }
+    if (ref.texcoord < 0 || ref.texcoord > 1)
+      fail(where + ": texCoord " + std::to_string(ref.texcoord) + " (only TEXCOORD_0 and TEXCOORD_1 are supported)");
+    return ref;
   }
 
   void load_materials() {
@@ -174,14 +210,17 @@ class Loader {
       mat.name = g.name;
       const auto& pbr = g.pbrMetallicRoughness;
       if (pbr.baseColorFactor.size() >= 3) mat.base_color = {pbr.baseColorFactor[0], pbr.baseColorFactor[1], pbr.baseColorFactor[2]};
-      if (pbr.baseColorTexture.index >= 0) {
-        if (pbr.baseColorTexture.index >= int(out_.textures.size()))
-          fail(where + ": baseColorTexture " + std::to_string(pbr.baseColorTexture.index) + " does not exist");
-        mat.base_color_texture = pbr.baseColorTexture.index;
-        mat.base_color_texcoord = pbr.baseColorTexture.texCoord;
-        if (mat.base_color_texcoord < 0 || mat.base_color_texcoord > 1)
-          fail(where + ": only TEXCOORD_0 and TEXCOORD_1 are supported");
-      }
+      mat.base_color_texture = texture_ref(pbr.baseColorTexture.index, pbr.baseColorTexture.texCoord,
+                                           pbr.baseColorTexture.extensions, true, where + " baseColorTexture");
+      mat.metallic_roughness_texture =
+          texture_ref(pbr.metallicRoughnessTexture.index, pbr.metallicRoughnessTexture.texCoord,
+                      pbr.metallicRoughnessTexture.extensions, false, where + " metallicRoughnessTexture");
+      mat.emissive_texture = texture_ref(g.emissiveTexture.index, g.emissiveTexture.texCoord,
+                                         g.emissiveTexture.extensions, true, where + " emissiveTexture");
+      mat.normal_texture = texture_ref(g.normalTexture.index, g.normalTexture.texCoord, g.normalTexture.extensions,
+                                       false, where + " normalTexture");
+      mat.normal_texture.scale = float(g.normalTexture.scale);
+      if (!std::isfinite(mat.normal_texture.scale)) fail(where + ": normalTexture scale is not finite");
       mat.metallic = float(pbr.metallicFactor);
       mat.roughness = float(pbr.roughnessFactor);
       if (g.emissiveFactor.size() >= 3) mat.emission = {g.emissiveFactor[0], g.emissiveFactor[1], g.emissiveFactor[2]};
@@ -280,12 +319,40 @@ class Loader {
           float len = glm::length(n);
           n = (std::isfinite(len) && len > 0) ? n / len : glm::vec3(0.0f);  // 0: fall back to geometric
         }
+        load_tangents(gp, prim, where);
         mesh.primitives.push_back(std::move(prim));
       }
       out_.meshes.push_back(std::move(mesh));
     }
+    if (normal_maps_without_texcoords_)
+      warn(path_ + ": " + std::to_string(normal_maps_without_texcoords_) +
+           " normal-mapped primitives have no texture coordinates for their normal texture; their normal maps are ignored");
     if (skipped_non_triangle_)
       warn(path_ + ": " + std::to_string(skipped_non_triangle_) + " point/line primitives ignored (they have no area)");
+  }
+
+  // Tangents for a normal-mapped primitive: the file's TANGENT, or generated as glTF asks
+  // (MikkTSpace's construction) from the normal texture's coordinate set.
+  void load_tangents(const tinygltf::Primitive& gp, MeshPrimitive& prim, const std::string& where) {
+    const Material& mat = prim.material < 0 ? out_.default_material : out_.materials[std::size_t(prim.material)];
+    if (!mat.normal_texture.present()) return;
+    std::size_t nv = prim.positions.size();
+    if (auto it = gp.attributes.find("TANGENT"); it != gp.attributes.end()) {
+      auto t = read_floats(it->second, 4, where + " TANGENT");
+      if (t.size() / 4 != nv) fail(where + ": TANGENT count differs from POSITION count");
+      prim.tangents.resize(nv);
+      for (std::size_t v = 0; v < nv; ++v) {
+        prim.tangents[v] = {t[4 * v], t[4 * v + 1], t[4 * v + 2], t[4 * v + 3]};
+        if (!std::isfinite(t[4 * v] + t[4 * v + 1] + t[4 * v + 2] + t[4 * v + 3]))
+          fail(where + ": TANGENT " + std::to_string(v) + " is not finite");
+      }
+      return;
+    }
+    if (!generate_tangents(prim, mat.normal_texture.texcoord)) {
+      ++normal_maps_without_texcoords_;
+      return;
+    }
+    ++out_.stats.generated_tangents;
   }
 
   void compute_normals(MeshPrimitive& prim) {
@@ -475,6 +542,8 @@ class Loader {
   std::string path_;
   SceneAsset& out_;
   std::size_t skipped_non_triangle_ = 0;
+  std::size_t normal_maps_without_texcoords_ = 0;
+  std::map<std::pair<int, bool>, int> decoded_;  // (glTF texture, sRGB) -> SceneAsset texture
 };
 
 // The glTF extensions the loader implements. KHR_mesh_quantization only widens the accessor
@@ -482,7 +551,7 @@ class Loader {
 const std::set<std::string>& implemented_extensions() {
   static const std::set<std::string> names = {"KHR_lights_punctual", "KHR_materials_emissive_strength",
                                               "KHR_materials_ior", "KHR_materials_specular",
-                                              "KHR_mesh_quantization"};
+                                              "KHR_mesh_quantization", "KHR_texture_transform"};
   return names;
 }
 

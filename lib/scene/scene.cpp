@@ -212,14 +212,21 @@ struct SceneFrame::EmbreeState {
   }
 };
 
+namespace {
+// An emissive texture's mean: the weight of its triangles' pick by power.
+glm::vec3 mean_texel(const Texture& t) {
+  glm::dvec3 sum(0.0);
+  for (const auto& v : t.texels) sum += glm::dvec3(v);
+  return t.texels.empty() ? glm::vec3(1.0f) : glm::vec3(sum / double(t.texels.size()));
+}
+}  // namespace
+
 SceneFrame::SceneFrame(const SceneAsset& asset, double time)
     : asset_(&asset), time_(time), embree_(std::make_unique<EmbreeState>()) {
   auto world = asset.world_transforms(time);
   for (std::size_t si = 0; si < asset.shapes.size(); ++si) {
     const Shape& shape = asset.shapes[si];
     const MeshPrimitive& prim = asset.meshes[shape.mesh].primitives[shape.primitive];
-    const Material& mat = asset.material(shape.material);
-    const auto& uv = mat.base_color_texcoord == 1 ? prim.texcoords1 : prim.texcoords0;
     glm::mat4 m = world[shape.node];
     glm::mat3 normal_matrix = glm::transpose(glm::inverse(glm::mat3(m)));
     // A mirroring transform flips the winding; keep front faces front.
@@ -230,7 +237,16 @@ SceneFrame::SceneFrame(const SceneAsset& asset, double time)
       glm::vec3 n = normal_matrix * prim.normals[v];
       float len = glm::length(n);
       normals.push_back(len > 0 && std::isfinite(len) ? n / len : glm::vec3(0.0f));
-      texcoords.push_back(uv.empty() ? glm::vec2(0.0f) : uv[v]);
+      texcoords0.push_back(prim.texcoords0.empty() ? glm::vec2(0.0f) : prim.texcoords0[v]);
+      texcoords1.push_back(prim.texcoords1.empty() ? glm::vec2(0.0f) : prim.texcoords1[v]);
+      glm::vec4 t(0.0f);
+      if (!prim.tangents.empty()) {
+        // Tangents follow the surface (not the normal matrix); a mirror flips the handedness.
+        glm::vec3 tw = glm::mat3(m) * glm::vec3(prim.tangents[v]);
+        float tl = glm::length(tw);
+        if (tl > 0 && std::isfinite(tl)) t = glm::vec4(tw / tl, (prim.tangents[v].w < 0) != mirrored ? -1.0f : 1.0f);
+      }
+      tangents.push_back(t);
     }
     for (std::size_t k = 0; k < prim.indices.size(); k += 3) {
       glm::uvec3 tri(base + prim.indices[k], base + prim.indices[k + 1], base + prim.indices[k + 2]);
@@ -268,9 +284,17 @@ SceneFrame::SceneFrame(const SceneAsset& asset, double time)
     glm::vec3 a = positions[triangles[t].x], b = positions[triangles[t].y], c = positions[triangles[t].z];
     float area = 0.5f * glm::length(glm::cross(b - a, c - a));
     if (!(area > 0)) continue;
-    emitters.push_back({t, mat.emission, area, mat.double_sided});
-    total += double(luminance(mat.emission)) * area * (mat.double_sided ? 2 : 1);
+    glm::vec3 radiance = mat.emission;
+    bool textured = mat.emissive_texture.present();
+    if (textured) radiance *= mean_texel(asset.textures[std::size_t(mat.emissive_texture.texture)]);
+    emitters.push_back({t, radiance, area, mat.double_sided, textured});
+    total += double(luminance(radiance)) * area * (mat.double_sided ? 2 : 1);
     emitter_cdf.push_back(float(total));
+  }
+  // An emissive texture black everywhere emits nothing: no power, no pick.
+  if (!(total > 0)) {
+    emitters.clear();
+    emitter_cdf.clear();
   }
   for (auto& c : emitter_cdf) c = float(c / total);
   if (!emitter_cdf.empty()) emitter_cdf.back() = 1.0f;
@@ -388,6 +412,13 @@ void SceneFrame::occluded16(ShadowPacket16& p) const {
   for (int k = 0; k < 16; ++k) p.occluded[k] = p.valid[k] && rays.tfar[k] < 0.0f;
 }
 
+TexCoords SceneFrame::texcoords_at(std::uint32_t triangle, float b1, float b2) const {
+  const glm::uvec3& tri = triangles[triangle];
+  float b0 = 1.0f - b1 - b2;
+  return {b0 * texcoords0[tri.x] + b1 * texcoords0[tri.y] + b2 * texcoords0[tri.z],
+          b0 * texcoords1[tri.x] + b1 * texcoords1[tri.y] + b2 * texcoords1[tri.z]};
+}
+
 SurfacePoint SceneFrame::surface(std::uint32_t triangle, float b1, float b2) const {
   SurfacePoint sp;
   const glm::uvec3& tri = triangles[triangle];
@@ -395,16 +426,33 @@ SurfacePoint SceneFrame::surface(std::uint32_t triangle, float b1, float b2) con
   glm::vec3 a = positions[tri.x], b = positions[tri.y], c = positions[tri.z];
   sp.position = b0 * a + b1 * b + b2 * c;
   sp.geometric_normal = glm::normalize(glm::cross(b - a, c - a));
-  glm::vec3 ns = b0 * normals[tri.x] + b1 * normals[tri.y] + b2 * normals[tri.z];
-  float len = glm::length(ns);
-  sp.shading_normal = len > 1e-6f ? ns / len : sp.geometric_normal;
-  if (glm::dot(sp.shading_normal, sp.geometric_normal) < 0) sp.shading_normal = -sp.shading_normal;
-  sp.uv = b0 * texcoords[tri.x] + b1 * texcoords[tri.y] + b2 * texcoords[tri.z];
+  sp.uv = texcoords_at(triangle, b1, b2);
   sp.triangle = triangle;
   sp.shape = int(triangle_shape[triangle]);
   const Shape& shape = asset_->shapes[sp.shape];
   sp.material = shape.material;
   sp.node = shape.node;
+  glm::vec3 ns = b0 * normals[tri.x] + b1 * normals[tri.y] + b2 * normals[tri.z];
+  float len = glm::length(ns);
+  ns = len > 1e-6f ? ns / len : sp.geometric_normal;
+  float flip = glm::dot(ns, sp.geometric_normal) < 0 ? -1.0f : 1.0f;
+  const Material& mat = asset_->material(sp.material);
+  if (mat.normal_texture.present()) {
+    // glTF's tangent frame: T the interpolated tangent made perpendicular to the
+    // interpolated normal N, B = cross(N, T)·w; the texel's normal is T x + B y + N z.
+    glm::vec3 t = b0 * glm::vec3(tangents[tri.x]) + b1 * glm::vec3(tangents[tri.y]) + b2 * glm::vec3(tangents[tri.z]);
+    t -= ns * glm::dot(ns, t);
+    float tl = glm::length(t);
+    if (tl > 1e-6f) {
+      t /= tl;
+      float w = tangents[tri.x].w + tangents[tri.y].w + tangents[tri.z].w < 0 ? -1.0f : 1.0f;
+      glm::vec3 m = tangent_space_normal(mat, asset_->textures, sp.uv);
+      glm::vec3 mapped = t * m.x + glm::cross(ns, t) * (w * m.y) + ns * m.z;
+      float ml = glm::length(mapped);
+      if (ml > 1e-6f && std::isfinite(ml)) ns = mapped / ml;
+    }
+  }
+  sp.shading_normal = ns * flip;
   return sp;
 }
 

@@ -79,6 +79,10 @@ struct Node {
 struct MeshPrimitive {
   std::vector<glm::vec3> positions, normals;  // object space
   std::vector<glm::vec2> texcoords0, texcoords1;
+  // Object-space tangent and handedness (glTF TANGENT: bitangent = cross(n, t)·w), from the
+  // file or generated (scene/tangents.h); only for primitives whose material has a normal
+  // texture, empty otherwise.
+  std::vector<glm::vec4> tangents;
   std::vector<std::uint32_t> indices;  // 3 per triangle; degenerate triangles removed at load
   int material = -1;                   // -1: the glTF default material
 };
@@ -119,6 +123,7 @@ struct Shape {
 struct LoadStats {
   std::size_t degenerate_triangles = 0;
   std::size_t computed_normals = 0;  // primitives whose normals were computed
+  std::size_t generated_tangents = 0;  // normal-mapped primitives whose tangents were generated
 };
 
 class SceneAsset {
@@ -155,9 +160,12 @@ class SceneAsset {
 
 struct EmissiveTriangle {
   std::uint32_t triangle;  // global triangle index in SceneFrame
-  glm::vec3 radiance;      // emitted radiance of the front face (W/(m²·sr))
+  // Emitted radiance of the front face (W/(m²·sr)); with an emissive texture its mean over
+  // the texture, which only weights the pick (the sampled point's own texel is emitted).
+  glm::vec3 radiance;
   float area;
   bool double_sided;
+  bool textured;  // radiance varies over the triangle (an emissive texture)
 };
 
 struct Hit {
@@ -197,8 +205,10 @@ struct ShadowPacket16 {
 struct SurfacePoint {
   glm::vec3 position{0.0f};
   glm::vec3 geometric_normal{0.0f};  // unit, by winding (front face)
-  glm::vec3 shading_normal{0.0f};    // unit, interpolated, same hemisphere as geometric
-  glm::vec2 uv{0.0f};
+  // Unit: the interpolated normal, tilted by the material's normal texture where it has one,
+  // and turned to the geometric normal's hemisphere as the interpolated one is.
+  glm::vec3 shading_normal{0.0f};
+  TexCoords uv{};  // TEXCOORD_0, TEXCOORD_1
   std::uint32_t triangle = 0;
   int shape = -1;
   int material = -1;
@@ -225,12 +235,16 @@ class SceneFrame {
   // Visibility between two surface points, offsetting both ends along their normals by a
   // scale-relative epsilon so self-intersection never counts.
   bool visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const;
+  // The one definition of a surface point: every integrator, sample set and edit builds
+  // its points here, so normal mapping and texture coordinates agree everywhere.
   SurfacePoint surface(std::uint32_t triangle, float b1, float b2) const;
+  TexCoords texcoords_at(std::uint32_t triangle, float b1, float b2) const;
 
   // Global triangle arrays (world space at this frame).
   std::vector<glm::vec3> positions;
   std::vector<glm::vec3> normals;
-  std::vector<glm::vec2> texcoords;
+  std::vector<glm::vec2> texcoords0, texcoords1;  // zero where the primitive has none
+  std::vector<glm::vec4> tangents;  // world space, w the handedness; zero where none
   std::vector<glm::uvec3> triangles;
   std::vector<std::uint32_t> triangle_shape;
   std::vector<PunctualLight> lights;

@@ -8,15 +8,15 @@
 
 namespace icheat {
 
-Bsdf resolve_bsdf(const Material& m, glm::vec3 texel) {
+Bsdf resolve_bsdf(const Material& m, const MaterialInputs& in) {
   Bsdf b;
-  glm::vec3 base = m.base_color * texel;
-  b.metallic = std::clamp(m.metallic, 0.0f, 1.0f);
+  glm::vec3 base = in.base_color;
+  b.metallic = std::clamp(in.metallic, 0.0f, 1.0f);
   b.diffuse_color = base * (1.0f - b.metallic);
   b.f0_dielectric = glm::min(glm::vec3(dielectric_f0(m.ior)) * m.specular_color, glm::vec3(1.0f));
   b.f0_metal = base;
   b.specular_weight = std::clamp(m.specular_factor, 0.0f, 1.0f);
-  float r = std::clamp(m.roughness, 0.0f, 1.0f);
+  float r = std::clamp(in.roughness, 0.0f, 1.0f);
   // α below ~1e-3 makes D a near-delta the estimators cannot sample stably; 0.02 ≈ mirror.
   b.alpha = std::max(r * r, 0.02f * 0.02f);
   return b;

@@ -22,6 +22,10 @@ struct Bsdf {
   bool has_specular() const { return specular_weight > 0.0f || metallic > 0.0f; }
   // Whether the glossy lobe matters (DESIGN §3 "glossy"): roughness below ~0.6 with weight.
   bool glossy() const { return has_specular() && alpha < 0.36f; }
+  // The albedo layer's value (a denoiser's guide): diffuse colour plus the specular F0 share.
+  glm::vec3 layer_albedo() const {
+    return diffuse_color + (1.0f - metallic) * specular_weight * f0_dielectric + metallic * f0_metal;
+  }
 
   // f_r(wo, wi) for unit vectors in the local frame where n = (0,0,1) is NOT assumed:
   // the normal is passed explicitly. Zero when either direction is below the surface.
@@ -39,7 +43,8 @@ struct AlbedoTable {
   glm::vec3 hemispherical() const;  // 2∫ a(μ) μ dμ: the fraction of uniform light reflected
 };
 
-Bsdf resolve_bsdf(const Material& material, glm::vec3 base_color_texel);
+// The BRDF of a material at a point whose textures have been looked up (material_inputs).
+Bsdf resolve_bsdf(const Material& material, const MaterialInputs& inputs);
 // Reflectance at normal incidence of a dielectric of index `ior` in air.
 float dielectric_f0(float ior);
 

@@ -15,16 +15,14 @@ ShadingPoint make_shading_point(const SceneFrame& frame, const SurfacePoint& sp,
   p.ng = sp.geometric_normal * flip;
   p.n = sp.shading_normal * flip;
   const Material& mat = frame.asset().material(sp.material);
-  glm::vec3 texel(1.0f);
-  if (mat.base_color_texture >= 0) texel = frame.asset().textures[mat.base_color_texture].sample(sp.uv);
-  p.bsdf = resolve_bsdf(mat, texel);
+  p.bsdf = resolve_bsdf(mat, material_inputs(mat, frame.asset().textures, sp.uv));
   return p;
 }
 
 glm::vec3 emitted_radiance(const SceneFrame& frame, const ShadingPoint& p) {
   const Material& mat = frame.asset().material(p.surface.material);
   if (!mat.emissive() || (!p.front_face && !mat.double_sided)) return glm::vec3(0.0f);
-  return mat.emission;
+  return material_emission(mat, frame.asset().textures, p.surface.uv);
 }
 
 PunctualIncidence punctual_incidence(const SceneFrame& frame, const PunctualLight& light, glm::vec3 x, glm::vec3 ng) {
@@ -79,6 +77,10 @@ EmitterSample sample_emitter(const SceneFrame& frame, float u_pick, float u1, fl
   s.position = a + b1 * (b - a) + b2 * (c - a);
   s.normal = glm::normalize(glm::cross(b - a, c - a));
   s.radiance = e.radiance;
+  if (e.textured) {
+    const Material& mat = frame.asset().material(frame.asset().shapes[frame.triangle_shape[e.triangle]].material);
+    s.radiance = material_emission(mat, frame.asset().textures, frame.texcoords_at(e.triangle, b1, b2));
+  }
   s.pdf_area = p_pick / e.area;
   s.emitter = index;
   return s;
