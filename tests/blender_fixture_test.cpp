@@ -1,6 +1,7 @@
 // The Blender-made fixture (tests/scenes/blender/make_fixture.py, exported by Debian's
-// Blender 3.4 with the glTF exporter's defaults): it loads, its light units come out as the
-// script set them in Blender, its maps reach the shading points, and it renders without NaN.
+// Blender 3.4 with the glTF exporter's defaults, in its "Standard" and "Unitless" lighting
+// modes): it loads, its light units come out as the script set them in Blender, both exports
+// render the same image, its maps reach the shading points, and it renders without NaN.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -16,7 +17,9 @@ using namespace icheat;
 
 namespace {
 
-std::string fixture() { return std::string(ICHEAT_SOURCE_DIR) + "/tests/scenes/blender/room_maps.glb"; }
+std::string fixture(const std::string& name = "room_maps") {
+  return std::string(ICHEAT_SOURCE_DIR) + "/tests/scenes/blender/" + name + ".glb";
+}
 
 const PunctualLight& light(const SceneFrame& frame, const std::string& name) {
   for (const auto& l : frame.lights)
@@ -83,4 +86,38 @@ TEST(BlenderFixture, ItsMapsReachTheShadingPointsAndItRendersWithoutNaN) {
       sum += px[c];
     }
   EXPECT_GT(sum, 0.0);
+}
+
+TEST(BlenderFixture, SpecAndCompatExportsRenderTheSameImage) {
+  // One Blender scene exported in both lighting modes, each read in its own mode: the same
+  // radiometric lights, so the same image (same seed, same paths) up to float rounding of the
+  // ×683 round trip. At 0.5 s the box has moved (the export's animation) and the emissive
+  // panel (KHR_materials_emissive_strength 2) lights the room too.
+  SceneAsset spec = SceneAsset::load(fixture());
+  SceneAsset compat = SceneAsset::load(fixture("room_maps_compat"), LightUnits::Compat);
+  ASSERT_EQ(spec.animations.size(), 1u);
+  SceneFrame fs(spec, 0.5), fc(compat, 0.5);
+  for (const char* name : {"Lamp", "Sun"})
+    EXPECT_NEAR(light(fs, name).intensity, light(fc, name).intensity, 1e-6f * light(fc, name).intensity) << name;
+  ASSERT_FALSE(fs.emitters.empty());
+  EXPECT_NEAR(fs.emitters[0].radiance.x, 2.0f, 1e-6f);
+  int box = spec.find_node("Box");
+  ASSERT_GE(box, 0);
+  // Part of the way along its 0.6 m (Blender's default Bézier easing, sampled by the exporter).
+  float moved = spec.world_transforms(0.5)[std::size_t(box)][3].x - spec.world_transforms(0.0)[std::size_t(box)][3].x;
+  EXPECT_GT(moved, 0.1f);
+  EXPECT_LT(moved, 0.5f);
+  Camera camera = *spec.camera("", 0.5);
+  RenderOptions options;
+  options.spp = 2;
+  RenderResult a = render(fs, camera, 24, 18, options), b = render(fc, camera, 24, 18, options);
+  double sa = 0, sb = 0;
+  for (std::size_t i = 0; i < a.beauty.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(a.beauty[i][c], b.beauty[i][c], 1e-4f * (1.0f + b.beauty[i][c])) << "pixel " << i;
+      sa += a.beauty[i][c];
+      sb += b.beauty[i][c];
+    }
+  EXPECT_GT(sb, 0.0);
+  EXPECT_NEAR(sa / sb, 1.0, 1e-5);
 }

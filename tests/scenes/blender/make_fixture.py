@@ -1,13 +1,17 @@
-"""Builds the Blender-made test fixture: a small open room (floor, two walls, a box) with an
-image texture, a normal map, roughness/metallic maps, a point light, a sun and a camera, and
-exports it with the glTF exporter's default settings (only cameras and punctual lights
-switched on, which the exporter leaves off by default). Run with Debian's Blender:
+"""Builds the Blender-made test fixture: a small open room (floor, two walls, a box moving
+over one second, an emissive panel) with an image texture, a normal map, roughness/metallic
+maps, a point light, a sun and a camera, and exports it with the glTF exporter's default
+settings (only cameras and punctual lights switched on, which the exporter leaves off by
+default), once in its default lighting mode "Standard" and once in "Unitless". Run with
+Debian's Blender:
 
   blender -b --factory-startup --python tests/scenes/blender/make_fixture.py -- OUT_DIR [--blend]
 
-writes OUT_DIR/room_maps.glb (committed as tests/scenes/blender/room_maps.glb) and, with
+writes OUT_DIR/room_maps.glb and OUT_DIR/room_maps_compat.glb (committed in
+tests/scenes/blender/) and, with
 --blend, OUT_DIR/room_maps.blend for bench/blender_cycles.sh to render with Cycles. The
-light values the tests check: point 100 W, sun 3 W/m² (Blender's units).
+light values the tests check: point 100 W, sun 3 W/m² (Blender's units); the panel emits
+radiance 2·(1, 0.9, 0.7).
 """
 import math
 import os
@@ -114,6 +118,17 @@ bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.3, 0.4, 0.5), rotation=(0,
 box = bpy.context.active_object
 box.name = "Box"
 box.data.materials.append(box_mat)
+# The box slides 0.6 m along x from frame 1 to frame 25 (0 s to 1 s at 24 fps).
+box.keyframe_insert("location", frame=1)
+box.location.x += 0.6
+box.keyframe_insert("location", frame=25)
+scene.frame_set(1)
+
+panel_mat = material("panel", color=(0.0, 0.0, 0.0))
+panel_bsdf = panel_mat.node_tree.nodes["Principled BSDF"]
+panel_bsdf.inputs["Emission"].default_value = (1.0, 0.9, 0.7, 1.0)
+panel_bsdf.inputs["Emission Strength"].default_value = 2.0
+panel = plane("Panel", 0.8, (-1.99, -0.8, 1.6), (0, math.pi / 2, 0), panel_mat)
 
 point = bpy.data.lights.new("Lamp", "POINT")
 point.energy = 100.0  # W
@@ -140,6 +155,8 @@ scene.camera = o
 scene.render.resolution_x, scene.render.resolution_y = 160, 120
 
 bpy.ops.export_scene.gltf(filepath=os.path.join(out_dir, "room_maps.glb"), export_cameras=True, export_lights=True)
+bpy.ops.export_scene.gltf(filepath=os.path.join(out_dir, "room_maps_compat.glb"), export_cameras=True,
+                          export_lights=True, convert_lighting_mode="COMPAT")
 for name in ("albedo", "normal", "rough_metal"):
     os.remove(os.path.join(out_dir, name + ".png"))
 if save_blend:
