@@ -2,8 +2,11 @@
 # Installs the Debian packages the build, tests and benchmarks need, only when missing.
 # Runs apt-get update once, then one apt-get install. Needs root; otherwise prints the
 # exact command and stops with exit 1.
-#   install-deps.sh          the build, the shot, the benchmarks
-#   install-deps.sh --farm   and a Slurm for scripts/local-slurm.sh and the farm test
+#   install-deps.sh             the build, the shot, the benchmarks
+#   install-deps.sh --farm      and a Slurm for scripts/local-slurm.sh and the farm test
+#   install-deps.sh --fixtures  and what regenerates the Blender-made test fixture and runs
+#                               bench/blender_cycles.sh (Blender, and numpy for its glTF
+#                               exporter); the tests never need them, the fixture is committed
 set -eu
 packages=(
   cmake ninja-build g++ pkg-config python3
@@ -14,7 +17,8 @@ packages=(
 case "${1:-}" in
   "") ;;
   --farm) packages+=(slurm-wlm munge) ;;
-  *) echo "install-deps: usage: install-deps.sh [--farm]" >&2; exit 2 ;;
+  --fixtures) packages+=(blender python3-numpy) ;;
+  *) echo "install-deps: usage: install-deps.sh [--farm|--fixtures]" >&2; exit 2 ;;
 esac
 # One dpkg-query for all of them: the names of those installed, one a line.
 installed="$(dpkg-query -W -f='${Package} ${db:Status-Abbrev}\n' "${packages[@]}" 2>/dev/null | awk '$2 == "ii" {print $1}' || true)"
