@@ -430,6 +430,65 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
   return out;
 }
 
+void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
+                         std::span<const std::size_t> samples, const CullOptions& cull, std::span<CulledRow> out,
+                         TransportStats& stats) {
+  if (out.size() != samples.size()) throw std::invalid_argument("compute_culled_rows: one output row per sample");
+  std::size_t m = g.size();
+  // Any subset of the view samples, in Morton order of their pixels and cut into runs of 16: on a full image these
+  // are the 4×4 tiles, on a lattice of every s-th pixel its 4×4 tiles, and on scattered samples runs of near ones.
+  auto morton = [](std::uint32_t x, std::uint32_t y) {
+    std::uint64_t code = 0;
+    for (int b = 0; b < 32; ++b) code |= (std::uint64_t(x >> b & 1) << (2 * b)) | (std::uint64_t(y >> b & 1) << (2 * b + 1));
+    return code;
+  };
+  std::vector<std::pair<std::uint64_t, std::size_t>> keyed(samples.size());
+  for (std::size_t k = 0; k < samples.size(); ++k) {
+    std::uint32_t pixel = views.samples[samples[k]].pixel, w = std::uint32_t(views.width);
+    keyed[k] = {morton(pixel % w, pixel / w), k};
+  }
+  std::sort(keyed.begin(), keyed.end());
+  std::size_t tiles = (keyed.size() + kLanes - 1) / kLanes;
+  std::vector<RowCounters> counters(tiles);
+  std::vector<double> seconds_rows(tiles), seconds_compress(tiles);
+  struct Worker {
+    RowCompressor compressor;
+    std::vector<double> dense;
+  };
+  PerThread<Worker> workers([&] { return Worker{RowCompressor(m, 3), std::vector<double>(16 * 3 * m)}; });
+  parallel_chunks(tiles, 1, [&](std::size_t t0, std::size_t t1) {
+    Worker& worker = workers.local();
+    for (std::size_t t = t0; t < t1; ++t) {
+      std::size_t first = t * kLanes;
+      int count = int(std::min<std::size_t>(kLanes, keyed.size() - first));
+      auto start = Clock::now();
+      const ViewSample* members[kLanes];
+      for (int a = 0; a < count; ++a) members[a] = &views.samples[samples[keyed[first + std::size_t(a)].second]];
+      evaluate_tile(frame, members, count, g, counters[t], [&](int a, std::size_t j, float r, float gr, float b) {
+        double* row = worker.dense.data() + std::size_t(a) * 3 * m;
+        row[j] = r;
+        row[m + j] = gr;
+        row[2 * m + j] = b;
+      });
+      auto traced = Clock::now();
+      for (int a = 0; a < count; ++a) {
+        double* row = worker.dense.data() + std::size_t(a) * 3 * m;
+        const double* channels[3] = {row, row + m, row + 2 * m};
+        worker.compressor.compress(channels, cull, out[keyed[first + std::size_t(a)].second]);
+      }
+      seconds_rows[t] = std::chrono::duration<double>(traced - start).count();
+      seconds_compress[t] = std::chrono::duration<double>(Clock::now() - traced).count();
+    }
+  });
+  for (std::size_t t = 0; t < tiles; ++t) {
+    stats.rays += counters[t].rays;
+    stats.visible += counters[t].visible;
+    stats.seconds_rows += seconds_rows[t];
+    stats.seconds_compress += seconds_compress[t];
+  }
+  stats.pairs += std::uint64_t(samples.size()) * m;
+}
+
 std::vector<glm::dvec3> gather_vector_coefficients(std::span<const glm::vec3> values, std::size_t haar_size_) {
   std::vector<glm::dvec3> out(haar_size_, glm::dvec3(0.0));
   std::vector<double> channel(haar_size_);
@@ -489,6 +548,10 @@ void write_transport_file(const std::string& path, const ViewSet& views, const T
   header["haar_size"] = rows.haar_size;
   header["rows"] = {rows.row_begin, rows.row_begin + rows.rows()};
   header["coefficients"] = rows.index.size();
+  if (!rows.row_source.empty()) {
+    if (rows.row_source.size() != rows.rows()) throw std::logic_error("write_transport_file: row_source per row");
+    header["rows_interpolated"] = std::count_if(rows.row_source.begin(), rows.row_source.end(), [](auto s) { return s != 0; });
+  }
   ContainerWriter w("transport", std::move(header));
   w.add("view_pixel", pixel);
   w.add("view_triangle", triangle);
@@ -500,6 +563,7 @@ void write_transport_file(const std::string& path, const ViewSet& views, const T
   w.add_borrowed("coef_value", std::span<const float>(rows.value), {rows.index.size(), 3});
   w.add("row_error", rows.row_error, {rows.rows(), 3});
   w.add("row_energy", rows.row_energy, {rows.rows(), 3});
+  if (!rows.row_source.empty()) w.add("row_source", rows.row_source);
   w.write(path);
 }
 
@@ -553,6 +617,11 @@ TransportFile read_transport_file(const Container& f) {
   r.value.assign(value.begin(), value.end());
   r.row_error.assign(err.begin(), err.end());
   r.row_energy.assign(energy.begin(), energy.end());
+  if (f.find("row_source")) {
+    auto source = f.view<std::uint8_t>("row_source", 1);
+    if (source.size() != rows) throw InputError(f.path(), "row_source disagrees with the header's row range");
+    r.row_source.assign(source.begin(), source.end());
+  }
   return t;
 }
 
@@ -566,6 +635,7 @@ TransportFile merge_transport_shards(const std::vector<Container>& shards) {
   auto identity = [](nlohmann::json h) {
     h.erase("rows");
     h.erase("coefficients");
+    h.erase("rows_interpolated");
     return h;
   };
   TransportFile out = parts[order[0]];
@@ -587,6 +657,9 @@ TransportFile merge_transport_shards(const std::vector<Container>& shards) {
     out.rows.value.insert(out.rows.value.end(), p.rows.value.begin(), p.rows.value.end());
     out.rows.row_error.insert(out.rows.row_error.end(), p.rows.row_error.begin(), p.rows.row_error.end());
     out.rows.row_energy.insert(out.rows.row_energy.end(), p.rows.row_energy.begin(), p.rows.row_energy.end());
+    if (p.rows.row_source.empty() != parts[order[0]].rows.row_source.empty())
+      throw InputError(name, "is a shard of a different run than " + shards[order[0]].path() + " (row_source)");
+    out.rows.row_source.insert(out.rows.row_source.end(), p.rows.row_source.begin(), p.rows.row_source.end());
     next += p.rows.rows();
   }
   if (next != out.views.samples.size())

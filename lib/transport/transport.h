@@ -46,6 +46,8 @@ struct TransportRows {
   std::vector<float> value;
   std::vector<float> row_error;   // relative L2 error dropped, 3 per row
   std::vector<float> row_energy;  // Σ T² per channel, 3 per row (sample domain)
+  // Per row, how it was made (transport/skip.h's RowSource); empty when every row was computed (no section is written).
+  std::vector<std::uint8_t> row_source;
   TransportStats stats;
   std::size_t rows() const { return row_offset.size() - 1; }
 };
@@ -76,6 +78,13 @@ void gather_transfer_rows(const SceneFrame& frame, const GatherSet& gather, std:
 // Computes rows [row_begin, row_end) of the view set (clamped to its size).
 TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
                                 const TransportOptions& options);
+
+// The culled rows of the view samples `samples` (any subset, any order): out[k] is sample samples[k]'s row, exactly
+// the row compute_transport gives it (a row does not depend on the samples traced beside it). Adds to `stats`.
+struct CullOptions;
+void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
+                         std::span<const std::size_t> samples, const CullOptions& cull, std::span<CulledRow> out,
+                         TransportStats& stats);
 
 // One dense, uncompressed row in the sample domain (tests and references).
 std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& gather);
