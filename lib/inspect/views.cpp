@@ -53,7 +53,8 @@ void write_quantity_image(const Container& f, const std::string& quantity, const
       if (quantity == "row_error") px[pixel] = {e[0], e[1], e[2]};
       else if (quantity == "row_energy") px[pixel] = glm::sqrt(glm::vec3(en[0], en[1], en[2]));
       else if (quantity == "coefficients") px[pixel] = glm::vec3(float(t.rows.row_offset[r + 1] - t.rows.row_offset[r]));
-      else throw UsageError("--image: a transport file has row_error, row_energy and coefficients, not '" + quantity + "'");
+      else if (quantity == "row_source") px[pixel] = glm::vec3(t.rows.row_source.empty() ? 0.0f : float(t.rows.row_source[r]));
+      else throw UsageError("--image: a transport file has row_error, row_energy, coefficients and row_source, not '" + quantity + "'");
     }
     return write_rgb(path, w, h, px, f, quantity);
   }

@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
                      ->needs(section);
   auto* image = app.add_option("--image", options.image,
                                "write a per-pixel EXR of a per-row quantity to -o OUT: transport row_error, "
-                               "row_energy, coefficients; edit/cedit d_magnitude, o_magnitude, coefficients, "
+                               "row_energy, coefficients, row_source (1 = interpolated); edit/cedit d_magnitude, o_magnitude, coefficients, "
                                "row_error (cedit)")
                     ->type_name("QUANTITY");
   std::uint64_t decode_row = 0;

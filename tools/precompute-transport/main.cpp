@@ -11,6 +11,7 @@
 #include "sampling/view_samples.h"
 #include "scene/scene.h"
 #include "scene/shot_options.h"
+#include "transport/skip.h"
 #include "transport/transport.h"
 
 using namespace icheat;
@@ -65,6 +66,14 @@ int main(int argc, char** argv) {
   app.add_option("--max-error", options.max_error,
                  "keep as few coefficients as meet this relative L2 error per row (instead of --keep)")
       ->check(CLI::Range(0.0, 1.0));
+  SkipOptions skip;
+  skip.error = kDefaultSkipError;
+  app.add_option("--skip-error", skip.error,
+                 "relative error budget for skipped rows: a row between computed lattice rows is interpolated from "
+                 "them where they lie on its surface and their coarse Haar coefficients agree within this share; 0 "
+                 "computes every row (the bytes of a run without skipping)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   app.add_option("--rows", rows_text, "compute only view-sample rows FIRST:END (a shard for --merge)");
   add_shot_options(app, shot);
   add_light_units_option(app, light_units);
@@ -108,11 +117,14 @@ int main(int argc, char** argv) {
     evaluate_gather_set(gather, frame);
     Camera camera = resolve_camera(asset, frame, shot);
     ViewSet views = trace_view_samples(frame, camera, shot.width(), shot.height());
-    TransportRows rows = compute_transport(frame, views, gather, options);
+    SkipStats skipped;
+    TransportRows rows = compute_transport_skipping(frame, views, gather, options, skip, skipped);
     nlohmann::json header = provenance(tool, asset);
     header[content_hash_key("gather")] = content_hash_hex(gather_file);
     // Without --rows and -o, so shards and a single run share one header (merge is exact).
-    header["command_line"] = tool.command_line_without({"--rows", "-o", "--output"});
+    // --skip-error 0 is a run without skipping, and its file is the bytes of one: no option, no skip fields.
+    header["command_line"] = skip.error > 0 ? tool.command_line_without({"--rows", "-o", "--output"})
+                                            : tool.command_line_without({"--rows", "-o", "--output", "--skip-error"});
     header["camera"] = camera.name;
     header["camera_to_world"] = std::vector<float>(&camera.camera_to_world[0][0], &camera.camera_to_world[0][0] + 16);
     header["yfov"] = camera.yfov;
@@ -121,6 +133,10 @@ int main(int argc, char** argv) {
     header["keep"] = options.keep;
     header["max_error"] = options.max_error;
     header["r_min"] = gather.r_min;
+    if (skip.error > 0) {
+      header["skip_error"] = skip.error;
+      header["skip_lattice"] = 1 << skip.levels;
+    }
     write_transport_file(output, views, rows, header);
     double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     double pairs = double(rows.stats.pairs);
@@ -130,7 +146,7 @@ int main(int argc, char** argv) {
     tool.info("wrote " + output + ": " + std::to_string(rows.rows()) + " rows x " + std::to_string(gather.size()) +
               " gather samples, " + std::to_string(rows.index.size()) + " coefficients, " +
               std::to_string(rows.stats.rays) + " rays (" + std::to_string(100.0 * double(rows.stats.rays) / std::max(pairs, 1.0)).substr(0, 5) +
-              "% of pairs), mean row error " + std::to_string(mean_error) + ", " + std::to_string(seconds).substr(0, 6) + " s");
+              "% of pairs), " + std::to_string(skipped.interpolated) + " rows interpolated, mean row error " + std::to_string(mean_error) + ", " + std::to_string(seconds).substr(0, 6) + " s");
     tool.emit_json({{"output", output},
                     {"rows", rows.rows()},
                     {"gather_count", gather.size()},
@@ -139,6 +155,10 @@ int main(int argc, char** argv) {
                     {"rays", rows.stats.rays},
                     {"visible", rows.stats.visible},
                     {"mean_row_error", mean_error},
+                    {"rows_computed", skip.error > 0 ? skipped.computed : rows.rows()},
+                    {"rows_interpolated", skipped.interpolated},
+                    {"refused_geometry", skipped.refused_geometry},
+                    {"refused_agreement", skipped.refused_agreement},
                     {"thread_seconds_rows", rows.stats.seconds_rows},
                     {"thread_seconds_compress", rows.stats.seconds_compress},
                     {"seconds", seconds}});

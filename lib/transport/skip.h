@@ -1,0 +1,50 @@
+// Skipping rows the image does not need (DESIGN §3, "Skipped rows"): neighbouring view samples on one surface have
+// nearly the same transport row, so rows are computed on a coarse lattice of pixels first and a sample in between
+// takes the linear interpolation (in Haar coefficients) of its lattice neighbours' rows where the neighbours lie on
+// its surface and their rows agree within the error budget; every other row is computed.
+#pragma once
+
+#include <cstdint>
+
+#include "transport/transport.h"
+
+namespace icheat {
+
+// A row's origin, stored per row in the transport's `row_source` section.
+enum class RowSource : std::uint8_t { kComputed = 0, kInterpolated = 1 };
+
+struct SkipOptions {
+  // The relative error budget: a row is interpolated only where its neighbours' coarse Haar coefficients differ from
+  // their mean by at most this share of the mean's norm, in every channel. 0 computes every row (compute_transport).
+  double error = 0.0;
+  // The coarse lattice is every 2^levels-th pixel in x and y; the levels between are filled from the level above.
+  int levels = 2;
+  // Neighbours are compatible when they lie on the same glTF node, their normals (turned to the eye) are within
+  // acos(normal_cos) of the sample's, and each lies within plane_slope·distance of the sample's tangent plane (a
+  // depth step between two parallel surfaces of one object fails this).
+  double normal_cos = 0.9;
+  double plane_slope = 0.1;
+  // The agreement is judged on the Haar coefficients below this index: the scaling coefficient and the levels of
+  // clusters of at least M/coarse gather samples, which carry what a smooth light vector sees. Finer coefficients
+  // differ between neighbours wherever a gather sample is near (the 1/r² peak moves with the receiver) without
+  // moving the relit image; judged on 256 instead, room 320x240 interpolated about half as many rows.
+  std::size_t coarse = 16;
+};
+
+// The default budget of precompute-transport --skip-error (README gives what it measured).
+inline constexpr double kDefaultSkipError = 0.1;
+
+struct SkipStats {
+  std::uint64_t computed = 0;            // rows traced, lattice and fallback, including neighbours a shard needs
+  std::uint64_t interpolated = 0;        // rows of the output taken from neighbours
+  std::uint64_t refused_geometry = 0;    // candidates whose neighbours are missing or on another surface
+  std::uint64_t refused_agreement = 0;   // candidates whose neighbours' rows disagree beyond the budget
+};
+
+// Rows [row_begin, row_end) as compute_transport computes them, with rows skipped as above; rows.row_source says
+// which. The result depends only on the inputs and options, not on the thread count or on the shard: a shard computes
+// the lattice neighbours it needs outside its range as well. With options.error = 0 it is compute_transport.
+TransportRows compute_transport_skipping(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
+                                         const TransportOptions& options, const SkipOptions& skip, SkipStats& stats);
+
+}  // namespace icheat
