@@ -15,3 +15,8 @@ target_link_libraries(stream_triad PRIVATE Threads::Threads)
 # XXH3 throughput: Debian's libxxhash (plain and run-time dispatch) against core/hash_xxh3_*.cpp.
 add_executable(xxh3_bench xxh3_bench.cpp)
 target_link_libraries(xxh3_bench PRIVATE icheat)
+
+# The visibility limit of bench/transport_skip.sh: Embree's 16-wide tile rays per second, measured in the same run.
+add_executable(ray-limit ray_limit.cpp)
+target_link_libraries(ray-limit PRIVATE icheat)
+set_target_properties(ray-limit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
