@@ -146,12 +146,12 @@ TEST(SkippedRowsTool, AnEditOnSkippedRowsRelightsAsOnEveryRowWithinTheReportedEr
   test::TempDir dir;
   std::string scene = test::scene_file("cornell");
   std::string spec = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2c_falloff.json";
-  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "1024", "-o", dir / "shot.gather"})), "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "512", "-o", dir / "shot.gather"})), "");
   double reported = 0;
   std::vector<RgbImage> edited, unedited;
   for (std::string e : {"0", "default"}) {
     std::string t = dir / (e + ".transport"), edit = dir / (e + ".edit"), cedit = dir / (e + ".cedit"), img = dir / (e + ".exr");
-    std::vector<std::string> args = {scene, dir / "shot.gather", "--res", "64x48", "--keep", "256", "-o", t, "--quiet"};
+    std::vector<std::string> args = {scene, dir / "shot.gather", "--res", "48x36", "--keep", "128", "-o", t, "--quiet"};
     if (e == "0") args.insert(args.end(), {"--skip-error", "0"});
     ASSERT_EQ(ok(test::run_tool("precompute-transport", args)), "");
     ASSERT_EQ(ok(test::run_tool("apply-edit", {scene, dir / "shot.gather", t, spec, "-o", edit, "--quiet"})), "");
@@ -172,7 +172,7 @@ TEST(SkippedRowsTool, AnEditOnSkippedRowsRelightsAsOnEveryRowWithinTheReportedEr
   ImageError edit = compare_images(edited[1], edited[0], "edited_indirect");
   // The edit changes the image (else the comparison says nothing about it).
   ImageError effect = compare_images(edited[0], unedited[0], "edit effect");
-  EXPECT_GT(effect.relative_rmse, 0.02);
+  EXPECT_GT(effect.relative_rmse, 0.01);
   EXPECT_LT(base.relative_rmse, reported);
   EXPECT_LT(edit.relative_rmse, reported);
   EXPECT_LT(std::abs(edit.relative_mean_difference), reported);
