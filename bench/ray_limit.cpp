@@ -1,6 +1,8 @@
 // ray-limit: the visibility limit precompute-transport is measured against (DESIGN §9): Embree's rtcOccluded16 on
 // tiles of 4×4 neighbouring view samples to one gather sample, every pair traced (no facing test, no BRDF), on all
 // threads. Traces a spread subset of the tiles against every gather sample for about --seconds and reports Mrays/s.
+#include <sys/resource.h>
+
 #include <chrono>
 #include <array>
 #include <cmath>
@@ -81,12 +83,25 @@ int main(int argc, char** argv) {
     trace(count);
     double probe = std::chrono::duration<double>(Clock::now() - start).count();
     count = std::max<std::size_t>(8, std::size_t(double(count) * seconds / std::max(probe, 1e-3)));
+    // CPU seconds too: on a shared machine the wall time depends on the other jobs, the work per CPU second less so.
+    auto cpu = [] {
+      rusage u{};
+      getrusage(RUSAGE_SELF, &u);
+      return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+    };
+    double cpu_start = cpu();
     start = Clock::now();
     trace(count);
     double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    double cpu_seconds = cpu() - cpu_start;
     double rays = double(count) * 16.0 * double(gather.size());
     double mrays = rays / elapsed / 1e6;
     if (!tool.json()) std::printf("ray-limit %.2f Mrays/s (%.0f rays, %.2f s)\n", mrays, rays, elapsed);
-    tool.emit_json({{"mrays_per_s", mrays}, {"rays", rays}, {"seconds", elapsed}, {"tiles", count}});
+    tool.emit_json({{"mrays_per_s", mrays},
+                    {"mrays_per_cpu_s", rays / std::max(cpu_seconds, 1e-9) / 1e6},
+                    {"rays", rays},
+                    {"seconds", elapsed},
+                    {"cpu_seconds", cpu_seconds},
+                    {"tiles", count}});
   });
 }

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # precompute-transport with skipped rows (--skip-error) against computing every row (--skip-error 0), in one run:
 # per scene the wall and CPU time of both, effective pairs/s (n·m / wall) against Embree's 16-wide tile limit
-# measured in the same run (ray-limit), the share of rows interpolated, and the relit one-bounce indirect of the
+# measured in the same run (ray-limit; also per CPU second), the share of rows interpolated, and the relit one-bounce indirect of the
 # skipped transport against the full one (image-mean difference and relative RMSE). CSV and a summary.
 # Defaults: room and cornell at 320x240 × 16384 with the default --skip-error and --keep; SCENES, RES, GATHER,
 # KEEP and SKIP override. PAPER=1 adds room at 640x480 × 65536 with --keep 256 (about 8 minutes per transport on
@@ -16,7 +16,7 @@ gather=${GATHER:-16384}
 keep=${KEEP:-1024}
 skip=${SKIP:-}
 csv="$out/transport_skip.csv"
-echo "scene,res,gather,keep,skip_error,seconds_full,cpu_full,seconds_skip,cpu_skip,rows,rows_interpolated,limit_mrays_per_s,effective_full,effective_skip,relative_mean_difference,relative_rmse" > "$csv"
+echo "scene,res,gather,keep,skip_error,seconds_full,cpu_full,seconds_skip,cpu_skip,rows,rows_interpolated,limit_mrays_per_s,effective_full,effective_skip,limit_mrays_per_cpu_s,effective_full_cpu,effective_skip_cpu,relative_mean_difference,relative_rmse" > "$csv"
 cpu_of() { awk '{print $1 + $2}' "$1"; }
 run_case() {  # scene res gather keep
   local scene=$1 r=$2 m=$3 k=$4
@@ -45,6 +45,7 @@ limit, err = json.loads(sys.argv[10]), json.loads(sys.argv[11])
 pairs = full["pairs"]
 print(f"{scene},{r},{m},{k},{e},{full['seconds']:.2f},{cpu_full:.2f},{skip['seconds']:.2f},{cpu_skip:.2f},{full['rows']},"
       f"{skip['rows_interpolated']},{limit['mrays_per_s']:.2f},{pairs / full['seconds'] / 1e6:.2f},{pairs / skip['seconds'] / 1e6:.2f},"
+      f"{limit['mrays_per_cpu_s']:.2f},{pairs / cpu_full / 1e6:.2f},{pairs / cpu_skip / 1e6:.2f},"
       f"{err['relative_mean_difference']:.5f},{err['relative_rmse']:.5f}")
 PY
   rm -f "$dir/full.transport" "$dir/skip.transport"
@@ -56,13 +57,15 @@ import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
 print("transport skip bench: --skip-error E against --skip-error 0, same run")
 print(f"  {'scene':>8} {'res':>8} {'m':>6} {'E':>5} {'wall 0':>7} {'wall E':>7} {'t_E/t_0':>7} {'cpu_E/cpu_0':>11} {'interp':>7} "
-      f"{'limit':>6} {'eff 0':>6} {'eff E':>6} {'eff E/limit':>11} {'mean diff':>9} {'rel RMSE':>8}")
+      f"{'limit':>6} {'eff 0':>6} {'eff E':>6} {'eff E/limit':>11} {'per CPU s':>9} {'mean diff':>9} {'rel RMSE':>8}")
 for r in rows:
     print(f"  {r['scene']:>8} {r['res']:>8} {r['gather']:>6} {r['skip_error']:>5} {float(r['seconds_full']):>7.1f} "
           f"{float(r['seconds_skip']):>7.1f} {float(r['seconds_skip']) / float(r['seconds_full']):>7.2f} "
           f"{float(r['cpu_skip']) / float(r['cpu_full']):>11.2f} {int(r['rows_interpolated']) / int(r['rows']):>7.1%} "
           f"{float(r['limit_mrays_per_s']):>6.1f} {float(r['effective_full']):>6.1f} {float(r['effective_skip']):>6.1f} "
-          f"{float(r['effective_skip']) / float(r['limit_mrays_per_s']):>11.2f} {float(r['relative_mean_difference']):>+9.4f} "
+          f"{float(r['effective_skip']) / float(r['limit_mrays_per_s']):>11.2f} "
+          f"{float(r['effective_skip_cpu']) / float(r['limit_mrays_per_cpu_s']):>9.2f} {float(r['relative_mean_difference']):>+9.4f} "
           f"{float(r['relative_rmse']):>8.4f}")
-print("  limit and eff. in M pairs (rays) per second; eff. = n*m / wall; errors: relit one-bounce indirect vs E = 0")
+print("  limit and eff. in M pairs (rays) per second; eff. = n*m / wall; per CPU s: the same ratio per CPU second")
+print("  (user + sys, less dependent on other jobs on a shared machine); errors: relit one-bounce indirect vs E = 0")
 PY
