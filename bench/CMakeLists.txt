@@ -19,3 +19,7 @@ target_link_libraries(xxh3_bench PRIVATE icheat)
 # The edit's matrix update, sparse against the dense reference (bench/relight.sh).
 add_executable(edit_update_bench edit_update_bench.cpp)
 target_link_libraries(edit_update_bench PRIVATE icheat)
+# The visibility limit of bench/transport_skip.sh: Embree's 16-wide tile rays per second, measured in the same run.
+add_executable(ray-limit ray_limit.cpp)
+target_link_libraries(ray-limit PRIVATE icheat)
+set_target_properties(ray-limit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
