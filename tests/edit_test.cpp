@@ -13,6 +13,8 @@
 #include "edit/apply.h"
 #include "edit/compress.h"
 #include "edit/spec.h"
+#include "edit/selection.h"
+#include "image/image.h"
 #include "image/image_compare.h"
 #include "io/container.h"
 #include "sampling/gather.h"
@@ -442,7 +444,6 @@ TEST(EditCompression, EditedIndirectWithinOnePercentAtK100) {
   for (const char* name : {"fig2b_hue", "fig2c_falloff", "fig2d_bleeding"}) {
     std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/" + name + ".json";
     EditSpec spec = parse_edit_spec(path);
-    if (std::string(name) == "fig2d_bleeding") continue;  // its mask is painted at 320x240, the test shot is 32x24
     ApplyInputs in{s.asset, *s.frame, s.camera, s.gather, s.views, s.b, path, read_image};
     ApplyReport report;
     EditData raw = apply_edit_spec(spec, in, report);
@@ -623,6 +624,65 @@ TEST(EditCompression, RowsAreTheDenseCompressorsBitForBit) {
   EXPECT_THROW(compress_edit(unsorted, EditCompressOptions{}, report), RuntimeError);
 }
 
+// Resampling a painted mask: a 2x box filter down is the mean of each 2x2 block (exact), a
+// constant stays constant either way, enlarging interpolates between neighbours, and the
+// mean is kept down and up.
+TEST(MaskResampling, BoxFilterDownBilinearUp) {
+  FloatImage a{4, 2, 1, {"Y"}, {0, 1, 2, 3, 4, 5, 6, 7}};
+  FloatImage half = resample(a, 2, 1);
+  ASSERT_EQ(half.pixels.size(), 2u);
+  EXPECT_FLOAT_EQ(half.pixels[0], (0 + 1 + 4 + 5) / 4.0f);
+  EXPECT_FLOAT_EQ(half.pixels[1], (2 + 3 + 6 + 7) / 4.0f);
+  FloatImage third = resample(FloatImage{3, 1, 1, {"Y"}, {3, 6, 9}}, 1, 1);  // a non-integer factor: area weights
+  EXPECT_FLOAT_EQ(third.pixels[0], 6.0f);
+  FloatImage two = resample(FloatImage{3, 3, 1, {"Y"}, std::vector<float>(9, 0.25f)}, 2, 2);
+  for (float v : two.pixels) EXPECT_FLOAT_EQ(v, 0.25f);
+  FloatImage up = resample(FloatImage{2, 1, 1, {"Y"}, {0, 1}}, 4, 1);
+  EXPECT_FLOAT_EQ(up.pixels[0], 0.0f);   // clamped at the outer centre
+  EXPECT_FLOAT_EQ(up.pixels[1], 0.25f);  // centre 0.75 px into the left pixel's cell
+  EXPECT_FLOAT_EQ(up.pixels[2], 0.75f);
+  EXPECT_FLOAT_EQ(up.pixels[3], 1.0f);
+  EXPECT_TRUE(same_aspect(FloatImage{320, 240, 1, {}, {}}, 160, 120));
+  EXPECT_TRUE(same_aspect(FloatImage{1920, 1080, 1, {}, {}}, 1366, 768));
+  EXPECT_FALSE(same_aspect(FloatImage{320, 240, 1, {}, {}}, 160, 160));
+}
+
+// fig2d's painted floor mask (320x240) applied to a 160x120 shot: the view weights are the
+// 320x240 shot's weights box-filtered to 160x120 wherever the 2x2 block sees the floor, and
+// their sums agree over the frame.
+TEST(MaskResampling, Fig2dMaskAtHalfResolutionMatchesTheFullOne) {
+  std::string path = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2d_bleeding.json";
+  EditSpec spec = parse_edit_spec(path);
+  Shot& s = cornell();
+  SelectionContext c{s.asset, *s.frame, s.camera, 0.0, path, read_image};
+  ViewSet full = trace_view_samples(*s.frame, s.camera, 320, 240), half = trace_view_samples(*s.frame, s.camera, 160, 120);
+  std::vector<float> wf = view_weights(spec.edits[0].view, c, full), wh = view_weights(spec.edits[0].view, c, half);
+  std::vector<float> full_at(320 * 240, -1.0f);
+  for (std::size_t i = 0; i < full.samples.size(); ++i) full_at[full.samples[i].pixel] = wf[i];
+  std::size_t compared = 0, painted = 0;
+  double sum_half = 0, sum_full = 0;
+  for (std::size_t i = 0; i < half.samples.size(); ++i) {
+    std::uint32_t p = half.samples[i].pixel, x = p % 160, y = p / 160;
+    float block[4] = {full_at[(2 * y) * 320 + 2 * x], full_at[(2 * y) * 320 + 2 * x + 1],
+                      full_at[(2 * y + 1) * 320 + 2 * x], full_at[(2 * y + 1) * 320 + 2 * x + 1]};
+    if (std::min({block[0], block[1], block[2], block[3]}) < 0) continue;  // a pixel that sees nothing
+    sum_half += wh[i];
+    double mean = (block[0] + block[1] + block[2] + block[3]) / 4.0;
+    sum_full += mean;
+    // Compared where the block and the half-size sample are all selected or all not: at the floor's edge the
+    // object selection cuts the mask at another pixel boundary.
+    bool all_or_none = (block[0] > 0) == (wh[i] > 0) && (block[1] > 0) == (block[0] > 0) &&
+                       (block[2] > 0) == (block[0] > 0) && (block[3] > 0) == (block[0] > 0);
+    if (!all_or_none) continue;
+    ++compared;
+    painted += wh[i] > 0;
+    ASSERT_NEAR(wh[i], mean, 1e-5) << "pixel " << x << "," << y;
+  }
+  EXPECT_GT(painted, 1000u);  // the mask selects a good part of the floor
+  EXPECT_GT(compared, half.samples.size() * 9 / 10);
+  EXPECT_NEAR(sum_half, sum_full, 0.01 * sum_full);
+}
+
 TEST(EditTools, BadInputsExitThreeWithFileAndLineAndWriteNothing) {
   test::TempDir dir;
   std::string scene = scene_file("cornell");
@@ -634,6 +694,8 @@ TEST(EditTools, BadInputsExitThreeWithFileAndLineAndWriteNothing) {
     std::ofstream(dir / name) << text;
     return dir / name;
   };
+  // A painted mask of another aspect ratio than the shot cannot be resampled to it.
+  write_png(dir / "square.png", 10, 10, 1, std::vector<float>(100, 1.0f), 0.0f);
   struct Case {
     std::string spec_text, fragment;
   };
@@ -645,9 +707,9 @@ TEST(EditTools, BadInputsExitThreeWithFileAndLineAndWriteNothing) {
        "unknown material 'unobtainium'"},
       {"{\"edits\": [{\"op\": {\"type\": \"falloff\",\n \"exponent\": 99}}]}", "out of range"},
       {"{\"edits\": [{\"op\": {\"type\": \"sharpen\"}}]}", "unknown operation 'sharpen'"},
-      {"{\"edits\": [{\"view\": {\"mask\": \"" + std::string(ICHEAT_SOURCE_DIR) +
-           "/scenes/cornell/edits/floor_mask.png\"}, \"op\": {\"type\": \"scale\", \"rgb\": 2}}]}",
-       "the shot's view samples are 16x12"},
+      {"{\"edits\": [{\"view\": {\"mask\": \"" + (dir / "square.png") +
+           "\"}, \"op\": {\"type\": \"scale\", \"rgb\": 2}}]}",
+       "mask is 10x10, the shot's view samples are 16x12: another aspect ratio"},
   };
   for (std::size_t k = 0; k < cases.size(); ++k) {
     std::string path = spec("bad" + std::to_string(k) + ".json", cases[k].spec_text);

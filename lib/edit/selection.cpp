@@ -99,10 +99,19 @@ std::vector<float> evaluate(const Selection& s, const SelectionContext& c, const
     case Selection::Kind::Mask: {
       Mask mask = load_mask(s.mask_path, c);
       if (!pts.is_gather) {
-        if (mask.width != pts.width || mask.height != pts.height)
+        // A mask is an image over the frame, not over pixels: painted at one size, it is resampled (box filter
+        // down, bilinear up) to the shot's, so one spec serves every --res of the same framing.
+        FloatImage grey{mask.width, mask.height, 1, {"Y"}, mask.value};
+        if (!same_aspect(grey, pts.width, pts.height))
           throw InputError(s.mask_path, "mask is " + std::to_string(mask.width) + "x" + std::to_string(mask.height) +
                                             ", the shot's view samples are " + std::to_string(pts.width) + "x" +
-                                            std::to_string(pts.height) + " (" + c.spec_path + " " + s.where + ")");
+                                            std::to_string(pts.height) + ": another aspect ratio, so it cannot be "
+                                            "resampled to the shot (" + c.spec_path + " " + s.where + ")");
+        if (mask.width != pts.width || mask.height != pts.height) {
+          mask.value = resample(grey, pts.width, pts.height).pixels;
+          mask.width = pts.width;
+          mask.height = pts.height;
+        }
         for (std::size_t i = 0; i < n; ++i) w[i] = mask.value[std::size_t(pts.pixel[i])];
         break;
       }
