@@ -209,8 +209,8 @@ TEST(FinalEdit, PathTracerEditEffectMatchesRelightOnFig2b) {
   ASSERT_EQ(ok(run_tool("precompute-transport",
                         {cornell(), dir / "shot.gather", "--res", res, "--keep", "256", "-o", dir / "f.transport", "--quiet"})),
             "");
-  ASSERT_EQ(ok(run_tool("apply-edit", {cornell(), dir / "shot.gather", dir / "f.transport", spec, "-o", dir / "k.edit",
-                                       "--quiet"})),
+  ASSERT_EQ(ok(run_tool("apply-edit", {cornell(), dir / "shot.gather", dir / "f.transport", spec, "--bounces", "0",
+                                       "-o", dir / "k.edit", "--quiet"})),
             "");
   ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
   ASSERT_EQ(ok(run_tool("relight", {cornell(), dir / "shot.gather", dir / "f.transport", "--edit", dir / "k.cedit",

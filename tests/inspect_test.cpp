@@ -8,6 +8,8 @@
 #include <sstream>
 #include <nlohmann/json.hpp>
 
+#include "image/image.h"
+#include "image/image_compare.h"
 #include "io/container.h"
 #include "io/npy.h"
 #include "tool_runner.h"
@@ -213,4 +215,31 @@ TEST(Inspect, EmptySectionWithHugeExtentIsQuick) {
   icheat::print_values(out, view, 0);
   EXPECT_EQ(out.str(), "");
   EXPECT_EQ(icheat::compute_stats(view).count, 0u);
+}
+
+// --compare: A | B | |A − B| × 4 side by side, tone-mapped like --png; A and B of other sizes are invalid input.
+TEST(InspectTool, CompareWritesThreePanelsSideBySide) {
+  TempDir dir;
+  const int w = 4, h = 2;
+  std::vector<float> a(3 * w * h, 0.25f), b = a;
+  b[0] = 0.125f;  // pixel 0, R
+  icheat::write_exr(dir / "a.exr", w, h, {"R", "G", "B"}, a);
+  icheat::write_exr(dir / "b.exr", w, h, {"R", "G", "B"}, b);
+  RunResult r = run_tool("inspect", {"--compare", dir / "a.exr", dir / "b.exr", "-o", dir / "c.png", "--quiet"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  icheat::FloatImage png = icheat::read_image(dir / "c.png");
+  ASSERT_EQ(png.width, 3 * w);
+  ASSERT_EQ(png.height, h);
+  auto at = [&](int x, int y, int c) { return png.pixels[std::size_t(png.channels) * std::size_t(y * png.width + x) + std::size_t(c)]; };
+  EXPECT_NEAR(at(1, 0, 0), at(w + 1, 0, 0), 1e-6);      // A and B agree away from pixel 0
+  EXPECT_LT(at(w, 0, 0), at(0, 0, 0));                  // B's pixel 0 is darker
+  EXPECT_NEAR(at(2 * w, 0, 0), icheat::linear_to_srgb8(0.5f) / 255.0f, 1e-6);  // |0.25 − 0.125| × 4, sRGB
+  EXPECT_EQ(at(2 * w + 1, 0, 0), 0.0f);                 // no difference elsewhere
+  EXPECT_EQ(at(2 * w, 0, 1), 0.0f);
+
+  icheat::write_exr(dir / "small.exr", 2, 2, {"R", "G", "B"}, std::vector<float>(12, 0.0f));
+  r = run_tool("inspect", {"--compare", dir / "a.exr", dir / "small.exr", "-o", dir / "d.png"});
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("image sizes differ"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "d.png"));
 }

@@ -237,6 +237,7 @@ TEST(Relight, SparseSynthesisAndProductMatchTheWaveletModule) {
 TEST(Relight, UneditedEqualsDenseTransportTimesGatherRadiance) {
   auto p = build(scene_file("cornell"), 1024, 16, 12, 0);
   RelightOptions o;
+  o.bounces = 0;  // T's one indirect bounce, as the reference
   o.gather_samples = 4;
   o.view_samples = 4;
   Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
@@ -286,6 +287,7 @@ TEST_P(RelightAgainstPathTracer, UneditedMatchesOneBounceIndirectAtDefaultCullin
   const std::string scene = GetParam();
   auto p = build(scene_file(scene), 16384, w, h, 1024);
   RelightOptions o;
+  o.bounces = 0;  // T's one indirect bounce, as the reference
   Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
   RelightImage img = relighter.relight();
   RenderResult ref = one_bounce_reference(*p, w, h);
@@ -317,6 +319,7 @@ TEST(RelightFlippedWinding, MatchesThePathTracersOneBounceIndirect) {
   }
   EXPECT_GT(wall_samples, p->gather.size() / 2);
   RelightOptions o;
+  o.bounces = 0;  // T's one indirect bounce, as the reference
   Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
   RelightImage img = relighter.relight();
   RenderResult ref = one_bounce_reference(*p, w, h);
@@ -333,6 +336,7 @@ TEST(Relight, NonPowerOfTwoGatherCountMatchesThePathTracer) {
   auto culled = build(scene_file("cornell"), 1000, w, h, 128);
   ASSERT_EQ(all->rows.haar_size, 1024u);
   RelightOptions o;
+  o.bounces = 0;  // T's one indirect bounce, as the reference
   RelightImage a = Relighter(*all->frame, all->gather, all->views, all->rows, nullptr, o).relight();
   RelightImage c = Relighter(*culled->frame, culled->gather, culled->views, culled->rows, nullptr, o).relight();
   RenderResult ref = one_bounce_reference(*all, w, h);
@@ -368,6 +372,7 @@ TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
   std::size_t n = p->views.samples.size(), m = p->gather.size();
   EditData raw = synthetic_edit(*p);
   RelightOptions o;
+  o.bounces = 0;  // T's one indirect bounce, as the reference
   o.gather_samples = 4;
   o.view_samples = 4;
   o.edit_keep = 0;  // E uncut: only float rounding separates relight from the formula
@@ -493,13 +498,21 @@ TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
 
 TEST(Relight, FurnaceMultiBounceConvergesToLeOverOneMinusRho) {
   // ρ = 0.5, Le = 1: B(g) → ρ·Le/(1 − ρ) = 1 (own emission excluded) and the view radiance Le + ρ·Le + ρ·B → 2.0;
-  // with T's one indirect bounce alone (bounces 0) it is Le·(1 + ρ + ρ²) = 1.75 (DESIGN §10).
+  // with T's one indirect bounce alone (bounces 0) it is Le·(1 + ρ + ρ²) = 1.75 (DESIGN §10). The default, bounces
+  // until converged, is the limit.
   auto p = build(test_scene_file("furnace"), 2048, 16, 16, 256);
-  for (auto [bounces, expected] : {std::pair{0, 1.75}, {6, 2.0}}) {
+  for (auto [bounces, expected] : {std::pair{0, 1.75}, {6, 2.0}, {kConverged, 2.0}}) {
     RelightOptions o;
     o.bounces = bounces;
     Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
     RelightImage img = relighter.relight();
+    // Each bounce shrinks the change by ρ = 0.5: 1e-4 is reached after about log2(1e4) ≈ 13 of them.
+    if (bounces == kConverged) {
+      EXPECT_GE(img.bounces, 10);
+      EXPECT_LE(img.bounces, 20);
+    } else {
+      EXPECT_EQ(img.bounces, bounces);
+    }
     double beauty = mean3(img.emitted) + mean3(img.direct) + mean3(img.edited_indirect);
     double b = mean3(img.gather_radiance);
     EXPECT_NEAR(beauty, expected, 0.02 * expected) << "bounces " << bounces;
@@ -512,6 +525,7 @@ TEST(Relight, FurnaceMultiBounceConvergesToLeOverOneMinusRho) {
 TEST(Relight, SweptLightMatchesFullRelightAndOverridesAreChecked) {
   auto p = build(scene_file("room"), 1024, 16, 12, 128);
   RelightOptions o;
+  o.bounces = 0;  // T's one indirect bounce, as the reference
   o.gather_samples = 2;
   o.view_samples = 2;
   Relighter relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);

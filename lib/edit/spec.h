@@ -50,6 +50,12 @@ struct EditStep {
 struct EditSpec {
   std::string path;
   std::vector<EditStep> edits;
+  // Whether any edit's operation reads the light B (so apply-edit needs the B relight shades with).
+  bool lighting_dependent() const {
+    for (const auto& e : edits)
+      if (e.op.lighting_dependent()) return true;
+    return false;
+  }
 };
 
 // Parses and validates; InputError "path:line:column: fact" for syntax errors and

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "image/image.h"
 
 namespace icheat {
 
@@ -66,6 +67,60 @@ ImageError compare_images(const RgbImage& a, const RgbImage& b, const std::strin
   e.relative_rmse = sb > 0 ? std::sqrt(se / sb) : 0.0;
   e.relative_mean_difference = e.mean_b != 0 ? (e.mean_a - e.mean_b) / e.mean_b : 0.0;
   return e;
+}
+
+RgbImage resample(const RgbImage& image, int w, int h) {
+  FloatImage f{image.width, image.height, 3, {"R", "G", "B"}, {}};
+  f.pixels.reserve(image.pixels.size() * 3);
+  for (const auto& p : image.pixels) f.pixels.insert(f.pixels.end(), {p.x, p.y, p.z});
+  FloatImage r = resample(f, w, h);
+  RgbImage out{w, h, std::vector<glm::vec3>(std::size_t(w) * std::size_t(h))};
+  for (std::size_t i = 0; i < out.pixels.size(); ++i)
+    out.pixels[i] = glm::vec3(r.pixels[3 * i], r.pixels[3 * i + 1], r.pixels[3 * i + 2]);
+  return out;
+}
+
+EffectError compare_effects(const RgbImage& effect, const RgbImage& reference, const std::string& label) {
+  if (effect.width != reference.width || effect.height != reference.height)
+    throw InputError(label, "image sizes differ: " + std::to_string(effect.width) + "x" + std::to_string(effect.height) +
+                                " vs " + std::to_string(reference.width) + "x" + std::to_string(reference.height));
+  EffectError e;
+  glm::dvec3 sum(0.0), sum_ref(0.0);
+  double se = 0, sr = 0;
+  for (std::size_t p = 0; p < effect.pixels.size(); ++p) {
+    glm::dvec3 a(effect.pixels[p]), b(reference.pixels[p]);
+    sum += a;
+    sum_ref += b;
+    e.mean_abs += glm::abs(b);
+    glm::dvec3 d = a - b;
+    se += glm::dot(d, d);
+    sr += glm::dot(b, b);
+  }
+  double n = double(std::max<std::size_t>(1, effect.pixels.size()));
+  e.mean_abs /= n;
+  for (int c = 0; c < 3; ++c) {
+    if (!(e.mean_abs[c] > 0)) throw InputError(label, "the reference edit effect is zero in channel " + std::to_string(c));
+    e.mean_difference[c] = (sum[c] - sum_ref[c]) / n / e.mean_abs[c];
+  }
+  e.relative_rmse = std::sqrt(se / sr);
+  return e;
+}
+
+void write_comparison_png(const std::string& path, const RgbImage& a, const RgbImage& b, float exposure_stops,
+                          float difference_gain, const std::string& label) {
+  if (a.width != b.width || a.height != b.height)
+    throw InputError(label, "image sizes differ: " + std::to_string(a.width) + "x" + std::to_string(a.height) + " vs " +
+                                std::to_string(b.width) + "x" + std::to_string(b.height));
+  std::size_t w = std::size_t(a.width), h = std::size_t(a.height);
+  std::vector<float> rgb(3 * 3 * w * h);
+  for (std::size_t y = 0; y < h; ++y)
+    for (std::size_t x = 0; x < w; ++x) {
+      glm::vec3 pa = a.pixels[y * w + x], pb = b.pixels[y * w + x];
+      glm::vec3 panel[3] = {pa, pb, difference_gain * glm::abs(pa - pb)};
+      for (std::size_t k = 0; k < 3; ++k)
+        for (int c = 0; c < 3; ++c) rgb[3 * (y * 3 * w + k * w + x) + std::size_t(c)] = panel[k][c];
+    }
+  write_png(path, int(3 * w), int(h), 3, rgb, exposure_stops);
 }
 
 }  // namespace icheat

@@ -32,4 +32,23 @@ struct ImageError {
 // `b` is the reference. InputError if sizes differ.
 ImageError compare_images(const RgbImage& a, const RgbImage& b, const std::string& label);
 
+// `image` box-filtered (area weights) to w×h; the same aspect ratio is the caller's to check.
+RgbImage resample(const RgbImage& image, int w, int h);
+
+// The edit effect ΔL of one estimator against another's (DESIGN §4, "Estimators that must agree"): per channel the
+// difference of the image means as a fraction of the reference's mean |ΔL|, and the relative RMSE of ΔL over RGB.
+struct EffectError {
+  glm::dvec3 mean_difference{0.0};  // (mean ΔL − mean ΔL_ref) / mean |ΔL_ref|, per channel
+  glm::dvec3 mean_abs{0.0};         // mean |ΔL_ref| per channel
+  double relative_rmse = 0;
+};
+// InputError if sizes differ or the reference effect is zero in a channel.
+EffectError compare_effects(const RgbImage& effect, const RgbImage& reference, const std::string& label);
+
+// A side-by-side 8-bit sRGB PNG of two linear images and their difference: a | b | |a − b| × difference_gain, all at
+// 2^exposure_stops. InputError if sizes differ.
+inline constexpr float kComparisonDifferenceGain = 4.0f;  // what inspect --compare shows the difference at
+void write_comparison_png(const std::string& path, const RgbImage& a, const RgbImage& b, float exposure_stops,
+                          float difference_gain, const std::string& label);
+
 }  // namespace icheat

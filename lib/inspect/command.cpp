@@ -11,6 +11,7 @@
 #include "inspect/views.h"
 #include "io/container.h"
 #include "image/image.h"
+#include "image/image_compare.h"
 #include "io/inspect.h"
 #include "io/npy.h"
 
@@ -81,6 +82,19 @@ void run_per_file(const InspectOptions& options, Tool& tool) {
 }  // namespace
 
 void run_inspect(const InspectOptions& options, Tool& tool) {
+  if (options.compare) {
+    if (options.files.size() != 2 || options.output.empty())
+      throw UsageError("--compare takes exactly two EXRs (A B) and -o OUT.png");
+    RgbImage a = read_exr_rgb(options.files[0]), b = read_exr_rgb(options.files[1]);
+    write_comparison_png(options.output, a, b, options.exposure, kComparisonDifferenceGain,
+                         options.files[0] + " against " + options.files[1]);
+    ImageError e = compare_images(a, b, options.files[0]);
+    tool.emit_json({{"files", options.files},
+                    {"output", options.output},
+                    {"relative_rmse", e.relative_rmse},
+                    {"relative_mean_difference", e.relative_mean_difference}});
+    return;
+  }
   if (!options.image.empty() || options.decode_row) {
     if (options.files.size() != 1 || options.output.empty())
       throw UsageError("--image and --decode-row take exactly one FILE and -o OUT");

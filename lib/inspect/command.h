@@ -22,6 +22,8 @@ struct InspectOptions {
   std::string output;
   std::string image;                      // --image QUANTITY (transport, edit, cedit)
   std::optional<std::uint64_t> decode_row;  // --decode-row I (transport, edit, cedit)
+  bool compare = false;                     // --compare A.exr B.exr: side-by-side PNG a | b | difference
+  float exposure = 0.0f;                    // --exposure (stops) of the --compare PNG
 };
 
 // Runs one inspect invocation. Summary and --verify modes report each bad file through

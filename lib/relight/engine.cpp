@@ -48,16 +48,11 @@ Relighter::Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& 
     }
   });
   if (edit && !edit->rows.empty()) edit_update_ = compute_edit_update(rows, *edit, options.edit_keep);
-  if (options.bounces > 0) {
-    auto start = Clock::now();
-    transfer_ = compute_gather_transfer(frame, gather, options.bounce_keep);
-    transfer_seconds_ = seconds_since(start);
-  }
+  if (options.bounces != 0) bounces_.emplace(frame, gather, options.bounce_keep, options.compact);
   // Compact rows are made from the exact ones (the matrix update reads float T), once.
   if (options.compact && rows.haar_size <= kCompactMaxHaarSize) {
     compact_t_ = compact_rows(rows);
     if (edit_update_) compact_e_ = compact_rows(edit_update_->e);
-    if (transfer_) compact_f_ = compact_rows(*transfer_);
   }
 }
 
@@ -96,16 +91,14 @@ RelightImage Relighter::shade(const Direct& direct, RelightTimings timings) {
   img.emitted = emitted_;
   img.direct = direct.view;
   std::size_t M = rows_.haar_size, m = gather_.size();
-  // Multi-bounce at the gather samples: B_{k+1} = B_d + F·B_k (HPB06's v = v_d + F·(I + M)·g_d, iterated).
+  // Multi-bounce at the gather samples (GatherBounces, the iteration apply-edit derives on too).
   std::vector<glm::vec3> b = direct.gather;
-  if (transfer_) {
+  if (bounces_) {
     auto start = Clock::now();
-    for (int k = 0; k < options_.bounces; ++k) {
-      auto w = pack_coefficients(gather_vector_coefficients(b, M));
-      auto fb = product(*transfer_, compact_f_, w);
-      for (std::size_t j = 0; j < m; ++j) b[j] = direct.gather[j] + fb[j];
-      img.coefficients_read += transfer_->index.size();
-    }
+    GatherBounces::Result r = bounces_->iterate(direct.gather, options_.bounces);
+    b = std::move(r.b);
+    img.bounces = r.bounces;
+    img.coefficients_read += r.coefficients_read;
     timings.bounces += seconds_since(start);
   }
   img.gather_radiance = b;

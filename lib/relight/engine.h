@@ -10,6 +10,7 @@
 
 #include "edit/edit_file.h"
 #include "relight/edit_update.h"
+#include "relight/gather_transfer.h"
 #include "relight/products.h"
 #include "sampling/gather.h"
 #include "sampling/view_samples.h"
@@ -20,7 +21,9 @@
 namespace icheat {
 
 struct RelightOptions {
-  int bounces = 0;                // gather-to-gather bounces on top of T's one: B_{k+1} = B_d + F·B_k, k < bounces
+  // Gather-to-gather bounces on top of T's one: B_{k+1} = B_d + F·B_k, k < bounces. kConverged iterates until a
+  // bounce changes B by under kBounceTolerance of it (render-final's unlimited path length: the default).
+  int bounces = kConverged;
   int gather_samples = 16;        // shadow rays to area lights per gather sample for B(g)
   int view_samples = 16;          // shadow rays to area lights per view sample for the direct layer
   std::size_t edit_keep = 256;    // coefficients per E row (0 = every nonzero)
@@ -44,6 +47,7 @@ struct RelightTimings {
 struct RelightImage {
   std::vector<glm::vec3> emitted, direct, indirect, edited_indirect;
   std::vector<glm::vec3> gather_radiance;  // B(g) after the bounces, before the gather vectors
+  int bounces = 0;                         // gather-to-gather bounces run (with kConverged: until converged)
   RelightTimings timings;
   std::uint64_t coefficients_read = 0;     // T, E and F coefficients the products read
   double coefficient_bytes = 16.0;         // bytes each of them takes (8 with compact rows)
@@ -76,8 +80,8 @@ class Relighter {
   const CompactRows* compact_edit() const { return compact_e_ ? &*compact_e_ : nullptr; }
   // Bytes per coefficient the products stream: 8 compact, 16 float.
   double coefficient_bytes() const { return compact_t_ ? 8.0 : 16.0; }
-  const TransportRows* gather_transfer() const { return transfer_ ? &*transfer_ : nullptr; }
-  double transfer_seconds() const { return transfer_seconds_; }
+  const TransportRows* gather_transfer() const { return bounces_ ? &bounces_->transfer() : nullptr; }
+  double transfer_seconds() const { return bounces_ ? bounces_->seconds() : 0.0; }
   SceneFrame& frame() { return frame_; }
 
  private:
@@ -97,9 +101,8 @@ class Relighter {
   std::vector<ShadingPoint> points_;  // the view samples ready for shading, made once (textures looked up)
   std::vector<glm::vec3> emitted_;
   std::optional<EditUpdate> edit_update_;
-  std::optional<TransportRows> transfer_;
-  std::optional<CompactRows> compact_t_, compact_e_, compact_f_;
-  double transfer_seconds_ = 0.0;
+  std::optional<GatherBounces> bounces_;
+  std::optional<CompactRows> compact_t_, compact_e_;
   std::optional<std::size_t> swept_;
   Direct held_;
 };

@@ -2,9 +2,11 @@
 #include "relight/gather_transfer.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "core/parallel.h"
 #include "core/progress.h"
+#include "core/stopwatch.h"
 #include "wavelet/haar.h"
 
 namespace icheat {
@@ -40,6 +42,37 @@ TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& 
   });
   progress.finish();
   return assemble_culled_rows(culled, m, haar_size(m));
+}
+
+GatherBounces::GatherBounces(const SceneFrame& frame, const GatherSet& gather, std::size_t keep, bool compact) {
+  auto start = Clock::now();
+  transfer_ = compute_gather_transfer(frame, gather, keep);
+  if (compact && transfer_.haar_size <= kCompactMaxHaarSize) compact_ = compact_rows(transfer_);
+  seconds_ = seconds_since(start);
+}
+
+GatherBounces::Result GatherBounces::iterate(const std::vector<glm::vec3>& direct, int bounces) const {
+  Result r;
+  r.b = direct;
+  std::size_t m = direct.size();
+  int limit = bounces < 0 ? kMaxBounces : bounces;
+  for (int k = 0; k < limit; ++k) {
+    auto w = pack_coefficients(gather_vector_coefficients(r.b, transfer_.haar_size));
+    auto fb = compact_ ? sparse_product(*compact_, w) : sparse_product(transfer_, w);
+    double change = 0, total = 0;
+    for (std::size_t j = 0; j < m; ++j) {
+      glm::vec3 next = direct[j] + fb[j];
+      for (int c = 0; c < 3; ++c) {
+        change += std::abs(double(next[c]) - double(r.b[j][c]));
+        total += std::abs(double(next[c]));
+      }
+      r.b[j] = next;
+    }
+    r.coefficients_read += transfer_.index.size();
+    r.bounces = k + 1;
+    if (bounces < 0 && change <= kBounceTolerance * total) break;
+  }
+  return r;
 }
 
 }  // namespace icheat

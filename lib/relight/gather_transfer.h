@@ -2,6 +2,11 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "relight/products.h"
 
 #include "sampling/gather.h"
 #include "scene/scene.h"
@@ -14,5 +19,34 @@ namespace icheat {
 //   F_c(j,l) = a_j,c(cosθ_j)/π · cosθ_j · cosθ_l · V(j,l) · ΔA_l / max(r², r_min²)
 // Rows in the Haar basis, culled to `keep` (0 = every nonzero).
 TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& gather, std::size_t keep);
+
+// Gather-to-gather bounces B_{k+1} = B_d + F·B_k (HPB06's v = v_d + F·(I + M)·g_d, iterated), the one iteration
+// relight shades with and apply-edit derives lighting-dependent edits on, so both see the same B (DESIGN §4).
+// `bounces` < 0 (kConverged) iterates until a bounce changes B by under kBounceTolerance of it: the light of
+// unbounded paths, render-final's default.
+inline constexpr int kConverged = -1;
+inline constexpr double kBounceTolerance = 1e-4;  // Σ|B_{k+1} − B_k| over Σ|B_{k+1}|, all samples and channels
+inline constexpr int kMaxBounces = 1000;          // the iteration's cap (F's gain is the largest albedo, below 1)
+
+class GatherBounces {
+ public:
+  // F computed once, culled to `keep`; held as compact rows (half values) when `compact` and M allows.
+  GatherBounces(const SceneFrame& frame, const GatherSet& gather, std::size_t keep, bool compact);
+
+  struct Result {
+    std::vector<glm::vec3> b;
+    int bounces = 0;                    // bounces run
+    std::uint64_t coefficients_read = 0;  // F coefficients the products read
+  };
+  Result iterate(const std::vector<glm::vec3>& direct, int bounces) const;
+
+  const TransportRows& transfer() const { return transfer_; }
+  double seconds() const { return seconds_; }  // computing F
+
+ private:
+  TransportRows transfer_;
+  std::optional<CompactRows> compact_;
+  double seconds_ = 0.0;
+};
 
 }  // namespace icheat

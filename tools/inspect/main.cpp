@@ -45,10 +45,17 @@ int main(int argc, char** argv) {
                                 "write row I decoded to gather-sample values as CSV to -o OUT (transport: view "
                                 "sample I; edit/cedit: edited row I, D and O)")
                      ->type_name("I");
-  auto* output = tool.add_output(options.output, "the output file of --export, --image or --decode-row, written only "
+  auto* compare = app.add_flag("--compare", options.compare,
+                               "FILE is two EXRs A B (beauty R,G,B): write -o OUT.png side by side, A | B | "
+                               "|A - B| x 4, tone-mapped like --png (e.g. relight's preview | render-final's frame)");
+  app.add_option("--exposure", options.exposure, "exposure in stops of the --compare PNG")
+      ->capture_default_str()
+      ->needs(compare);
+  auto* output = tool.add_output(options.output, "the output file of --export, --image, --decode-row or --compare, written only "
                                  "if complete", false)
                      ->type_name("OUT");
   image->needs(output)->excludes(section)->excludes(decode);
+  compare->needs(output)->excludes(image)->excludes(section)->excludes(decode);
   decode->needs(output)->excludes(section);
   format->needs(output);
   app.add_option("--kind", options.kind,
@@ -62,8 +69,9 @@ int main(int argc, char** argv) {
   return tool.run(argc, argv, [&] {
     if (row_option->count()) options.row = row;
     if (decode->count()) options.decode_row = decode_row;
-    if (!options.output.empty() && options.export_format.empty() && options.image.empty() && !options.decode_row)
-      throw icheat::UsageError("-o needs --export, --image or --decode-row");
+    if (!options.output.empty() && options.export_format.empty() && options.image.empty() && !options.decode_row &&
+        !options.compare)
+      throw icheat::UsageError("-o needs --export, --image, --decode-row or --compare");
     icheat::run_inspect(options, tool);
   });
 }

@@ -69,8 +69,9 @@ int main(int argc, char** argv) {
   add_light_units_option(app, light_units);
   app.add_option("--bounces", options.bounces,
                  "gather-to-gather bounces on top of the transport's one indirect bounce (0: B(g) is direct light; "
-                 "N matches render-final --max-bounces N+1)")
-      ->check(CLI::Range(0, 1000))
+                 "N matches render-final --max-bounces N+1; -1: until a bounce changes B(g) by under 1e-4 of it, "
+                 "render-final's default unlimited path length)")
+      ->check(CLI::Range(kConverged, kMaxBounces))
       ->capture_default_str();
   app.add_option("--gather-samples", options.gather_samples, "shadow rays to area lights per gather sample for B(g)")
       ->check(CLI::Range(0, 1 << 16))
@@ -119,6 +120,11 @@ int main(int argc, char** argv) {
     if (in.edit && in.edit->header.value("lighting_dependent", false) && (!overrides.empty() || sweep > 0))
       warn(edit_path + ": has lighting-dependent operations derived under the scene's own lights; with --light or "
            "--sweep they are not recomputed (re-run apply-edit under the new lighting for the exact edit)");
+    if (in.edit && in.edit->header.value("lighting_dependent", false) &&
+        in.edit->header.value("bounces", 0) != options.bounces)
+      warn(edit_path + ": its lighting-dependent operations were derived on B(g) with --bounces " +
+           std::to_string(in.edit->header.value("bounces", 0)) + ", this preview shades with --bounces " +
+           std::to_string(options.bounces) + " (re-run apply-edit with the same --bounces for the exact edit)");
     double load_seconds = seconds_since(start);
 
     Relighter relighter(frame, in.gather, in.transport.views, in.transport.rows, in.edit ? &*in.edit : nullptr,
@@ -136,6 +142,7 @@ int main(int argc, char** argv) {
                                {"icheat:" + content_hash_key("transport"), in.transport_hash},
                                {"icheat:frame", in.frame_number},
                                {"icheat:bounces", options.bounces},
+                               {"icheat:bounces_run", image.bounces},
                                {"icheat:seed", std::to_string(options.seed)}};
     if (in.edit) {
       metadata["icheat:edit"] = edit_path;
@@ -158,6 +165,7 @@ int main(int argc, char** argv) {
                               {"coefficients_per_row", per_row},
                               {"mean_row_error", mean_error(rows.row_error)},
                               {"bounces", options.bounces},
+                              {"bounces_run", image.bounces},
                               {"load_seconds", load_seconds},
                               {"timings", timings_json(image.timings)},
                               {"product", bandwidth_json(image.coefficients_read, image.bytes_read(), image.product_seconds())},
