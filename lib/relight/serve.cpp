@@ -57,7 +57,7 @@ std::string serve_command_line(const std::string& base, const ServeRequest& r) {
 
 nlohmann::json relight_metadata(const ShotInputs& in, const std::string& tool, const std::string& command_line,
                                 LightUnits light_units, const RelightOptions& options, const std::string& edit_path,
-                                const std::string& edit_hash) {
+                                const std::string& edit_hash, int bounces_run) {
   nlohmann::json metadata = {{"icheat:tool", tool},
                              {"icheat:version", toolchain_version()},
                              {"icheat:command_line", command_line},
@@ -68,6 +68,7 @@ nlohmann::json relight_metadata(const ShotInputs& in, const std::string& tool, c
                              {"icheat:" + content_hash_key("transport"), in.transport_hash},
                              {"icheat:frame", in.frame_number},
                              {"icheat:bounces", options.bounces},
+                             {"icheat:bounces_run", bounces_run},
                              {"icheat:seed", std::to_string(options.seed)}};
   if (!edit_path.empty()) {
     metadata["icheat:edit"] = edit_path;
@@ -141,7 +142,8 @@ nlohmann::json RelightServer::serve(const ServeRequest& request) {
   relighter_.use_edit(edit ? loaded_->prepared : nullptr);
   RelightImage image = relighter_.relight();
   nlohmann::json metadata = relight_metadata(in_, tool_, serve_command_line(base_command_line_, request),
-                                             light_units_, options_, request.edit, edit ? edit->hash : "");
+                                             light_units_, options_, request.edit, edit ? edit->hash : "",
+                                             image.bounces);
   writer_(request, image, metadata);
   nlohmann::json reply = {{"id", request.id}, {"ok", true}, {"output", request.output}};
   if (!request.png.empty()) reply["png"] = request.png;

@@ -36,7 +36,7 @@ std::string serve_command_line(const std::string& base, const ServeRequest& requ
 // The metadata of every relight EXR (DESIGN §6: which inputs, which options).
 nlohmann::json relight_metadata(const ShotInputs& in, const std::string& tool, const std::string& command_line,
                                 LightUnits light_units, const RelightOptions& options, const std::string& edit_path,
-                                const std::string& edit_hash);
+                                const std::string& edit_hash, int bounces_run);
 
 // Writes one frame's outputs (the EXR, and the PNG when request.png is set), all or nothing.
 using ServeWriter = std::function<void(const ServeRequest& request, const RelightImage& image,
