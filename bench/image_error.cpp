@@ -10,11 +10,33 @@ int main(int argc, char** argv) {
   Tool tool("image-error", "Relative RMSE and image-mean difference of IMAGE against REFERENCE (linear EXRs).");
   std::vector<std::string> inputs;
   std::string layer;
+  std::vector<int> window;
   tool.add_inputs(inputs, "IMAGE REFERENCE");
   tool.app().add_option("--layer", layer, "compare LAYER.R/G/B instead of R,G,B (e.g. indirect)");
+  tool.app()
+      ->add_option("--window", window, "compare only the pixels of the window X,Y,W,H (top-left corner, size)")
+      ->delimiter(',')
+      ->expected(4);
   return tool.run(argc, argv, [&] {
     if (inputs.size() != 2) throw UsageError("expected IMAGE REFERENCE");
-    ImageError e = compare_images(read_exr_rgb(inputs[0], layer), read_exr_rgb(inputs[1], layer), inputs[0]);
+    RgbImage a = read_exr_rgb(inputs[0], layer), b = read_exr_rgb(inputs[1], layer);
+    if (!window.empty()) {
+      int x0 = window[0], y0 = window[1], w = window[2], h = window[3];
+      if (x0 < 0 || y0 < 0 || w <= 0 || h <= 0 || x0 + w > b.width || y0 + h > b.height)
+        throw UsageError("--window " + std::to_string(x0) + "," + std::to_string(y0) + "," + std::to_string(w) + "," +
+                         std::to_string(h) + " is not inside the " + std::to_string(b.width) + "x" +
+                         std::to_string(b.height) + " reference");
+      auto crop = [&](const RgbImage& im) {
+        RgbImage out{w, h, {}};
+        if (im.width != b.width || im.height != b.height) return im;  // compare_images reports the size mismatch
+        for (int y = y0; y < y0 + h; ++y)
+          for (int x = x0; x < x0 + w; ++x) out.pixels.push_back(im.pixels[std::size_t(y) * std::size_t(im.width) + std::size_t(x)]);
+        return out;
+      };
+      a = crop(a);
+      b = crop(b);
+    }
+    ImageError e = compare_images(a, b, inputs[0]);
     if (!tool.json())
       std::printf("relative_rmse %.6g relative_mean_difference %+.6g mean %.6g reference_mean %.6g\n", e.relative_rmse,
                   e.relative_mean_difference, e.mean_a, e.mean_b);

@@ -16,6 +16,8 @@ void write_render_exr(const std::string& path, const RenderResult& r, const nloh
   bool edited = !r.edit_effect.empty();
   if (edited)
     for (const char* c : {"R", "G", "B"}) names.push_back(std::string("edit_effect.") + c);
+  bool records = !r.records.empty();
+  if (records) names.push_back("records.Y");
   std::size_t n = std::size_t(r.width) * r.height, k = names.size();
   std::vector<float> pixels(n * k);
   for (std::size_t i = 0; i < n; ++i) {
@@ -26,6 +28,7 @@ void write_render_exr(const std::string& path, const RenderResult& r, const nloh
     p[15] = r.depth[i];
     if (edited)
       for (int c = 0; c < 3; ++c) p[16 + c] = r.edit_effect[i][c];
+    if (records) p[k - 1] = r.records[i];
   }
   write_exr(path, r.width, r.height, names, pixels, metadata);
 }

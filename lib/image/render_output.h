@@ -9,7 +9,8 @@
 namespace icheat {
 
 // Writes the layers as one EXR: beauty as R,G,B plus direct.*, indirect.*, albedo.*,
-// normal.* (X,Y,Z) and depth.Z; `metadata` goes into the header.
+// normal.* (X,Y,Z) and depth.Z, edit_effect.* with an edit and records.Y (1 where an irradiance
+// record was made, final gathering); `metadata` goes into the header.
 void write_render_exr(const std::string& path, const RenderResult& result, const nlohmann::json& metadata);
 void write_render_png(const std::string& path, const RenderResult& result, float exposure_stops);
 

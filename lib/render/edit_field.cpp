@@ -115,6 +115,16 @@ EditField::EditField(const SceneFrame& frame, const GatherSet& gather, const Edi
     }
   });
   offset_.assign(rows, glm::vec3(0.0f));
+  mean_d_.assign(rows, glm::vec3(0.0f));
+  for (std::size_t r = 0; r < rows; ++r) {
+    const Runs& runs = d_[r];
+    glm::dvec3 sum(0.0);
+    for (std::size_t k = 0; k < runs.start.size(); ++k) {
+      std::uint32_t end = k + 1 < runs.start.size() ? runs.start[k + 1] : std::uint32_t(m);
+      sum += glm::dvec3(runs.value[k]) * double(end - runs.start[k]);
+    }
+    if (m) mean_d_[r] = glm::vec3(sum / double(m));
+  }
 }
 
 EditField::~EditField() = default;
@@ -188,6 +198,13 @@ glm::vec3 EditField::transfer_scale(const EditReceiver& r, std::uint32_t j) cons
   for (int k = 0; k < r.count; ++k)
     if (r.row[std::size_t(k)] >= 0) s += r.weight[std::size_t(k)] * d_[std::size_t(r.row[std::size_t(k)])].at(j);
   if (!edit_.gather_scale.empty()) s *= edit_.gather_scale[j];
+  return s;
+}
+
+glm::vec3 EditField::mean_scale(const EditReceiver& r) const {
+  glm::vec3 s(1.0f);
+  for (int k = 0; k < r.count; ++k)
+    if (r.row[std::size_t(k)] >= 0) s += r.weight[std::size_t(k)] * mean_d_[std::size_t(r.row[std::size_t(k)])];
   return s;
 }
 

@@ -52,6 +52,10 @@ class EditField {
   glm::vec3 view_scale(const EditReceiver& r) const;
   glm::vec3 view_offset(const EditReceiver& r) const;
 
+  // 1 + Σ_k w_k · mean_j D(v_k, j): the receiver's scale averaged over the gather set, without
+  // the gather vectors (the same for every receiver). Final gathering's records compare it.
+  glm::vec3 mean_scale(const EditReceiver& r) const;
+
   // Whether any O row is nonzero: then the offset term needs B(g_j) (set_gather_radiance).
   bool has_offset_rows() const { return has_offset_rows_; }
   // B(g_j) of every gather sample (the renderer's own estimate, own emission excluded): forms
@@ -80,6 +84,7 @@ class EditField {
   std::unique_ptr<Trees> trees_;
   std::vector<std::int32_t> row_of_view_;  // edited row per view sample, −1 if unedited
   std::vector<Runs> d_;                    // per edited row
+  std::vector<glm::vec3> mean_d_;          // per edited row: mean_j D
   std::vector<glm::vec3> offset_;          // per edited row: Σ_j O ∘ B'
   bool has_offset_rows_ = false;
 };

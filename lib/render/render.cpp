@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -10,6 +11,7 @@
 #include "core/progress.h"
 #include "core/rng.h"
 #include "render/edit_field.h"
+#include "render/final_gather.h"
 #include "shading/bsdf_sampling.h"
 #include "shading/lighting.h"
 
@@ -123,15 +125,26 @@ PathRadiance trace_path(const SceneFrame& frame, Ray ray, Rng& rng, int max_refl
   return out;
 }
 
-// Stratified sample s of n within the pixel: a jittered grid of ⌈√n⌉² cells, the
-// first n cells in a fixed order.
-glm::vec2 pixel_offset(int s, int n, Rng& rng) {
+}  // namespace
+
+glm::vec2 stratified_pixel_offset(int s, int n, Rng& rng) {
   int side = int(std::ceil(std::sqrt(double(n))));
   int cx = s % side, cy = s / side;
   return {(float(cx) + rng.next_float()) / float(side), (float(cy) + rng.next_float()) / float(side)};
 }
 
-}  // namespace
+void write_first_hit_layers(const SceneFrame& frame, const Camera& camera, int width, int height, std::size_t pix,
+                            RenderResult& r) {
+  int x = int(pix % std::size_t(width)), y = int(pix / std::size_t(width));
+  Ray centre = camera.generate_ray(float(x) + 0.5f, float(y) + 0.5f, width, height);
+  auto hit = frame.intersect(centre, 0.0f, kInf);
+  if (!hit) return;
+  ShadingPoint p = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -centre.direction);
+  r.albedo[pix] = p.bsdf.diffuse_color + (1.0f - p.bsdf.metallic) * p.bsdf.specular_weight * p.bsdf.f0_dielectric +
+                  p.bsdf.metallic * p.bsdf.f0_metal;
+  r.normal[pix] = p.surface.shading_normal;
+  r.depth[pix] = hit->t;
+}
 
 std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const GatherSet& gather, const RenderOptions& o,
                                             int paths) {
@@ -164,6 +177,15 @@ std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const Gathe
 }
 
 RenderResult render(const SceneFrame& frame, const Camera& camera, int width, int height, const RenderOptions& o) {
+  if (o.integrator == Integrator::FinalGather) {
+    if (o.photons) return render_final_gather(frame, camera, width, height, o, *o.photons);
+    auto start = std::chrono::steady_clock::now();
+    PhotonMap photons(frame, photon_map_options(o));
+    double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    RenderResult r = render_final_gather(frame, camera, width, height, o, photons);
+    r.fg.photon_seconds = seconds;
+    return r;
+  }
   RenderResult r;
   r.width = width;
   r.height = height;
@@ -184,20 +206,13 @@ RenderResult render(const SceneFrame& frame, const Camera& camera, int width, in
     for (std::size_t pix = begin; pix < end; ++pix) {
       int x = int(pix % std::size_t(width)), y = int(pix / std::size_t(width));
       Rng rng(o.seed, pix);
-      // AOVs from the pixel-centre ray (the view sample).
-      Ray centre = camera.generate_ray(float(x) + 0.5f, float(y) + 0.5f, width, height);
-      auto hit = frame.intersect(centre, 0.0f, kInf);
-      if (hit) {
-        ShadingPoint p = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -centre.direction);
-        r.albedo[pix] = p.bsdf.diffuse_color + (1.0f - p.bsdf.metallic) * p.bsdf.specular_weight * p.bsdf.f0_dielectric +
-                        p.bsdf.metallic * p.bsdf.f0_metal;
-        r.normal[pix] = p.surface.shading_normal;
-        r.depth[pix] = hit->t;
-      }
+      write_first_hit_layers(frame, camera, width, height, pix, r);
       PathRadiance sum;
       std::uint64_t dropped = 0;
       if (o.integrator == Integrator::Direct) {
-        if (hit) {
+        // The view sample: the pixel-centre ray.
+        Ray centre = camera.generate_ray(float(x) + 0.5f, float(y) + 0.5f, width, height);
+        if (auto hit = frame.intersect(centre, 0.0f, kInf)) {
           ShadingPoint p = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -centre.direction);
           sum.emitted = emitted_radiance(frame, p);
           DirectOptions d;
@@ -210,7 +225,7 @@ RenderResult render(const SceneFrame& frame, const Camera& camera, int width, in
         }
       } else {
         for (int s = 0; s < spp; ++s) {
-          glm::vec2 off = pixel_offset(s, spp, rng);
+          glm::vec2 off = stratified_pixel_offset(s, spp, rng);
           Ray ray = camera.generate_ray(float(x) + off.x, float(y) + off.y, width, height);
           PathRadiance pr = trace_path(frame, ray, rng, max_reflections, o.roulette_start, o.edit);
           if (!finite3(pr.emitted) || !finite3(pr.direct) || !finite3(pr.indirect) || !finite3(pr.edited_indirect)) {

@@ -1,6 +1,7 @@
 // render-final's integrators over one frame: `direct` (direct light at the pixel-centre
-// view samples, the preview of the foundation) and `path` (the unbiased reference:
-// path tracing with next-event estimation and MIS, DESIGN §10).
+// view samples, the preview of the foundation), `path` (the unbiased reference:
+// path tracing with next-event estimation and MIS, DESIGN §10) and `fg` (final gathering
+// over a photon map with an irradiance cache, the production integrator, render/final_gather.h).
 #pragma once
 
 #include <cstdint>
@@ -9,14 +10,27 @@
 #include <string>
 #include <vector>
 
+#include "core/rng.h"
 #include "sampling/gather.h"
 #include "scene/scene.h"
 
 namespace icheat {
 
 class EditField;
+class PhotonMap;
 
-enum class Integrator { Direct, Path };
+enum class Integrator { Direct, Path, FinalGather };
+
+// Final gathering's settings (DESIGN §10, "Final gathering").
+struct FinalGatherOptions {
+  int rays = 256;              // gather rays per irradiance record (cosine-stratified, θ × φ = M × πM)
+  int glossy_rays = 32;        // per pixel, BRDF-sampled, for the glossy lobe of glossy materials
+  std::size_t photons = 50000;  // emitted into the global photon map
+  int photon_k = 64;           // photons per density estimate
+  float accuracy = 0.3f;       // record radius = accuracy × harmonic mean distance of its gather rays
+  float min_spacing = 1.5f;    // record radius bounds in pixels (Tabellion and Lamorlette's spacing bound)
+  float max_spacing = 24.0f;
+};
 
 struct RenderOptions {
   Integrator integrator = Integrator::Path;
@@ -29,6 +43,17 @@ struct RenderOptions {
   // offset term at the first point, then the view vectors. Direct light is never edited. It
   // draws no random numbers: with and without an edit the same seed traces the same paths.
   const EditField* edit = nullptr;
+  FinalGatherOptions fg;
+  // FinalGather: the frame's photon map, when the caller built it (for B(g) of an edit's
+  // offset term); null: render builds it.
+  const PhotonMap* photons = nullptr;
+};
+
+// Where final gathering spent its time and memory.
+struct FinalGatherStats {
+  double photon_seconds = 0, cache_seconds = 0, gather_seconds = 0;
+  std::size_t photons = 0, records = 0, record_gathers = 0, fallback_gathers = 0;
+  std::size_t photon_bytes = 0, cache_bytes = 0;
 };
 
 // Linear radiance layers, row-major, y = 0 at the top.
@@ -43,6 +68,8 @@ struct RenderResult {
   std::vector<glm::vec3> edit_effect;  // with an edit: edited minus unedited indirect (indirect holds the edited)
   std::uint64_t nonfinite_samples = 0;  // guarded and dropped; reported, never written
   std::uint64_t primary_rays = 0;
+  std::vector<float> records;  // FinalGather: irradiance records made at each pixel's centre ray (0 or 1)
+  FinalGatherStats fg;
 };
 
 // B(g_j) by the path tracer itself: the radiance leaving each gather sample along its normal,
@@ -50,6 +77,13 @@ struct RenderResult {
 // what a camera path at max_bounces sees leaving its second vertex. `paths` per sample.
 std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const GatherSet& gather, const RenderOptions& options,
                                             int paths);
+
+// Stratified sample s of n within a pixel: a jittered grid of ⌈√n⌉² cells, the first n cells
+// in a fixed order.
+glm::vec2 stratified_pixel_offset(int s, int n, Rng& rng);
+// The albedo, normal and depth layers at pixel `pix` from its centre ray (the view sample).
+void write_first_hit_layers(const SceneFrame& frame, const Camera& camera, int width, int height, std::size_t pix,
+                            RenderResult& r);
 
 RenderResult render(const SceneFrame& frame, const Camera& camera, int width, int height, const RenderOptions& options);
 

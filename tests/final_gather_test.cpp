@@ -1,0 +1,176 @@
+// Final gathering (DESIGN §10, "Final gathering"): its image mean against the path tracer's,
+// no non-finite values on any bundled scene, the same bytes for any thread count, and an edit's
+// effect agreeing with the path tracer's (DESIGN §4, "Estimators that must agree").
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "image/image_compare.h"
+#include "render/final_gather.h"
+#include "render/render.h"
+#include "shot_fixture.h"
+#include "tool_runner.h"
+
+using namespace icheat;
+using icheat::test::run_tool;
+
+namespace {
+
+RenderResult render_file(const std::string& file, int w, int h, const RenderOptions& o) {
+  SceneAsset a = SceneAsset::load(file);
+  SceneFrame f(a, 0.0);
+  auto cam = a.camera("", 0.0);
+  Camera c = cam ? *cam : look_at_camera({0, 1.5f, 5.9f}, {0, 1.5f, 0}, {0, 1, 0}, 0.8f);
+  return render(f, c, w, h, o);
+}
+
+RenderOptions small_fg() {
+  RenderOptions o;
+  o.integrator = Integrator::FinalGather;
+  o.spp = 2;
+  o.fg.rays = 64;
+  o.fg.glossy_rays = 8;
+  o.fg.photons = 20000;
+  o.fg.photon_k = 32;
+  return o;
+}
+
+double channel_mean(const std::vector<glm::vec3>& v) {
+  double s = 0;
+  for (auto& p : v) s += (double(p.x) + p.y + p.z) / 3.0;
+  return s / double(v.size());
+}
+
+RgbImage image(const RenderResult& r, const std::vector<glm::vec3>& layer) { return {r.width, r.height, layer}; }
+
+std::string ok(const test::RunResult& r) { return r.exit_code == 0 ? std::string() : r.err + r.out; }
+
+}  // namespace
+
+// The classic two-pass estimate is consistent, not unbiased: its image mean on the bundled
+// cornell and room against the path tracer at many samples (the reference's own noise in
+// the mean is ~0.2% at this size) within 1%, the budget the README's bias figures meet.
+TEST(FinalGather, ImageMeanMatchesThePathTracer) {
+  for (const char* name : {"cornell", "room"}) {
+    RenderOptions ref;
+    ref.spp = 256;
+    ref.seed = 11;
+    RenderResult path = render_file(test::scene_file(name), 48, 36, ref);
+    RenderOptions o;
+    o.integrator = Integrator::FinalGather;
+    o.spp = 4;
+    RenderResult fg = render_file(test::scene_file(name), 48, 36, o);
+    ImageError e = compare_images(image(fg, fg.beauty), image(path, path.beauty), name);
+    EXPECT_LE(std::abs(e.relative_mean_difference), 0.01) << name;
+    EXPECT_GT(fg.fg.records, 0u) << name;
+    EXPECT_GT(fg.fg.photons, 0u) << name;
+    EXPECT_EQ(fg.nonfinite_samples, 0u) << name;
+  }
+}
+
+TEST(FinalGather, NoNonFiniteValuesOnAnyBundledScene) {
+  std::vector<std::string> files;
+  for (const char* name : {"cornell", "room", "stairs", "anim"}) files.push_back(test::scene_file(name));
+  files.push_back(std::string(ICHEAT_SOURCE_DIR) + "/scenes/vinc3r-cornell/cornellBox-2.80-Eevee-gltf.gltf");
+  for (const auto& file : files) {
+    RenderResult r = render_file(file, 32, 24, small_fg());
+    EXPECT_EQ(r.nonfinite_samples, 0u) << file;
+    EXPECT_GT(channel_mean(r.indirect), 1e-4) << file << ": no indirect light";
+    for (auto& p : r.beauty) ASSERT_TRUE(std::isfinite(p.x + p.y + p.z)) << file;
+    for (auto& p : r.indirect) ASSERT_TRUE(std::isfinite(p.x + p.y + p.z) && p.x >= 0 && p.y >= 0 && p.z >= 0) << file;
+  }
+}
+
+// Records are placed in a fixed order and each draws its own random numbers: the thread count
+// changes neither the records nor a byte of any layer.
+TEST(FinalGather, SameBytesForOneAndTwoThreads) {
+  RenderResult one, two;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = render_file(test::scene_file("cornell"), 48, 36, small_fg());
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    two = render_file(test::scene_file("cornell"), 48, 36, small_fg());
+  }
+  ASSERT_EQ(one.beauty.size(), two.beauty.size());
+  EXPECT_EQ(one.fg.records, two.fg.records);
+  EXPECT_EQ(one.fg.photons, two.fg.photons);
+  EXPECT_EQ(std::memcmp(one.beauty.data(), two.beauty.data(), one.beauty.size() * sizeof(glm::vec3)), 0);
+  EXPECT_EQ(std::memcmp(one.indirect.data(), two.indirect.data(), one.indirect.size() * sizeof(glm::vec3)), 0);
+  EXPECT_EQ(one.records, two.records);
+}
+
+// The records layer marks each record's pixel once; a coarser accuracy makes fewer records
+// and no record is smaller than the spacing bound allows.
+TEST(FinalGather, RecordsLayerAndSpacingBound) {
+  RenderOptions o = small_fg();
+  RenderResult fine = render_file(test::scene_file("cornell"), 48, 36, o);
+  double marked = 0;
+  for (float v : fine.records) marked += v;
+  EXPECT_EQ(std::size_t(marked), fine.fg.records);
+  o.fg.accuracy = 1.5f;
+  o.fg.min_spacing = 4.0f;
+  RenderResult coarse = render_file(test::scene_file("cornell"), 48, 36, o);
+  EXPECT_LT(coarse.fg.records, fine.fg.records);
+  // Records at least 4 px in radius, each covering the points near it: far fewer than pixels.
+  EXPECT_LT(coarse.fg.records, std::size_t(48 * 36 / 16));
+}
+
+// With no indirect bounce allowed the integrator is direct light only: the indirect layer is 0
+// and the direct layer is the path tracer's estimate of the same light.
+TEST(FinalGather, ZeroBouncesIsDirectLightOnly) {
+  RenderOptions o = small_fg();
+  o.max_bounces = 0;
+  RenderResult r = render_file(test::scene_file("cornell"), 32, 24, o);
+  for (auto& p : r.indirect) ASSERT_EQ(p, glm::vec3(0.0f));
+  EXPECT_EQ(r.fg.records, 0u);
+  EXPECT_GT(channel_mean(r.direct), 1e-3);
+}
+
+// Renderer independence for final gathering: the edit effect ΔL of fg against the path
+// tracer's on the cornell fig2b spec, both from render-final with the same edit file: per
+// channel means within 3% of mean |ΔL|, relative RMSE of ΔL at most 0.25.
+TEST(FinalGather, EditEffectMatchesThePathTracerOnFig2b) {
+  test::TempDir dir;
+  std::string cornell = test::scene_file("cornell");
+  std::string spec = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json";
+  const std::string res = "64x48";
+  ASSERT_EQ(ok(run_tool("precompute-transport",
+                        {"--make-gather", cornell, "--gather", "2048", "-o", dir / "shot.gather", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("precompute-transport",
+                        {cornell, dir / "shot.gather", "--res", res, "--keep", "256", "-o", dir / "f.transport", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("apply-edit", {cornell, dir / "shot.gather", dir / "f.transport", spec, "-o", dir / "k.edit",
+                                       "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
+  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--spp", "256", "--max-bounces", "1", "--gather",
+                                         dir / "shot.gather", "--edit", dir / "k.cedit", "-o", dir / "path.exr",
+                                         "--quiet"},
+                        std::chrono::seconds(300))),
+            "");
+  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--integrator", "fg", "--spp", "4", "--max-bounces",
+                                         "1", "--gather", dir / "shot.gather", "--edit", dir / "k.cedit", "-o",
+                                         dir / "fg.exr", "--quiet"},
+                        std::chrono::seconds(300))),
+            "");
+  RgbImage fg = read_exr_rgb(dir / "fg.exr", "edit_effect");
+  RgbImage path = read_exr_rgb(dir / "path.exr", "edit_effect");
+  ASSERT_EQ(fg.pixels.size(), path.pixels.size());
+  for (int c = 0; c < 3; ++c) {
+    double mean_fg = 0, mean_path = 0, mean_abs = 0;
+    for (std::size_t p = 0; p < path.pixels.size(); ++p) {
+      mean_fg += fg.pixels[p][c];
+      mean_path += path.pixels[p][c];
+      mean_abs += std::abs(path.pixels[p][c]);
+    }
+    ASSERT_GT(mean_abs, 0.0) << "channel " << c << ": the edit changes nothing";
+    EXPECT_LE(std::abs(mean_fg - mean_path), 0.03 * mean_abs) << "channel " << c;
+  }
+  ImageError e = compare_images(fg, path, "edit effect");
+  EXPECT_LE(e.relative_rmse, 0.25);
+}
