@@ -6,7 +6,7 @@
 #     fg's time (the path tracer's RMSE scaled from its nearest run by sqrt(t_pt/t_fg), its
 #     measured slope is -0.5, bench/pathtracer.sh);
 #  2. bias: fg's image mean against the reference on cornell, room, stairs and vinc3r-cornell
-#     (BIAS_RES, default 160x120) with fg's default settings;
+#     (BIAS_RES, default 160x120) with fg's default settings at 16 spp;
 #  3. light leaks: relative RMSE of fg in 16x16 windows at the inner corners of room and stairs
 #     over the image's (target <= 3);
 #  4. memory: photon map and cache bytes and the process's peak at 640x480 on room;
@@ -23,6 +23,13 @@ rf=$build/render-final
 ie=$build/image-error
 err() { "$ie" "$1" "$2" --json "${@:3}" | python3 -c 'import json,sys; j=json.load(sys.stdin); print(f"{j[\"relative_rmse\"]:.6f},{j[\"relative_mean_difference\"]:.6f}")'; }
 secs() { python3 -c 'import json,sys; j=json.load(sys.stdin); print(f"{j[\"seconds\"]:.4f}")'; }
+# 16x16 windows at inner corners, placed on the 320x240 frame and scaled to RES's width:
+# room's back-right wall corner under the ceiling and above the floor; stairs' step corners.
+windows() {
+  local w=${res%x*} list
+  case $1 in room) list="172,4 172,100" ;; stairs) list="56,128 100,80" ;; esac
+  for p in $list; do echo "$(( ${p%,*} * w / 320 )),$(( ${p#*,} * w / 320 ))"; done
+}
 scene_file() { case $1 in vinc3r-cornell) echo scenes/vinc3r-cornell/cornellBox-2.80-Eevee-gltf.gltf ;; *) echo "scenes/$1/$1.gltf" ;; esac; }
 
 csv=$out/fg.csv
@@ -35,17 +42,14 @@ for scene in cornell room; do
     t=$("$rf" "$file" --res "$res" --spp $spp --seed 1 -o "$out/img.exr" --quiet --json | secs)
     echo "$scene,path,spp=$spp,$t,$(err "$out/img.exr" "$ref")" >> "$csv"
   done
-  for setting in "1 64" "2 128" "4 256"; do
+  # fg's camera samples are cheap (direct light and a cache lookup each): its ladder raises
+  # spp with the gather rays.
+  for setting in "4 64" "16 128" "64 256"; do
     set -- $setting
     t=$("$rf" "$file" --res "$res" --integrator fg --spp $1 --fg-rays $2 --seed 1 -o "$out/img.exr" --quiet --json | secs)
     echo "$scene,fg,spp=$1 rays=$2,$t,$(err "$out/img.exr" "$ref")" >> "$csv"
-    if [ "$1" = 4 ]; then
-      # Light leaks: 16x16 windows at inner corners (pixel positions at 320x240).
-      case $scene in
-        room) windows="172,4 172,100" ;;
-        *) windows="" ;;
-      esac
-      for w in $windows; do
+    if [ "$1" = 16 ] && [ "$scene" = room ]; then
+      for w in $(windows room); do
         echo "$scene,fg-window,$w,$t,$(err "$out/img.exr" "$ref" --window "$w,16,16")" >> "$csv"
       done
     fi
@@ -58,12 +62,12 @@ for scene in cornell room stairs vinc3r-cornell; do
   file=$(scene_file $scene)
   ref=$out/${scene}_ref_${bias_res}.exr
   [ -f "$ref" ] || "$rf" "$file" --res "$bias_res" --spp "$ref_spp" --seed 999 -o "$ref" --quiet
-  t=$("$rf" "$file" --res "$bias_res" --integrator fg --spp 4 --seed 1 -o "$out/img.exr" --quiet --json | secs)
+  t=$("$rf" "$file" --res "$bias_res" --integrator fg --spp 16 --seed 1 -o "$out/img.exr" --quiet --json | secs)
   e=$(err "$out/img.exr" "$ref")
   ei=$(err "$out/img.exr" "$ref" --layer indirect)
   echo "$scene,$t,${e#*,},${e%,*},${ei#*,}" >> "$bias"
-  if [ "$scene" = stairs ] && [ "$bias_res" = 160x120 ]; then
-    for w in 28,64 50,40; do
+  if [ "$scene" = stairs ] && [ "$bias_res" = "$res" ]; then
+    for w in $(windows stairs); do
       echo "stairs,fg-window,$w,$t,$(err "$out/img.exr" "$ref" --window "$w,16,16")" >> "$csv"
     done
   fi
@@ -84,8 +88,8 @@ if [ ! -f "$tmp/k.cedit" ]; then
 fi
 plain=() edited=()
 for run in 1 2 3; do
-  plain+=("$("$rf" scenes/cornell/cornell.gltf --res "$bias_res" --integrator fg --spp 4 -o "$tmp/plain.exr" --quiet --json | secs)")
-  edited+=("$("$rf" scenes/cornell/cornell.gltf --res "$bias_res" --integrator fg --spp 4 --gather "$g" --edit "$tmp/k.cedit" -o "$tmp/edited.exr" --quiet --json | secs)")
+  plain+=("$("$rf" scenes/cornell/cornell.gltf --res "$bias_res" --integrator fg --spp 16 -o "$tmp/plain.exr" --quiet --json | secs)")
+  edited+=("$("$rf" scenes/cornell/cornell.gltf --res "$bias_res" --integrator fg --spp 16 --gather "$g" --edit "$tmp/k.cedit" -o "$tmp/edited.exr" --quiet --json | secs)")
 done
 
 python3 - "$csv" "$bias" "$memory" "${plain[*]}" "${edited[*]}" > "$out/summary.txt" <<'PY'
@@ -102,13 +106,15 @@ for scene in ("cornell", "room"):
         near = min(pt, key=lambda r: abs(math.log(float(r["seconds"]) / t)))
         rmse_pt = float(near["relative_rmse"]) * math.sqrt(float(near["seconds"]) / t)
         print(f"  {scene:8s} {f['setting']:16s} fg/path RMSE at equal time {float(f['relative_rmse']) / rmse_pt:.2f} (target <= 0.5)")
-    whole = [r for r in rows if r["scene"] == scene and r["integrator"] == "fg" and r["setting"].startswith("spp=4")]
+    whole = [r for r in rows if r["scene"] == scene and r["integrator"] == "fg" and r["setting"].startswith("spp=16")]
     for w in (r for r in rows if r["scene"] == scene and r["integrator"] == "fg-window"):
         print(f"  {scene:8s} corner window {w['setting']}: RMSE {float(w['relative_rmse']):.4f} = {float(w['relative_rmse']) / float(whole[0]['relative_rmse']):.2f}x the image's (target <= 3)" if whole else "")
+bias_rows = list(csv.DictReader(open(sys.argv[2])))
 for w in (r for r in rows if r["scene"] == "stairs"):
-    print(f"  stairs   corner window {w['setting']}: RMSE {float(w['relative_rmse']):.4f} (160x120)")
-print("bias (fg defaults, --spp 4, against the reference):")
-for r in csv.DictReader(open(sys.argv[2])):
+    image = [b for b in bias_rows if b["scene"] == "stairs"][0]
+    print(f"  stairs   corner window {w['setting']}: RMSE {float(w['relative_rmse']):.4f} = {float(w['relative_rmse']) / float(image['relative_rmse']):.2f}x the image's (target <= 3)")
+print("bias (fg defaults, --spp 16, against the reference):")
+for r in bias_rows:
     print(f"  {r['scene']:15s} mean {float(r['relative_mean_difference']):+.4f} (indirect {float(r['indirect_relative_mean_difference']):+.4f})  rmse {float(r['relative_rmse']):.4f}  {float(r['fg_seconds']):.2f} s")
 pm, cache, peak = sys.argv[3].split(",")
 print(f"room 640x480: photon map {pm} MiB, cache {cache} MiB, process peak {peak} MiB (target < 2048)")

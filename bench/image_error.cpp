@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
   tool.add_inputs(inputs, "IMAGE REFERENCE");
   tool.app().add_option("--layer", layer, "compare LAYER.R/G/B instead of R,G,B (e.g. indirect)");
   tool.app()
-      ->add_option("--window", window, "compare only the pixels of the window X,Y,W,H (top-left corner, size)")
+      .add_option("--window", window, "compare only the pixels of the window X,Y,W,H (top-left corner, size)")
       ->delimiter(',')
       ->expected(4);
   return tool.run(argc, argv, [&] {

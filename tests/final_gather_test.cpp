@@ -49,10 +49,17 @@ std::string ok(const test::RunResult& r) { return r.exit_code == 0 ? std::string
 
 }  // namespace
 
-// The classic two-pass estimate is consistent, not unbiased: its image mean on the bundled
-// cornell and room against the path tracer at many samples (the reference's own noise in
-// the mean is ~0.2% at this size) within 1%, the budget the README's bias figures meet.
+// The classic two-pass estimate is consistent, not unbiased: the image mean of the reflected
+// light (direct + indirect layers) on the bundled cornell and room against the path tracer at
+// many samples within 1%, the budget the README's bias figures meet. The emitted layer is left
+// out: at this size a few pixels on the light's edge carry most of its sampling noise, the same
+// for both integrators (their camera samples differ).
 TEST(FinalGather, ImageMeanMatchesThePathTracer) {
+  auto reflected = [](const RenderResult& r) {
+    std::vector<glm::vec3> v(r.direct.size());
+    for (std::size_t p = 0; p < v.size(); ++p) v[p] = r.direct[p] + r.indirect[p];
+    return RgbImage{r.width, r.height, v};
+  };
   for (const char* name : {"cornell", "room"}) {
     RenderOptions ref;
     ref.spp = 256;
@@ -62,8 +69,10 @@ TEST(FinalGather, ImageMeanMatchesThePathTracer) {
     o.integrator = Integrator::FinalGather;
     o.spp = 4;
     RenderResult fg = render_file(test::scene_file(name), 48, 36, o);
-    ImageError e = compare_images(image(fg, fg.beauty), image(path, path.beauty), name);
+    ImageError e = compare_images(reflected(fg), reflected(path), name);
     EXPECT_LE(std::abs(e.relative_mean_difference), 0.01) << name;
+    ImageError ind = compare_images(image(fg, fg.indirect), image(path, path.indirect), name);
+    EXPECT_LE(std::abs(ind.relative_mean_difference), 0.03) << name << ": indirect";
     EXPECT_GT(fg.fg.records, 0u) << name;
     EXPECT_GT(fg.fg.photons, 0u) << name;
     EXPECT_EQ(fg.nonfinite_samples, 0u) << name;
