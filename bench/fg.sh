@@ -21,8 +21,8 @@ bias_res=${BIAS_RES:-160x120}
 ref_spp=${REF_SPP:-4096}
 rf=$build/render-final
 ie=$build/image-error
-err() { "$ie" "$1" "$2" --json "${@:3}" | python3 -c 'import json,sys; j=json.load(sys.stdin); print(f"{j[\"relative_rmse\"]:.6f},{j[\"relative_mean_difference\"]:.6f}")'; }
-secs() { python3 -c 'import json,sys; j=json.load(sys.stdin); print(f"{j[\"seconds\"]:.4f}")'; }
+err() { "$ie" "$1" "$2" --json "${@:3}" | python3 -c 'import json,sys; j=json.load(sys.stdin); print("%.6f,%.6f" % (j["relative_rmse"], j["relative_mean_difference"]))'; }
+secs() { python3 -c 'import json,sys; j=json.load(sys.stdin); print("%.4f" % j["seconds"])'; }
 # 16x16 windows at inner corners, placed on the 320x240 frame and scaled to RES's width:
 # room's back-right wall corner under the ceiling and above the floor; stairs' step corners.
 windows() {
@@ -50,7 +50,7 @@ for scene in cornell room; do
     echo "$scene,fg,spp=$1 rays=$2,$t,$(err "$out/img.exr" "$ref")" >> "$csv"
     if [ "$1" = 16 ] && [ "$scene" = room ]; then
       for w in $(windows room); do
-        echo "$scene,fg-window,$w,$t,$(err "$out/img.exr" "$ref" --window "$w,16,16")" >> "$csv"
+        echo "$scene,fg-window,${w/,/:},$t,$(err "$out/img.exr" "$ref" --window "$w,16,16")" >> "$csv"
       done
     fi
   done
@@ -68,13 +68,13 @@ for scene in cornell room stairs vinc3r-cornell; do
   echo "$scene,$t,${e#*,},${e%,*},${ei#*,}" >> "$bias"
   if [ "$scene" = stairs ] && [ "$bias_res" = "$res" ]; then
     for w in $(windows stairs); do
-      echo "stairs,fg-window,$w,$t,$(err "$out/img.exr" "$ref" --window "$w,16,16")" >> "$csv"
+      echo "stairs,fg-window,${w/,/:},$t,$(err "$out/img.exr" "$ref" --window "$w,16,16")" >> "$csv"
     done
   fi
 done
 
 memory=$("$rf" scenes/room/room.gltf --res 640x480 --integrator fg --spp 1 -o "$out/img.exr" --quiet --json |
-  python3 -c 'import json,sys; j=json.load(sys.stdin); f=j["fg"]; print(f"{f[\"photon_map_bytes\"]/2**20:.1f},{f[\"cache_bytes\"]/2**20:.1f},{j[\"peak_memory_mib\"]:.1f}")')
+  python3 -c 'import json,sys; j=json.load(sys.stdin); f=j["fg"]; print("%.1f,%.1f,%.1f" % (f["photon_map_bytes"] / 2**20, f["cache_bytes"] / 2**20, j["peak_memory_mib"]))')
 
 tmp=$out/edit
 mkdir -p "$tmp"
