@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--gather", gather_path, "the shot's gather set (needed by --edit)");
   app.add_option("--edit", edit_path,
-                 "apply this edit (.edit or .cedit, made with --gather) to the indirect light (path integrator); "
+                 "apply this edit (.edit or .cedit, made with --gather) to the indirect light (path or fg integrator); "
                  "adds the edit_effect layer (edited minus unedited indirect, same paths)");
   app.add_option("--gather-paths", gather_paths, "paths per gather sample for B(g) of the edit's offset term")
       ->check(CLI::Range(1, 1 << 16))
