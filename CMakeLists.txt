@@ -37,6 +37,7 @@ add_tool(precompute-transport)
 add_tool(apply-edit icheat_image)
 add_tool(compress-edits)
 add_tool(relight icheat_image)
+add_tool(interp-keys)
 set(ICHEAT_TOOLS ${ICHEAT_TOOLS} CACHE INTERNAL "all tools")
 
 add_subdirectory(tests)

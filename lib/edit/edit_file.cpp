@@ -248,6 +248,10 @@ void write_edit_file(const std::string& path, const EditData& e) {
     w.add_compressed("view_position", floats(v.position), {v.size(), 3});
     w.add_compressed("view_normal", floats(v.normal), {v.size(), 3});
   }
+  if (!e.disocclusion.empty()) {
+    if (e.disocclusion.size() != e.view_count) throw std::logic_error("edit disocclusion counts disagree with the view count");
+    w.add_compressed("view_disocclusion", e.disocclusion);
+  }
   vec("view_scale", e.view_scale);
   vec("view_offset", e.view_offset);
   vec("gather_scale", e.gather_scale);
@@ -322,6 +326,12 @@ EditData read_edit_file(const Container& f, const std::string& expected_kind) {
       if (v.pixel[e.rows[r]] != e.pixels[r])
         throw InputError(f.path(), "edited row " + std::to_string(e.rows[r]) + " is pixel " + std::to_string(e.pixels[r]) +
                                        ", its view sample pixel " + std::to_string(v.pixel[e.rows[r]]));
+  }
+  if (f.find("view_disocclusion")) {
+    auto d = f.view<std::uint8_t>("view_disocclusion", 1);
+    if (d.size() != e.view_count)
+      throw InputError(f.path(), "section 'view_disocclusion' needs one entry per view sample (" + std::to_string(e.view_count) + ")");
+    e.disocclusion.assign(d.begin(), d.end());
   }
   e.view_scale = read_vector(f, "view_scale", e.view_count);
   e.view_offset = read_vector(f, "view_offset", e.view_count);

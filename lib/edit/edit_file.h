@@ -56,6 +56,10 @@ struct EditData {
   // Vectors (eq. 5); empty when no edit touches them. Size n (view) or m (gather).
   std::vector<glm::vec3> view_scale, view_offset, gather_scale, gather_offset;
   EditViewSamples views;  // view sample i of the transport the edit was made for, i < view_count
+  // interp-keys only (empty otherwise): per view sample, how many of the keys it interpolates
+  // had no counterpart for it (disocclusion); kNoKey where none had, so it is unedited.
+  std::vector<std::uint8_t> disocclusion;
+  static constexpr std::uint8_t kNoKey = 255;
   nlohmann::json header;  // provenance, parameters, report
 
   bool identity() const {

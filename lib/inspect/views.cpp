@@ -60,6 +60,13 @@ void write_quantity_image(const Container& f, const std::string& quantity, const
   if (f.kind() == "edit" || f.kind() == "cedit") {
     EditData e = read_edit_file(f);
     std::vector<glm::vec3> px(std::size_t(e.width) * std::size_t(e.height), glm::vec3(0.0f));
+    if (quantity == "disocclusion") {
+      // interp-keys' count of keys without a counterpart per view sample; 255 where no key had one.
+      if (e.disocclusion.empty())
+        throw UsageError("--image disocclusion: " + f.path() + " was not made by interp-keys (no view_disocclusion section)");
+      for (std::size_t i = 0; i < e.views.size(); ++i) px[e.views.pixel[i]] = glm::vec3(float(e.disocclusion[i]));
+      return write_rgb(path, e.width, e.height, px, f, quantity);
+    }
     for (std::size_t r = 0; r < e.rows.size(); ++r) {
       glm::vec3& out = px[e.pixels[r]];
       if (quantity == "d_magnitude") out = rms(e.d.value, e.d.offset[r], e.d.offset[r + 1]);
@@ -67,7 +74,8 @@ void write_quantity_image(const Container& f, const std::string& quantity, const
       else if (quantity == "coefficients") out = glm::vec3(float(e.d.offset[r + 1] - e.d.offset[r] + e.o.offset[r + 1] - e.o.offset[r]));
       else if (quantity == "row_error" && e.wavelet) out = {e.d.error[3 * r], e.d.error[3 * r + 1], e.d.error[3 * r + 2]};
       else throw UsageError("--image: an " + f.kind() + " file has d_magnitude, o_magnitude, coefficients" +
-                            (e.wavelet ? ", row_error" : "") + ", not '" + quantity + "'");
+                            (e.wavelet ? ", row_error" : "") +
+                            (e.disocclusion.empty() ? "" : ", disocclusion") + ", not '" + quantity + "'");
     }
     return write_rgb(path, e.width, e.height, px, f, quantity);
   }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "core/error.h"
@@ -22,7 +23,7 @@ struct Points {
   template <class Box>
   bool kdtree_get_bbox(Box&) const { return false; }
 };
-using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Points>, Points, 3, std::uint32_t>;
+using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Points>, Points, 3, std::uint32_t>;
 
 // Neighbours searched for a compatible one: surfaces of other objects or orientations nearer
 // than the first compatible sample (a corner) are skipped over.
@@ -32,11 +33,92 @@ constexpr std::size_t kGatherCandidates = 8;
 
 }  // namespace
 
+struct ViewSampleLocator::Tree {
+  Points points;
+  KdTree tree;
+  explicit Tree(const std::vector<glm::vec3>& p) : points{&p}, tree(3, points, {16}) {}
+};
+
+ViewSampleLocator::ViewSampleLocator(const SceneFrame& frame, const EditViewSamples& views, const std::string& file) {
+  std::size_t n = views.size();
+  position_.resize(n);
+  normal_.resize(n);
+  node_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint32_t t = views.triangle[i];
+    if (t >= frame.triangles.size())
+      throw InputError(file, "view sample " + std::to_string(i) + " names triangle " + std::to_string(t) + ", the scene has " +
+                                 std::to_string(frame.triangles.size()));
+    SurfacePoint s = frame.surface(t, views.bary[i].x, views.bary[i].y);
+    position_[i] = s.position;
+    normal_[i] = s.shading_normal;
+    node_[i] = s.node;
+  }
+  tree_ = std::make_unique<Tree>(position_);
+}
+
+ViewSampleLocator::~ViewSampleLocator() = default;
+
+ViewNeighbours ViewSampleLocator::nearest(const SurfacePoint& x) const {
+  ViewNeighbours out;
+  std::size_t n = position_.size();
+  if (n == 0) return out;
+  std::array<std::uint32_t, kViewCandidates> index;
+  std::array<float, kViewCandidates> dist2;
+  float q[3] = {x.position.x, x.position.y, x.position.z};
+  // A few candidates first (enough on open surfaces: one search per camera ray is most of
+  // the edit's cost), all of kViewCandidates where fewer than 3 of them are compatible.
+  std::size_t found = 0;
+  for (std::size_t want : {kViewFirstCandidates, kViewCandidates}) {
+    out = ViewNeighbours{};
+    found = tree_->tree.knnSearch(q, std::min(want, n), index.data(), dist2.data());
+    float total = 0.0f;
+    for (std::size_t k = 0; k < found && out.count < 3; ++k) {
+      std::uint32_t v = index[k];
+      if (node_[v] != x.node) continue;
+      if (glm::dot(normal_[v], x.shading_normal) < kCompatibleCosine) continue;
+      if (out.count == 0) out.distance = std::sqrt(dist2[k]);
+      // Inverse distance, bounded where x lies on a sample (a pixel centre seen again).
+      float w = 1.0f / std::max(std::sqrt(dist2[k]), 1e-6f);
+      out.view[std::size_t(out.count)] = v;
+      out.weight[std::size_t(out.count)] = w;
+      total += w;
+      ++out.count;
+    }
+    for (int k = 0; k < out.count; ++k) out.weight[std::size_t(k)] /= total;
+    if (out.count == 3 || found == n) break;
+  }
+  out.compatible = out.count > 0;
+  if (out.count == 0) {
+    // A surface of the object that no pixel centre saw at this orientation (a box side seen
+    // edge-on at the keyframe): its nearest sample on the same object.
+    for (std::size_t k = 0; k < found; ++k) {
+      if (node_[index[k]] != x.node) continue;
+      out.view[0] = index[k];
+      out.weight[0] = 1.0f;
+      out.distance = std::sqrt(dist2[k]);
+      out.count = 1;
+      break;
+    }
+  }
+  return out;
+}
+
+float ViewSampleLocator::spacing(std::uint32_t i) const {
+  std::array<std::uint32_t, kViewFirstCandidates> index;
+  std::array<float, kViewFirstCandidates> dist2;
+  const glm::vec3& p = position_[i];
+  float q[3] = {p.x, p.y, p.z};
+  std::size_t found = tree_->tree.knnSearch(q, std::min(kViewFirstCandidates, position_.size()), index.data(), dist2.data());
+  for (std::size_t k = 0; k < found; ++k)
+    if (index[k] != i && node_[index[k]] == node_[i]) return std::sqrt(dist2[k]);
+  return std::numeric_limits<float>::infinity();
+}
+
 struct EditField::Trees {
-  Points views, gather;
-  Tree view_tree, gather_tree;
-  Trees(const std::vector<glm::vec3>& v, const std::vector<glm::vec3>& g)
-      : views{&v}, gather{&g}, view_tree(3, views, {16}), gather_tree(3, gather, {16}) {}
+  Points gather;
+  KdTree gather_tree;
+  explicit Trees(const std::vector<glm::vec3>& g) : gather{&g}, gather_tree(3, gather, {16}) {}
 };
 
 glm::vec3 EditField::Runs::at(std::uint32_t j) const {
@@ -45,36 +127,24 @@ glm::vec3 EditField::Runs::at(std::uint32_t j) const {
 }
 
 EditField::EditField(const SceneFrame& frame, const GatherSet& gather, const EditData& edit, const std::string& file)
-    : edit_(edit), gather_(gather) {
+    : edit_(edit), gather_(gather), views_(frame, edit.views, file) {
   if (edit.views.size() != edit.view_count) throw std::logic_error("EditField needs the edit's view samples");
   if (gather.size() != edit.gather_count) throw std::logic_error("EditField: gather set and edit differ");
   std::size_t n = edit.views.size();
-  view_position_.resize(n);
-  view_normal_.resize(n);
-  view_node_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint32_t t = edit.views.triangle[i];
-    if (t >= frame.triangles.size())
-      throw InputError(file, "view sample " + std::to_string(i) + " names triangle " + std::to_string(t) + ", the scene has " +
-                                 std::to_string(frame.triangles.size()));
-    SurfacePoint s = frame.surface(t, edit.views.bary[i].x, edit.views.bary[i].y);
-    view_position_[i] = s.position;
-    view_normal_[i] = s.shading_normal;
-    view_node_[i] = s.node;
-  }
-  trees_ = std::make_unique<Trees>(view_position_, gather.position);
+  trees_ = std::make_unique<Trees>(gather.position);
   for (std::size_t i = 0; i < n; ++i) {
     bool edited = (!edit.view_scale.empty() && edit.view_scale[i] != glm::vec3(1.0f)) ||
                   (!edit.view_offset.empty() && edit.view_offset[i] != glm::vec3(0.0f));
     if (!edited) continue;
-    if (view_node_[i] < 0) continue;
-    if (node_edited_.size() <= std::size_t(view_node_[i])) node_edited_.resize(std::size_t(view_node_[i]) + 1, 0);
-    node_edited_[std::size_t(view_node_[i])] = 1;
+    std::int32_t node = views_.node(i);
+    if (node < 0) continue;
+    if (node_edited_.size() <= std::size_t(node)) node_edited_.resize(std::size_t(node) + 1, 0);
+    node_edited_[std::size_t(node)] = 1;
   }
   row_of_view_.assign(edit.view_count, -1);
   for (std::size_t r = 0; r < edit.rows.size(); ++r) {
     row_of_view_[edit.rows[r]] = std::int32_t(r);
-    std::int32_t node = view_node_[edit.rows[r]];
+    std::int32_t node = views_.node(edit.rows[r]);
     if (node < 0) continue;
     if (node_edited_.size() <= std::size_t(node)) node_edited_.resize(std::size_t(node) + 1, 0);
     node_edited_[std::size_t(node)] = 1;
@@ -121,46 +191,15 @@ EditField::~EditField() = default;
 
 EditReceiver EditField::receiver(const SurfacePoint& x) const {
   EditReceiver out;
-  std::size_t n = view_position_.size();
   // An object none of whose samples is edited gets nothing from its (same-object) neighbours.
-  if (n == 0 || x.node < 0 || std::size_t(x.node) >= node_edited_.size() || !node_edited_[std::size_t(x.node)])
+  if (views_.size() == 0 || x.node < 0 || std::size_t(x.node) >= node_edited_.size() || !node_edited_[std::size_t(x.node)])
     return out;
-  std::array<std::uint32_t, kViewCandidates> index;
-  std::array<float, kViewCandidates> dist2;
-  float q[3] = {x.position.x, x.position.y, x.position.z};
-  // A few candidates first (enough on open surfaces: one search per camera ray is most of
-  // the edit's cost), all of kViewCandidates where fewer than 3 of them are compatible.
-  std::size_t found = 0;
-  for (std::size_t want : {kViewFirstCandidates, kViewCandidates}) {
-    out = EditReceiver{};
-    found = trees_->view_tree.knnSearch(q, std::min(want, n), index.data(), dist2.data());
-    float total = 0.0f;
-    for (std::size_t k = 0; k < found && out.count < 3; ++k) {
-      std::uint32_t v = index[k];
-      if (view_node_[v] != x.node) continue;
-      if (glm::dot(view_normal_[v], x.shading_normal) < kCompatibleCosine) continue;
-      // Inverse distance, bounded where x lies on a sample (a pixel centre seen again).
-      float w = 1.0f / std::max(std::sqrt(dist2[k]), 1e-6f);
-      out.view[std::size_t(out.count)] = v;
-      out.row[std::size_t(out.count)] = row_of_view_[v];
-      out.weight[std::size_t(out.count)] = w;
-      total += w;
-      ++out.count;
-    }
-    for (int k = 0; k < out.count; ++k) out.weight[std::size_t(k)] /= total;
-    if (out.count == 3 || found == n) break;
-  }
-  if (out.count == 0) {
-    // A surface of the object that no pixel centre saw at this orientation (a box side seen
-    // edge-on at the keyframe): its nearest sample on the same object, else no edit.
-    for (std::size_t k = 0; k < found; ++k) {
-      if (view_node_[index[k]] != x.node) continue;
-      out.view[0] = index[k];
-      out.row[0] = row_of_view_[index[k]];
-      out.weight[0] = 1.0f;
-      out.count = 1;
-      break;
-    }
+  ViewNeighbours near = views_.nearest(x);
+  out.count = near.count;
+  for (int k = 0; k < near.count; ++k) {
+    out.view[std::size_t(k)] = near.view[std::size_t(k)];
+    out.row[std::size_t(k)] = row_of_view_[near.view[std::size_t(k)]];
+    out.weight[std::size_t(k)] = near.weight[std::size_t(k)];
   }
   return out;
 }

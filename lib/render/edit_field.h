@@ -27,6 +27,44 @@ struct EditReceiver {
   std::array<float, 3> weight{};
 };
 
+// The view samples nearest a surface point among an edit's view samples (its keyframe's),
+// each re-evaluated on a frame from its parametric location (triangle and barycentrics), so
+// distances are measured on the frame's surfaces: for rigidly moving objects, in the
+// object's own frame. Built once per frame; lookups are read-only and thread-safe.
+struct ViewNeighbours {
+  int count = 0;  // 0..3
+  std::array<std::uint32_t, 3> view{};
+  std::array<float, 3> weight{};  // normalised inverse distance
+  float distance = 0.0f;          // to the nearest of them
+  bool compatible = false;        // false: the fallback, the nearest same-object sample whatever its normal
+};
+
+class ViewSampleLocator {
+ public:
+  ViewSampleLocator(const SceneFrame& frame, const EditViewSamples& views, const std::string& file);
+  ~ViewSampleLocator();
+  ViewSampleLocator(const ViewSampleLocator&) = delete;
+  ViewSampleLocator& operator=(const ViewSampleLocator&) = delete;
+
+  // The up to 3 nearest samples on x's object whose normals are compatible with x's
+  // (cosine ≥ kCompatibleCosine); without any, the nearest on x's object among the candidates
+  // searched; count 0 if there is none.
+  ViewNeighbours nearest(const SurfacePoint& x) const;
+  // The distance from sample i to the nearest other sample on its object: the keyframe's
+  // sampling spacing there (+inf when no other sample of the object is near).
+  float spacing(std::uint32_t i) const;
+  std::size_t size() const { return position_.size(); }
+  std::int32_t node(std::size_t i) const { return node_[i]; }
+
+  static constexpr float kCompatibleCosine = 0.5f;
+
+ private:
+  struct Tree;
+  std::vector<glm::vec3> position_, normal_;  // on the frame
+  std::vector<std::int32_t> node_;
+  std::unique_ptr<Tree> tree_;
+};
+
 class EditField {
  public:
   // `edit` must carry its view samples (container 1.2); `gather` evaluated at `frame`. The view
@@ -61,7 +99,7 @@ class EditField {
   glm::vec3 offset_term(const EditReceiver& r) const;
 
   // How far apart normals may be and still count as the same surface (cosine).
-  static constexpr float kCompatibleCosine = 0.5f;
+  static constexpr float kCompatibleCosine = ViewSampleLocator::kCompatibleCosine;
 
  private:
   struct Trees;
@@ -74,8 +112,7 @@ class EditField {
   };
   const EditData& edit_;
   const GatherSet& gather_;
-  std::vector<glm::vec3> view_position_, view_normal_;  // on the rendered frame
-  std::vector<std::int32_t> view_node_;
+  ViewSampleLocator views_;  // on the rendered frame
   std::vector<std::uint8_t> node_edited_;  // per node: some sample has an edited row or view vector
   std::unique_ptr<Trees> trees_;
   std::vector<std::int32_t> row_of_view_;  // edited row per view sample, −1 if unedited

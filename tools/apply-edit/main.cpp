@@ -41,6 +41,7 @@ int main(int argc, char** argv) {
     edit.header["scene_hash"] = hex64(shot.asset.content_hash);
     edit.header[content_hash_key("gather")] = shot.gather_hash;
     edit.header[content_hash_key("transport")] = shot.transport_hash;
+    edit.header["frame"] = shot.frame_number;  // a keyframe for interp-keys
     edit.header["spec"] = inputs[3];
     edit.header["spec_hash"] = hex64(hash_file(inputs[3]));
     edit.header["report"] = report.to_json();
