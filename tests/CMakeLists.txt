@@ -41,3 +41,7 @@ endif()
 
 # lib/ modules include one another in one direction only (cmake/check_layering.cmake).
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DLIB_DIR=${PROJECT_SOURCE_DIR}/lib -P ${PROJECT_SOURCE_DIR}/cmake/check_layering.cmake)
+
+# Makefile.shots rebuilds only what a key's spec change reaches (a dry run, no tool runs).
+add_test(NAME shot_incremental COMMAND bash ${PROJECT_SOURCE_DIR}/tests/shots/incremental.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(shot_incremental PROPERTIES TIMEOUT 120)
