@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
     for (std::size_t k = 3; k < inputs.size(); ++k) {
       const std::string& path = inputs[k];
       Container f = Container::open(path, "cedit");
-      check_made_from(f, "gather", gather_file, "was made for another gather set", false);
+      check_made_from(f, "gather", gather_file, "was made for another gather set (keys of another shot)", true);
       check_made_from_scene(f, shot.asset.content_hash, inputs[0], false);
       const auto& frame = f.header().contains("frame") ? f.header()["frame"] : nlohmann::json();
       if (!frame.is_number_integer())
