@@ -6,7 +6,7 @@ build=${1:?usage: bench/run.sh BUILD_DIR OUT_DIR [NAME...]}
 out=${2:?usage: bench/run.sh BUILD_DIR OUT_DIR [NAME...]}
 shift 2
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(pathtracer transport relight edits)
+[ ${#names[@]} -gt 0 ] || names=(pathtracer transport relight edits interp_keys)
 here=$(cd "$(dirname "$0")" && pwd)
 mkdir -p "$out"
 for name in "${names[@]}"; do
