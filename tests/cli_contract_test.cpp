@@ -37,6 +37,12 @@ const std::map<std::string, ToolContract>& contracts() {
          fixture("good.gather")},
         fixture("good.gather"),
         "expected kind 'transport'"}},
+      // The input under test is the fourth positional, the first key; a gather set there is the wrong kind.
+      {"interp-keys",
+       {{"-o", "{out}/f.cedit", std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/cornell.gltf", fixture("good.gather"),
+         fixture("good.gather")},
+        fixture("good.gather"),
+        "expected kind 'cedit'"}},
   };
   return table;
 }

@@ -67,20 +67,14 @@ std::string numbered(const char* prefix, int f, const char* suffix) {
   return s;
 }
 
-// The anim walk at a small size: the gather set, transports of the frames asked for, the
-// keyed spec applied and compressed at keys 0 and 24 and at the frames checked.
+// The anim walk at a small size: the gather set, and on first use a frame's transport and the
+// keyed spec applied and compressed there (the keys 0 and 24, and the frames checked).
 class AnimShot : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new test::TempDir();
-    auto ok = [](const test::RunResult& r) { ASSERT_EQ(r.exit_code, 0) << r.err; };
-    ok(run_tool("precompute-transport", {scene(), "--make-gather", "--gather", "1024", "-o", gather(), "-q"}));
-    for (int f : {0, 6, 12, 13, 18, 24, 30}) {
-      ok(run_tool("precompute-transport", {scene(), gather(), "--res", kRes, "--frame", std::to_string(f), "--keep", "256",
-                                           "-o", transport(f), "-q"}));
-      ok(run_tool("apply-edit", {scene(), gather(), transport(f), spec(), "-o", path(numbered("d", f, ".edit")), "-q"}));
-      ok(run_tool("compress-edits", {path(numbered("d", f, ".edit")), "-o", direct(f), "-q"}));
-    }
+    auto r = run_tool("precompute-transport", {scene(), "--make-gather", "--gather", "1024", "-o", gather(), "-q"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
   }
   static void TearDownTestSuite() {
     delete dir_;
@@ -90,8 +84,26 @@ class AnimShot : public ::testing::Test {
   static std::string scene() { return test::scene_file("anim"); }
   static std::string spec() { return std::string(ICHEAT_SOURCE_DIR) + "/scenes/anim/edits/walk_keyed.json"; }
   static std::string gather() { return path("shot.gather"); }
-  static std::string transport(int f) { return path(numbered("f", f, ".transport")); }
-  static std::string direct(int f) { return path(numbered("d", f, ".cedit")); }  // also the keys 0 and 24
+  static std::string transport(int f) {
+    std::string out = path(numbered("f", f, ".transport"));
+    if (!std::filesystem::exists(out)) {
+      auto r = run_tool("precompute-transport", {scene(), gather(), "--res", kRes, "--frame", std::to_string(f), "--keep",
+                                                 "256", "-o", out, "-q"});
+      EXPECT_EQ(r.exit_code, 0) << r.err;
+    }
+    return out;
+  }
+  // The spec applied at frame f (the keys 0 and 24, and the ground truth elsewhere).
+  static std::string direct(int f) {
+    std::string raw = path(numbered("d", f, ".edit")), out = path(numbered("d", f, ".cedit"));
+    if (!std::filesystem::exists(out)) {
+      auto r = run_tool("apply-edit", {scene(), gather(), transport(f), spec(), "-o", raw, "-q"});
+      EXPECT_EQ(r.exit_code, 0) << r.err;
+      r = run_tool("compress-edits", {raw, "-o", out, "-q"});
+      EXPECT_EQ(r.exit_code, 0) << r.err;
+    }
+    return out;
+  }
   static std::string interp(int f, const std::vector<std::string>& keys, const std::string& mode = "linear") {
     std::string out = path(numbered("i", f, "_") + mode + ".cedit");
     std::vector<std::string> args = {scene(), gather(), transport(f)};
@@ -244,4 +256,27 @@ TEST_F(AnimShot, KeysThatDoNotBelongAreRefused) {
   EXPECT_FALSE(std::filesystem::exists(bad / "x.cedit"));
   r = run_tool("interp-keys", {scene(), gather(), transport(12), "-o", bad / "x.cedit"});
   EXPECT_EQ(r.exit_code, 2) << r.err;
+}
+
+// Disocclusion is counted per view sample (the section), in the header, and shown by inspect.
+TEST_F(AnimShot, DisocclusionCountedAndShown) {
+  std::string out = interp(12, {direct(0), direct(24)});
+  Container f = Container::open(out, "cedit");
+  EditData e = read_edit_file(f);
+  ASSERT_EQ(e.disocclusion.size(), e.view_count);
+  std::size_t some = 0, none = 0;
+  for (auto d : e.disocclusion) {
+    if (d == EditData::kNoKey) ++none;
+    else if (d > 0) ++some;
+  }
+  EXPECT_GT(some, 0u);  // the character walks and turns between the keys: parts of it are new
+  EXPECT_EQ(f.header()["interpolation"]["disoccluded_in_some_keys"], some);
+  EXPECT_EQ(f.header()["interpolation"]["disoccluded_in_all_keys"], none);
+  test::TempDir dir;
+  auto r = run_tool("inspect", {"--image", "disocclusion", "-o", dir / "d.exr", out});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(dir / "d.exr"));
+  r = run_tool("inspect", {"--image", "disocclusion", "-o", dir / "k.exr", direct(0)});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("interp-keys"), std::string::npos) << r.err;
 }

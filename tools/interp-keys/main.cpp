@@ -39,6 +39,9 @@ int main(int argc, char** argv) {
   add_light_units_option(app, light_units);
   return tool.run(argc, argv, [&] {
     if (inputs.size() < 4) throw UsageError("expected SCENE SHOT.gather FRAME.transport KEY.cedit...: at least one key");
+    // Keys' kinds first: a missing key or a file of another kind is reported before the shot is loaded.
+    std::vector<Container> key_files;
+    for (std::size_t k = 3; k < inputs.size(); ++k) key_files.push_back(Container::open(inputs[k], "cedit"));
     ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units);
     Container gather_file = Container::open(inputs[1], "gather");
     std::vector<EditData> edits;
@@ -48,7 +51,7 @@ int main(int argc, char** argv) {
     bool lighting_dependent = false;
     for (std::size_t k = 3; k < inputs.size(); ++k) {
       const std::string& path = inputs[k];
-      Container f = Container::open(path, "cedit");
+      const Container& f = key_files[k - 3];
       check_made_from(f, "gather", gather_file, "was made for another gather set (keys of another shot)", true);
       check_made_from_scene(f, shot.asset.content_hash, inputs[0], false);
       const auto& frame = f.header().contains("frame") ? f.header()["frame"] : nlohmann::json();
