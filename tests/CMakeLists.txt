@@ -52,3 +52,7 @@ foreach(mode compare cancel)
                    ${CMAKE_CURRENT_BINARY_DIR}/farm_${mode})
   set_tests_properties(farm_${mode} PROPERTIES LABELS farm TIMEOUT 600 SKIP_RETURN_CODE 77 RESOURCE_LOCK local_slurm)
 endforeach()
+
+# Makefile.shots rebuilds only what a key's spec change reaches (a dry run, no tool runs).
+add_test(NAME shot_incremental COMMAND bash ${PROJECT_SOURCE_DIR}/tests/shots/incremental.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(shot_incremental PROPERTIES TIMEOUT 120)
