@@ -2,28 +2,27 @@
 # farm: the wall time of one small shot made here (make, no FARM) against the same shot
 # made through Slurm (make FARM=slurm, SHARDS row shards per transport), the local run the
 # baseline of the same round, and whether the two made the same data (tests/farm/same_data.sh). The shot is
-# tests/farm/shot.sh's: cornell, frame 0 the whole default shot, the other frames their
-# transport and unedited preview. Usage: bench/farm.sh BUILD_DIR OUT_DIR (from the
+# cornell over FRAMES with its key at the first frame (the other frames interp-keys edits). Usage: bench/farm.sh BUILD_DIR OUT_DIR (from the
 # repository root; as root, it starts the local Slurm, scripts/local-slurm.sh).
-# Environment: RES (80x60), GATHER (1024), SPP (16), FRAMES ("0 1 2"), SHARDS (2), RUNS
+# Environment: RES (80x60), GATHER (1024), SPP (16), FRAMES (0-2), SHARDS (2), RUNS
 # (3 interleaved rounds; the summary gives medians).
 set -euo pipefail
 build="$(cd "$1" && pwd)" out="$2"
 mkdir -p "$out"
-res=${RES:-80x60} gather=${GATHER:-1024} spp=${SPP:-16} frames=${FRAMES:-"0 1 2"} shards=${SHARDS:-2} runs=${RUNS:-3}
+res=${RES:-80x60} gather=${GATHER:-1024} spp=${SPP:-16} frames=${FRAMES:-0-2} shards=${SHARDS:-2} runs=${RUNS:-3}
 scripts/local-slurm.sh status >/dev/null 2>&1 || scripts/local-slurm.sh start
 vars=(RES="$res" GATHER="$gather" SPP="$spp")
 csv="$out/farm.csv"
 echo "round,resolution,gather,frames,shards,local_seconds,farm_seconds,farm_over_local,identical" > "$csv"
 now() { date +%s.%N; }
-# shellcheck disable=SC2086  # frames is a list
+shot=(-f Makefile.shots -o build -o setup --no-print-directory BUILD="$build" SCENE=cornell FRAMES="$frames" "${vars[@]}")
 for ((r = 1; r <= runs; ++r)); do
   rm -rf "$out/local" "$out/farm"
-  t0=$(now); tests/farm/shot.sh "$build" "$out/local" $frames -- "${vars[@]}" > "$out/local.log" 2>&1; t1=$(now)
-  tests/farm/shot.sh "$build" "$out/farm" $frames -- "${vars[@]}" FARM=slurm SHARDS="$shards" > "$out/farm.log" 2>&1; t2=$(now)
+  t0=$(now); make "${shot[@]}" OUT="$out/local" > "$out/local.log" 2>&1; t1=$(now)
+  make "${shot[@]}" OUT="$out/farm" FARM=slurm SHARDS="$shards" > "$out/farm.log" 2>&1; t2=$(now)
   identical=yes
   tests/farm/same_data.sh "$build" "$out/local/cornell" "$out/farm/cornell" >/dev/null || identical=no
-  printf '%s,%s,%s,%s,%s,%.2f,%.2f,%.3f,%s\n' "$r" "$res" "$gather" "$(wc -w <<< "$frames")" "$shards" \
+  printf '%s,%s,%s,%s,%s,%.2f,%.2f,%.3f,%s\n' "$r" "$res" "$gather" "$frames" "$shards" \
     "$(echo "$t1 - $t0" | bc)" "$(echo "$t2 - $t1" | bc)" "$(echo "($t2 - $t1) / ($t1 - $t0)" | bc -l)" "$identical" >> "$csv"
   tail -1 "$csv" >&2
 done

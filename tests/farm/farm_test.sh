@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The farm layer (mk/farm.mk) on a local one-node Slurm (scripts/local-slurm.sh), on a small
-# shot: cornell 80x60, gather 1024, 16 spp, frames 0-2 (frame 0 the whole default shot, frames 1
-# and 2 their transport and unedited preview), 2 row shards per transport.
+# shot: cornell 80x60, gather 1024, FRAMES=0-2 with the key at frame 0 (frames 1 and 2 get
+# interp-keys edits), 2 row shards per transport.
 #   farm_test.sh compare BUILD WORK  the shot without FARM and with FARM=slurm: the same
 #                                    files, every container section's checksum equal and
 #                                    every output byte-identical (same output paths)
@@ -24,7 +24,7 @@ scripts/local-slurm.sh status >/dev/null 2>&1 || { scripts/local-slurm.sh start;
 [ "$started" = 1 ] && trap 'scripts/local-slurm.sh stop >/dev/null' EXIT
 . scripts/farm/common.sh
 
-# The shot's make variables (tests/farm/shot.sh runs frames 0-2 with them).
+# The shot's make variables.
 vars=(RES=80x60 GATHER=1024 SPP=16)
 shot=(-f Makefile.shots -o build -o setup --no-print-directory BUILD="$build" SCENE=cornell "${vars[@]}")
 fail() { echo "farm test: FAILED: $*" >&2; exit 1; }
@@ -32,11 +32,12 @@ rm -rf "$work"; mkdir -p "$work"
 out="$work/shot"
 
 if [ "$mode" = compare ]; then
-  tests/farm/shot.sh "$build" "$out" 0 1 2 -- "${vars[@]}" >/dev/null
+  make "${shot[@]}" OUT="$out" FRAMES=0-2 >/dev/null
   mv "$out" "$work/local"
-  tests/farm/shot.sh "$build" "$out" 0 1 2 -- "${vars[@]}" FARM=slurm SHARDS=2
+  make "${shot[@]}" OUT="$out" FRAMES=0-2 FARM=slurm SHARDS=2
   compared="$(tests/farm/same_data.sh "$build" "$work/local/cornell" "$out/cornell")" || fail "the farm's data differ"
-  [ "$compared" = "6 containers 6 images" ] || fail "compared $compared, expected 6 containers (gather, 3 transports, edit, cedit) and 6 images"
+  [ "$compared" = "8 containers 7 images" ] ||
+    fail "compared $compared, expected 8 containers (gather, 3 transports, the key's edit and cedit, 2 interpolated cedits) and 7 images (3 previews, 3 unedited, the contact sheet)"
   # The same output paths, so the same bytes everywhere (headers and EXR metadata too).
   (cd "$work/local/cornell" && find . -type f) | while read -r f; do cmp "$work/local/cornell/$f" "$out/cornell/$f" || exit 1; done ||
     fail "files differ"
