@@ -298,18 +298,9 @@ PhotonMapOptions photon_map_options(const RenderOptions& o) {
 RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, int width, int height,
                                  const RenderOptions& o, const PhotonMap& photons) {
   using Clock = std::chrono::steady_clock;
-  RenderResult r;
-  r.width = width;
-  r.height = height;
+  RenderResult r(width, height, o.edit != nullptr);
   std::size_t n = std::size_t(width) * std::size_t(height);
-  r.beauty.assign(n, glm::vec3(0.0f));
-  r.direct.assign(n, glm::vec3(0.0f));
-  r.indirect.assign(n, glm::vec3(0.0f));
-  r.albedo.assign(n, glm::vec3(0.0f));
-  r.normal.assign(n, glm::vec3(0.0f));
-  r.depth.assign(n, 0.0f);
   r.records.assign(n, 0.0f);
-  if (o.edit) r.edit_effect.assign(n, glm::vec3(0.0f));
   bool indirect_light = o.max_bounces != 0;
   FinalGatherer fg(frame, o, photons);
   IrradianceCache cache(width, height, o.fg.max_spacing);

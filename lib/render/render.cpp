@@ -145,6 +145,17 @@ void write_first_hit_layers(const SceneFrame& frame, const Camera& camera, int w
   r.depth[pix] = hit->t;
 }
 
+RenderResult::RenderResult(int w, int h, bool edited) : width(w), height(h) {
+  std::size_t n = std::size_t(w) * std::size_t(h);
+  beauty.assign(n, glm::vec3(0.0f));
+  direct.assign(n, glm::vec3(0.0f));
+  indirect.assign(n, glm::vec3(0.0f));
+  albedo.assign(n, glm::vec3(0.0f));
+  normal.assign(n, glm::vec3(0.0f));
+  depth.assign(n, 0.0f);
+  if (edited) edit_effect.assign(n, glm::vec3(0.0f));
+}
+
 std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const GatherSet& gather, const RenderOptions& o,
                                             int paths) {
   // A camera path at max_bounces reaches its second vertex after one reflection: what
@@ -185,18 +196,9 @@ RenderResult render(const SceneFrame& frame, const Camera& camera, int width, in
     r.fg.photon_seconds = seconds;
     return r;
   }
-  RenderResult r;
-  r.width = width;
-  r.height = height;
-  std::size_t n = std::size_t(width) * std::size_t(height);
-  r.beauty.assign(n, glm::vec3(0.0f));
-  r.direct.assign(n, glm::vec3(0.0f));
-  r.indirect.assign(n, glm::vec3(0.0f));
-  r.albedo.assign(n, glm::vec3(0.0f));
-  r.normal.assign(n, glm::vec3(0.0f));
-  r.depth.assign(n, 0.0f);
   bool edited = o.edit && o.integrator == Integrator::Path;
-  if (edited) r.edit_effect.assign(n, glm::vec3(0.0f));
+  RenderResult r(width, height, edited);
+  std::size_t n = std::size_t(width) * std::size_t(height);
   int max_reflections = o.max_bounces < 0 ? std::numeric_limits<int>::max() : o.max_bounces + 1;
   int spp = std::max(1, o.spp);
   std::atomic<std::uint64_t> nonfinite{0};

@@ -70,6 +70,10 @@ struct RenderResult {
   std::uint64_t primary_rays = 0;
   std::vector<float> records;  // FinalGather: irradiance records made at each pixel's centre ray (0 or 1)
   FinalGatherStats fg;
+
+  // Every per-pixel layer of a width x height frame, zeroed; edit_effect only when `edited`.
+  RenderResult(int width, int height, bool edited);
+  RenderResult() = default;
 };
 
 // B(g_j) by the path tracer itself: the radiance leaving each gather sample along its normal,
