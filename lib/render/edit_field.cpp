@@ -2,8 +2,6 @@
 // set, D rows decoded once to runs in the sample domain.
 #include "render/edit_field.h"
 
-#include <nanoflann.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -12,18 +10,10 @@
 #include "core/error.h"
 #include "core/parallel.h"
 #include "relight/haar_synthesis.h"
+#include "render/point_tree.h"
 
 namespace icheat {
 namespace {
-
-struct Points {
-  const std::vector<glm::vec3>* p;
-  std::size_t kdtree_get_point_count() const { return p->size(); }
-  float kdtree_get_pt(std::size_t i, std::size_t d) const { return (*p)[i][int(d)]; }
-  template <class Box>
-  bool kdtree_get_bbox(Box&) const { return false; }
-};
-using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Points>, Points, 3, std::uint32_t>;
 
 // Neighbours searched for a compatible one: surfaces of other objects or orientations nearer
 // than the first compatible sample (a corner) are skipped over.
@@ -34,8 +24,8 @@ constexpr std::size_t kGatherCandidates = 8;
 }  // namespace
 
 struct ViewSampleLocator::Tree {
-  Points points;
-  KdTree tree;
+  PointCloud points;
+  PointKdTree tree;
   explicit Tree(const std::vector<glm::vec3>& p) : points{&p}, tree(3, points, {16}) {}
 };
 
@@ -116,8 +106,8 @@ float ViewSampleLocator::spacing(std::uint32_t i) const {
 }
 
 struct EditField::Trees {
-  Points gather;
-  KdTree gather_tree;
+  PointCloud gather;
+  PointKdTree gather_tree;
   explicit Trees(const std::vector<glm::vec3>& g) : gather{&g}, gather_tree(3, gather, {16}) {}
 };
 

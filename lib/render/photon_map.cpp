@@ -1,8 +1,6 @@
 // Photon tracing and the k-nearest density estimate.
 #include "render/photon_map.h"
 
-#include <nanoflann.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -10,6 +8,7 @@
 #include "core/math.h"
 #include "core/parallel.h"
 #include "core/rng.h"
+#include "render/point_tree.h"
 #include "shading/bsdf_sampling.h"
 
 namespace icheat {
@@ -20,15 +19,6 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr float kPhotonNormalCosine = 0.7f;
 // Streams after every pixel's and every gather record's.
 constexpr std::uint64_t kPhotonStream = std::uint64_t(3) << 40;
-
-struct Points {
-  const std::vector<glm::vec3>* p;
-  std::size_t kdtree_get_point_count() const { return p->size(); }
-  float kdtree_get_pt(std::size_t i, std::size_t d) const { return (*p)[i][int(d)]; }
-  template <class Box>
-  bool kdtree_get_bbox(Box&) const { return false; }
-};
-using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Points>, Points, 3, std::uint32_t>;
 
 // A light source photons leave from: a punctual light (index) or all emissive triangles (-1).
 struct Source {
@@ -57,8 +47,8 @@ constexpr std::size_t kEstimateCandidates = 8;
 }  // namespace
 
 struct PhotonMap::Tree {
-  Points points;
-  icheat::Tree tree;
+  PointCloud points;
+  PointKdTree tree;
   explicit Tree(const std::vector<glm::vec3>& p) : points{&p}, tree(3, points, {16}) {}
 };
 
