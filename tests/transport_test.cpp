@@ -232,6 +232,31 @@ TEST(TransportTool, ShardsMergeToTheSingleRunByteForByteAndThreadsDoNotMatter) {
   EXPECT_NE(other.err.find("another scene"), std::string::npos) << other.err;
 }
 
+TEST(TransportFile, ViewsOnlyReadsTheViewSamplesOfTheWholeReadAndNoRows) {
+  test::TempDir dir;
+  std::string scene = scene_file("cornell");
+  auto ok = [](const test::RunResult& r) { return r.exit_code == 0 ? std::string() : r.err; };
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "256", "-o", dir / "shot.gather"})), "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {scene, dir / "shot.gather", "--res", "16x12", "--keep", "32", "-o",
+                                                         dir / "f.transport", "--quiet"})),
+            "");
+  Container file = Container::open(dir / "f.transport", "transport");
+  TransportFile all = read_transport_file(file), views = read_transport_file(file, TransportRead::ViewsOnly);
+  ASSERT_GT(all.views.samples.size(), 0u);
+  ASSERT_GT(all.rows.index.size(), 0u);
+  EXPECT_TRUE(views.rows.index.empty());
+  EXPECT_EQ(views.rows.rows(), 0u);
+  EXPECT_EQ(views.views.width, all.views.width);
+  EXPECT_EQ(views.views.pixel_sample, all.views.pixel_sample);
+  ASSERT_EQ(views.views.samples.size(), all.views.samples.size());
+  for (std::size_t i = 0; i < all.views.samples.size(); ++i) {
+    EXPECT_EQ(views.views.samples[i].pixel, all.views.samples[i].pixel);
+    EXPECT_EQ(views.views.samples[i].surface.triangle, all.views.samples[i].surface.triangle);
+    EXPECT_EQ(views.views.samples[i].surface.position, all.views.samples[i].surface.position);
+    EXPECT_EQ(views.views.samples[i].wo, all.views.samples[i].wo);
+  }
+}
+
 // The two faces of a thin slab (a table top: the unit square at y = 0.01 facing up, at
 // y = 0 facing down). The faces see entirely different light, so a cluster holding both
 // smears one face's transport over the other when culled. With the orientation weight

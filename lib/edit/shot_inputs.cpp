@@ -2,6 +2,7 @@
 #include "edit/shot_inputs.h"
 
 #include <filesystem>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "core/hash.h"
@@ -74,7 +75,7 @@ ShotEdit load_shot_edit(const ShotInputs& in, const std::string& edit_path) {
 
 ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
                             const std::string& transport_path, LightUnits light_units,
-                            const std::string& edit_path) {
+                            const std::string& edit_path, TransportRead read) {
   ShotInputs in;
   in.scene_path = scene_path;
   in.gather_path = gather_path;
@@ -97,16 +98,20 @@ ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& ga
   check_light_units(transport_file, light_units);
 
   in.gather = read_gather_set(gather_file);
-  in.transport = read_transport_file(transport_file);
+  in.transport = read_transport_file(transport_file, read);
   const TransportRows& rows = in.transport.rows;
   std::size_t n = in.transport.views.samples.size();
-  if (rows.row_begin != 0 || rows.rows() != n)
-    throw InputError(transport_path, "holds rows " + std::to_string(rows.row_begin) + ":" +
-                                         std::to_string(rows.row_begin + rows.rows()) + " of " + std::to_string(n) +
-                                         " only (a shard); merge the shards first");
-  if (rows.gather_count != in.gather.size() || rows.haar_size != haar_size(in.gather.size()))
-    throw InputError(transport_path, "has " + std::to_string(rows.gather_count) + " gather columns, " + gather_path +
-                                         " has " + std::to_string(in.gather.size()) + " samples");
+  if (read == TransportRead::Everything) {
+    if (rows.row_begin != 0 || rows.rows() != n)
+      throw InputError(transport_path, "holds rows " + std::to_string(rows.row_begin) + ":" +
+                                           std::to_string(rows.row_begin + rows.rows()) + " of " + std::to_string(n) +
+                                           " only (a shard); merge the shards first");
+    if (rows.gather_count != in.gather.size() || rows.haar_size != haar_size(in.gather.size()))
+      throw InputError(transport_path, "has " + std::to_string(rows.gather_count) + " gather columns, " + gather_path +
+                                           " has " + std::to_string(in.gather.size()) + " samples");
+  } else if (!edit_path.empty()) {
+    throw std::logic_error("load_shot_inputs: an edit is checked against the transport's rows, which ViewsOnly skips");
+  }
   const auto& frame = transport_file.header_field("frame");
   const auto& fps = transport_file.header_field("fps");
   if (!frame.is_number_integer() || !fps.is_number() || !(fps.get<double>() > 0))

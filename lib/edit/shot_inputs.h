@@ -19,7 +19,7 @@ struct ShotInputs {
   SceneAsset asset;
   std::unique_ptr<SceneFrame> frame;  // at the transport's time, the scene's own lights
   GatherSet gather;                   // evaluated at `frame`
-  TransportFile transport;            // all rows of the frame; view surfaces restored on `frame`
+  TransportFile transport;            // all rows of the frame (none when read ViewsOnly); view surfaces restored on `frame`
   Camera camera;                      // the transport's shot camera
   std::optional<EditData> edit;
   int frame_number = 0;
@@ -36,10 +36,11 @@ struct ShotInputs {
 // scene, the transport from this gather set (and scene) and holds every row, and the edit
 // (if `edit_path` is not empty; .edit or .cedit) for this transport, gather set and view
 // set, and that gather set and transport were made with `light_units`. Every mismatch is an
-// InputError naming the file and the fact.
+// InputError naming the file and the fact. With TransportRead::ViewsOnly the transport's rows
+// are not read (nor checked against the gather set beyond its hash) and no edit may be named.
 ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
                             const std::string& transport_path, LightUnits light_units,
-                            const std::string& edit_path = "");
+                            const std::string& edit_path = "", TransportRead read = TransportRead::Everything);
 
 // An edit file (.edit or .cedit) checked against the loaded shot as load_shot_inputs checks it: made for this
 // transport, gather set, scene and view set. InputError naming the file and the fact.

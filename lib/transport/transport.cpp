@@ -567,7 +567,7 @@ void write_transport_file(const std::string& path, const ViewSet& views, const T
   w.write(path);
 }
 
-TransportFile read_transport_file(const Container& f) {
+TransportFile read_transport_file(const Container& f, TransportRead read) {
   TransportFile t;
   t.header = f.header();
   t.views.width = f.header_field("width").get<int>();
@@ -593,6 +593,7 @@ TransportFile read_transport_file(const Container& f) {
     v.wo = {wo[3 * i], wo[3 * i + 1], wo[3 * i + 2]};
     t.views.pixel_sample[pixel[i]] = std::int32_t(i);
   }
+  if (read == TransportRead::ViewsOnly) return t;
   auto offset = f.view<std::uint64_t>("row_offset", 1);
   auto index = f.view<std::uint32_t>("coef_index", 1);
   auto value = f.view<float>("coef_value", 2);

@@ -102,7 +102,10 @@ struct TransportFile {
   TransportRows rows;
   nlohmann::json header;
 };
-TransportFile read_transport_file(const Container& file);
+// ViewsOnly leaves `rows` empty: for a tool that needs the frame's view samples alone
+// (interp-keys), not the hundreds of MB of rows. The file is verified whole either way.
+enum class TransportRead { Everything, ViewsOnly };
+TransportFile read_transport_file(const Container& file, TransportRead read = TransportRead::Everything);
 // Concatenates shards (in row order) into the rows of a full run; InputError on gaps,
 // overlaps or shards from different runs.
 TransportFile merge_transport_shards(const std::vector<Container>& shards);

@@ -42,8 +42,9 @@ int main(int argc, char** argv) {
     // Keys' kinds first: a missing key or a file of another kind is reported before the shot is loaded.
     std::vector<Container> key_files;
     for (std::size_t k = 3; k < inputs.size(); ++k) key_files.push_back(Container::open(inputs[k], "cedit"));
-    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units);
-    Container gather_file = Container::open(inputs[1], "gather");
+    // The frame's view samples are all interp-keys needs of its transport.
+    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, "", TransportRead::ViewsOnly);
+    const Container& gather_file = *shot.gather_file;
     std::vector<EditData> edits;
     std::vector<InterpKey> keys;
     edits.reserve(inputs.size() - 3);
