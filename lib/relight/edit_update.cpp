@@ -24,13 +24,20 @@ void expand_sample_row(const SparseRgbRows& rows, std::size_t r, std::size_t m, 
     for (int c = 0; c < 3; ++c) dense[std::size_t(c) * m + rows.index[k]] = rows.value[3 * k + std::size_t(c)];
 }
 
+// Both updates' precondition: the edit's rows and columns are the transport's.
+void check_edit_fits(const TransportRows& t, const EditData& edit) {
+  std::size_t rows = edit.rows.size();
+  if (edit.gather_count != t.gather_count || edit.haar_size != t.haar_size || edit.d.rows() != rows ||
+      edit.o.rows() != rows)
+    throw std::invalid_argument("compute_edit_update: the edit does not fit the transport rows");
+}
+
 }  // namespace
 
 EditUpdate compute_edit_update_dense(const TransportRows& t, const EditData& edit, std::size_t keep) {
   auto start = Clock::now();
   std::size_t m = t.gather_count, rows = edit.rows.size();
-  if (edit.gather_count != m || edit.haar_size != t.haar_size || edit.d.rows() != rows || edit.o.rows() != rows)
-    throw std::invalid_argument("compute_edit_update: the edit does not fit the transport rows");
+  check_edit_fits(t, edit);
   EditUpdate out;
   out.view_rows = edit.rows;
   std::vector<CulledRow> culled(rows);
@@ -354,8 +361,7 @@ class SparseUpdate {
 EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std::size_t keep) {
   auto start = Clock::now();
   std::size_t m = t.gather_count, rows = edit.rows.size();
-  if (edit.gather_count != m || edit.haar_size != t.haar_size || edit.d.rows() != rows || edit.o.rows() != rows)
-    throw std::invalid_argument("compute_edit_update: the edit does not fit the transport rows");
+  check_edit_fits(t, edit);
   EditUpdate out;
   out.view_rows = edit.rows;
   std::vector<CulledRow> culled(rows);

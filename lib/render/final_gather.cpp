@@ -460,11 +460,7 @@ std::vector<glm::vec3> gather_final_gather_radiance(const SceneFrame& frame, con
   parallel_chunks(m, 64, [&](std::size_t j0, std::size_t j1) {
     for (std::size_t j = j0; j < j1; ++j) {
       Rng rng(o.seed, kGatherRadianceStream + j);
-      glm::vec3 nrm = gather.normal[j];
-      // A ray onto the sample along its normal, as the path tracer's B(g) takes it.
-      Ray ray;
-      ray.origin = gather.position[j] + nrm * (1e-4f * frame.scene_scale);
-      ray.direction = -nrm;
+      Ray ray = ray_onto_gather_sample(frame, gather, j);
       auto hit = frame.intersect(ray, 0.0f, kInf);
       if (!hit) continue;
       ShadingPoint y = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -ray.direction);

@@ -156,6 +156,14 @@ RenderResult::RenderResult(int w, int h, bool edited) : width(w), height(h) {
   if (edited) edit_effect.assign(n, glm::vec3(0.0f));
 }
 
+Ray ray_onto_gather_sample(const SceneFrame& frame, const GatherSet& gather, std::size_t j) {
+  glm::vec3 n = gather.normal[j];
+  Ray ray;
+  ray.origin = gather.position[j] + n * (1e-4f * frame.scene_scale);
+  ray.direction = -n;
+  return ray;
+}
+
 std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const GatherSet& gather, const RenderOptions& o,
                                             int paths) {
   // A camera path at max_bounces reaches its second vertex after one reflection: what
@@ -169,11 +177,7 @@ std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const Gathe
   parallel_chunks(m, 64, [&](std::size_t j0, std::size_t j1) {
     for (std::size_t j = j0; j < j1; ++j) {
       Rng rng(o.seed, stream0 + j);
-      glm::vec3 n = gather.normal[j];
-      // A ray onto the sample along its normal: the path tracer's own estimate of the light leaving it toward n.
-      Ray ray;
-      ray.origin = gather.position[j] + n * (1e-4f * frame.scene_scale);
-      ray.direction = -n;
+      Ray ray = ray_onto_gather_sample(frame, gather, j);
       glm::vec3 sum(0.0f);
       for (int s = 0; s < paths; ++s) {
         PathRadiance pr = trace_path(frame, ray, rng, max_reflections, o.roulette_start);

@@ -85,6 +85,9 @@ std::vector<glm::vec3> gather_path_radiance(const SceneFrame& frame, const Gathe
 // Stratified sample s of n within a pixel: a jittered grid of ⌈√n⌉² cells, the first n cells
 // in a fixed order.
 glm::vec2 stratified_pixel_offset(int s, int n, Rng& rng);
+// The ray onto gather sample j along its normal, from just above it: how both integrators
+// estimate B(g_j), the light leaving the sample toward its normal.
+Ray ray_onto_gather_sample(const SceneFrame& frame, const GatherSet& gather, std::size_t j);
 // The albedo, normal and depth layers at pixel `pix` from its centre ray (the view sample).
 void write_first_hit_layers(const SceneFrame& frame, const Camera& camera, int width, int height, std::size_t pix,
                             RenderResult& r);
