@@ -231,6 +231,7 @@ RenderResult render(const SceneFrame& frame, const Camera& camera, int width, in
       } else {
         for (int s = 0; s < spp; ++s) {
           glm::vec2 off = stratified_pixel_offset(s, spp, rng);
+          if (o.pixel_centre) off = glm::vec2(0.5f);
           Ray ray = camera.generate_ray(float(x) + off.x, float(y) + off.y, width, height);
           PathRadiance pr = trace_path(frame, ray, rng, max_reflections, o.roulette_start, o.edit);
           if (!finite3(pr.emitted) || !finite3(pr.direct) || !finite3(pr.indirect) || !finite3(pr.edited_indirect)) {

@@ -38,6 +38,11 @@ struct RenderOptions {
   int max_bounces = -1;    // indirect bounces; -1 = unlimited (Russian roulette ends paths)
   std::uint64_t seed = 1;
   int roulette_start = 3;  // reflections before Russian roulette may stop a path
+  // Path: every camera sample through the pixel centre (the point a view sample is), not
+  // stratified over the pixel. The pixel is then the same point estimate as the relight
+  // preview's, so the two compare pixel by pixel at silhouettes too (DESIGN §4). The random
+  // numbers drawn are the same as with stratified samples.
+  bool pixel_centre = false;
   // Path: the edit applied to the indirect light of the camera path's first surface point
   // (DESIGN §4): the light leaving the next vertex y times S(v, g(y)) ∘ s^g, plus o^g, the
   // offset term at the first point, then the view vectors. Direct light is never edited. It

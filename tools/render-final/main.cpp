@@ -43,6 +43,13 @@ int main(int argc, char** argv) {
                  "rays to area lights per pixel)")
       ->check(CLI::Range(1, 1 << 20))
       ->capture_default_str();
+  std::map<std::string, bool> pixel_samplings = {{"box", false}, {"centre", true}};
+  app.add_option("--pixel-sampling", options.pixel_centre,
+                 "path: box = camera samples stratified over the pixel; centre = every camera sample through the pixel "
+                 "centre, the point relight's view sample is (pixel-by-pixel comparisons with the preview, silhouettes "
+                 "included)")
+      ->transform(CLI::CheckedTransformer(pixel_samplings, CLI::ignore_case))
+      ->default_str("box");
   app.add_option("--max-bounces", options.max_bounces,
                  "indirect bounces: 0 = direct light only, 1 = one indirect bounce, -1 = unlimited")
       ->check(CLI::Range(-1, 1000))
@@ -85,6 +92,8 @@ int main(int argc, char** argv) {
     if (edit_path.empty() && !gather_path.empty()) throw UsageError("--gather is used only with --edit EDIT.cedit");
     if (!edit_path.empty() && options.integrator == Integrator::Direct)
       throw UsageError("--edit applies to indirect light: use --integrator path or fg");
+    if (options.pixel_centre && options.integrator != Integrator::Path)
+      throw UsageError("--pixel-sampling centre applies to --integrator path (direct already samples pixel centres)");
     if (options.fg.min_spacing > options.fg.max_spacing)
       throw UsageError("--fg-min-spacing must not exceed --fg-max-spacing");
     options.seed = tool.seed();
@@ -151,6 +160,7 @@ int main(int argc, char** argv) {
                                {"icheat:spp", options.spp},
                                {"icheat:max_bounces", options.max_bounces},
                                {"icheat:seed", std::to_string(options.seed)}};
+    if (options.pixel_centre) metadata["icheat:pixel_sampling"] = "centre";
     if (options.integrator == Integrator::FinalGather) {
       metadata["icheat:integrator"] = "fg";
       metadata["icheat:fg_rays"] = f.rays;
