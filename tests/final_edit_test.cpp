@@ -197,23 +197,27 @@ TEST(FinalEdit, BadInputsExitWithTheFactAndWriteNothing) {
 
 // Renderer independence (DESIGN §4) on every bundled spec: the edit effect ΔL of the path
 // tracer (its edit_effect layer) against relight's edited_indirect − indirect, bounce counts
-// matched (relight and apply-edit --bounces 0 is render-final --max-bounces 1). Per channel the
-// image means agree within 3% of mean |ΔL|, and the relative RMSE is at most 0.25. The
-// resolution is chosen so that pixels at object edges (the path tracer averages over the
-// pixel, relight takes its centre) do not dominate the RMSE (README, render-final). One
-// gather set and transport per scene, shared by its specs.
+// matched (relight and apply-edit --bounces 0 is render-final --max-bounces 1), and pixels
+// matched (--pixel-sampling centre: each camera sample through the point the view sample is;
+// box-filtered pixels differ from it wherever an edited surface's silhouette crosses a pixel).
+// Per channel the image means agree within 3% of mean |ΔL|, and the relative RMSE is at most
+// 0.25. One gather set and transport per scene, shared by its specs.
+// Size and samples per case: fig2c's effect comes from short, strongly scaled paths, so its path
+// traced ΔL is noisy and needs more samples, at a smaller size to stay fast.
 struct SpecCase {
   const char* scene;
   const char* spec;
+  const char* res = "128x96";
+  const char* spp = "256";
 };
 
 class FinalEditSpecs : public ::testing::TestWithParam<SpecCase> {};
 
 TEST_P(FinalEditSpecs, PathTracerEditEffectMatchesRelight) {
   const SpecCase c = GetParam();
-  const std::string res = "128x96", scene = test::scene_file(c.scene);
+  const std::string res = c.res, scene = test::scene_file(c.scene);
   static std::map<std::string, std::unique_ptr<test::TempDir>> shots;
-  auto& shot = shots[c.scene];
+  auto& shot = shots[std::string(c.scene) + " " + res];
   if (!shot) {
     shot = std::make_unique<test::TempDir>();
     const test::TempDir& dir = *shot;
@@ -235,9 +239,9 @@ TEST_P(FinalEditSpecs, PathTracerEditEffectMatchesRelight) {
   ASSERT_EQ(ok(run_tool("relight", {scene, dir / "shot.gather", dir / "f.transport", "--edit", dir / "k.cedit",
                                     "--bounces", "0", "-o", dir / "preview.exr", "--quiet"})),
             "");
-  ASSERT_EQ(ok(run_tool("render-final", {scene, "--res", res, "--spp", "256", "--max-bounces", "1", "--gather",
-                                         dir / "shot.gather", "--edit", dir / "k.cedit", "-o", dir / "final.exr",
-                                         "--quiet"},
+  ASSERT_EQ(ok(run_tool("render-final", {scene, "--res", res, "--spp", c.spp, "--max-bounces", "1", "--pixel-sampling",
+                                         "centre", "--gather", dir / "shot.gather", "--edit", dir / "k.cedit", "-o",
+                                         dir / "final.exr", "--quiet"},
                         std::chrono::seconds(300))),
             "");
   RgbImage edited = read_exr_rgb(dir / "preview.exr", "edited_indirect");
@@ -251,13 +255,74 @@ TEST_P(FinalEditSpecs, PathTracerEditEffectMatchesRelight) {
 }
 
 auto spec_name = [](const auto& info) { return std::string(info.param.scene) + "_" + info.param.spec; };
-INSTANTIATE_TEST_SUITE_P(Bundled, FinalEditSpecs, ::testing::Values(SpecCase{"cornell", "fig2b_hue"}), spec_name);
-// These miss the bounds at this size (README, "Renderer independence", has the figures and the causes); run them
-// with --gtest_also_run_disabled_tests.
-INSTANTIATE_TEST_SUITE_P(DISABLED_OutsideTheBounds, FinalEditSpecs,
-                         ::testing::Values(SpecCase{"cornell", "fig2c_falloff"}, SpecCase{"cornell", "fig2d_bleeding"},
-                                           SpecCase{"room", "fig1_character"}, SpecCase{"stairs", "fig3_cylinder"}),
+INSTANTIATE_TEST_SUITE_P(Bundled, FinalEditSpecs,
+                         ::testing::Values(SpecCase{"cornell", "fig2b_hue"},
+                                           SpecCase{"cornell", "fig2c_falloff", "64x48", "4096"}),
                          spec_name);
+// These miss the bounds (README, "Renderer independence", has the figures and the causes); run them with
+// --gtest_also_run_disabled_tests.
+INSTANTIATE_TEST_SUITE_P(DISABLED_OutsideTheBounds, FinalEditSpecs,
+                         ::testing::Values(SpecCase{"cornell", "fig2d_bleeding"}, SpecCase{"room", "fig1_character"},
+                                           SpecCase{"stairs", "fig3_cylinder"}),
+                         spec_name);
+
+// Pixels matched: an edit of the floor's view samples. Relight's effect is nonzero exactly on the
+// pixels whose centre sees the floor. With --pixel-sampling centre the path tracer edits no other
+// pixel by more than 1e-3 of the mean effect (a centre ray that grazes the floor's front edge can
+// carry 1e-5 of it), and all but a few of those (a pixel all of whose paths end on unlit surfaces
+// has none);
+// box-filtered pixels on the floor's silhouettes (its open front edge, the objects standing on it)
+// carry a share of the effect that the preview, which takes the pixel centre, has no part of.
+TEST(FinalEdit, CentreSampledPixelsCarryTheEditWherePreviewPixelsDo) {
+  test::TempDir dir;
+  const std::string scene = cornell(), res = "48x36";
+  std::ofstream(dir / "floor.json") << R"({"version": 1, "edits": [{"name": "floor", "view": {"objects": ["floor"]},)"
+                                       R"( "gather": "all", "op": {"type": "scale", "rgb": [2, 2, 2]}}]})";
+  ASSERT_EQ(ok(run_tool("precompute-transport", {"--make-gather", scene, "--gather", "512", "-o", dir / "shot.gather",
+                                                 "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("precompute-transport", {scene, dir / "shot.gather", "--res", res, "--keep", "128", "-o",
+                                                 dir / "f.transport", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("apply-edit", {scene, dir / "shot.gather", dir / "f.transport", dir / "floor.json", "--bounces",
+                                       "0", "-o", dir / "k.edit", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("relight", {scene, dir / "shot.gather", dir / "f.transport", "--edit", dir / "k.edit",
+                                    "--bounces", "0", "-o", dir / "preview.exr", "--quiet"})),
+            "");
+  RgbImage edited = read_exr_rgb(dir / "preview.exr", "edited_indirect");
+  RgbImage unedited = read_exr_rgb(dir / "preview.exr", "indirect");
+  auto nonzero = [](glm::vec3 v) { return v != glm::vec3(0.0f); };
+  struct Support {
+    int preview = 0, both = 0, final_only = 0;
+  };
+  auto support = [&](const std::string& sampling) {
+    std::string out = dir / ("final_" + sampling + ".exr");
+    EXPECT_EQ(ok(run_tool("render-final", {scene, "--res", res, "--spp", "16", "--max-bounces", "1", "--pixel-sampling",
+                                           sampling, "--gather", dir / "shot.gather", "--edit", dir / "k.edit", "-o",
+                                           out, "--quiet"})),
+              "");
+    RgbImage effect = read_exr_rgb(out, "edit_effect");
+    float mean = 0.0f;
+    for (std::size_t p = 0; p < edited.pixels.size(); ++p) mean += (edited.pixels[p] - unedited.pixels[p]).y;
+    mean /= float(edited.pixels.size());
+    Support s;
+    for (std::size_t p = 0; p < edited.pixels.size(); ++p) {
+      bool preview = nonzero(edited.pixels[p] - unedited.pixels[p]);
+      bool final = std::abs(effect.pixels[p].y) > 1e-3f * mean;
+      s.preview += preview;
+      s.both += preview && final;
+      s.final_only += final && !preview;
+    }
+    return s;
+  };
+  Support centre = support("centre");
+  EXPECT_GT(centre.preview, 100) << "the floor is in view";
+  EXPECT_EQ(centre.final_only, 0);
+  EXPECT_GE(centre.both, centre.preview * 95 / 100);
+  // The box-filtered frame edits pixels the preview does not: the first comparison can fail.
+  EXPECT_GT(support("box").final_only, 10);
+}
 
 // The offset term: with O = c on every pair (D = 0), every receiver's term is
 // Σ_j c ∘ B'(g_j), whatever its weights, so the edit effect is that constant on every pixel
