@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Renderer independence on every bundled edit spec (DESIGN §4): the edit effect ΔL of render-final --edit (the path
 # tracer's edit_effect layer, same seed with and without the edit) against relight's (edited_indirect − indirect),
-# bounce counts matched (relight --bounces B, apply-edit --bounces B, render-final --max-bounces B+1). Per channel the
+# bounce counts matched (relight --bounces B, apply-edit --bounces B, render-final --max-bounces B+1) and pixels matched
+# (render-final --pixel-sampling centre: every camera sample through the point relight's view sample is). Per channel the
 # difference of the image means over mean |ΔL| (bound 3%) and the relative RMSE of ΔL (bound 0.25). And the overhead:
 # render-final with the edit against without, interleaved runs of the same build, median ratio.
 # Usage: bench/final_edits.sh BUILD_DIR OUT_DIR (from the repository root). RES, GATHER, KEEP, EDIT_KEEP, SPP,
-# BOUNCES (relight's; default 0, i.e. one indirect bounce), RUNS (overhead repetitions, default 3; 0 skips it) and
+# BOUNCES (relight's; default 0, i.e. one indirect bounce), PIXEL_SAMPLING (default centre; box compares the
+# box-filtered frame), RUNS (overhead repetitions, default 3; 0 skips it) and
 # SCENES (default "cornell room stairs") override.
 # Writes OUT_DIR/final_edits.csv and OUT_DIR/overhead.csv.
 set -euo pipefail
@@ -19,6 +21,7 @@ edit_keep=${EDIT_KEEP:-100}
 spp=${SPP:-256}
 bounces=${BOUNCES:-0}
 runs=${RUNS:-3}
+pixel_sampling=${PIXEL_SAMPLING:-centre}
 max_bounces=$((bounces < 0 ? -1 : bounces + 1))
 csv="$out/final_edits.csv"
 echo "scene,spec,res,gather,spp,relight_bounces,mean_diff_r,mean_diff_g,mean_diff_b,relative_rmse,mean_abs_r,mean_abs_g,mean_abs_b,final_seconds" > "$csv"
@@ -35,8 +38,8 @@ for scene in ${SCENES:-cornell room stairs}; do
     "$build/relight" "$file" "$out/$tag.gather" "$out/$tag.transport" --edit "$base.cedit" --bounces "$bounces" \
       -o "${base}_preview.exr" --quiet
     start=$(date +%s.%N)
-    "$build/render-final" "$file" --res "$res" --spp "$spp" --max-bounces "$max_bounces" --gather "$out/$tag.gather" \
-      --edit "$base.cedit" -o "${base}_final.exr" --quiet
+    "$build/render-final" "$file" --res "$res" --spp "$spp" --max-bounces "$max_bounces" --pixel-sampling "$pixel_sampling" \
+      --gather "$out/$tag.gather" --edit "$base.cedit" -o "${base}_final.exr" --quiet
     seconds=$(echo "$(date +%s.%N) - $start" | bc)
     err=$("$build/image-error" --effect "${base}_final.exr" "${base}_preview.exr" --json)
     python3 - "$scene" "$name" "$res" "$gather" "$spp" "$bounces" "$err" "$seconds" >> "$csv" <<'PY'

@@ -11,7 +11,7 @@ int main(int argc, char** argv) {
   Tool tool("image-error", "Relative RMSE and image-mean difference of IMAGE against REFERENCE (linear EXRs).");
   std::vector<std::string> inputs;
   std::string layer;
-  bool effect = false;
+  bool effect = false, final_reference = false;
   std::vector<int> window;
   tool.add_inputs(inputs, "IMAGE REFERENCE");
   tool.app().add_option("--layer", layer, "compare LAYER.R/G/B instead of R,G,B (e.g. indirect)");
@@ -19,17 +19,24 @@ int main(int argc, char** argv) {
                       "IMAGE is render-final --edit's frame (its edit_effect layer), REFERENCE relight's preview "
                       "(edited_indirect - indirect); IMAGE is box-filtered to REFERENCE's size if larger. Prints per "
                       "channel the mean difference over mean |effect| and the relative RMSE");
+  tool.app().add_flag("--final-reference", final_reference,
+                      "with --effect: REFERENCE is a render-final --edit frame too (its edit_effect layer), e.g. the "
+                      "same edit rendered at another resolution");
   tool.app()
       .add_option("--window", window, "compare only the pixels of the window X,Y,W,H (top-left corner, size)")
       ->delimiter(',')
       ->expected(4);
   return tool.run(argc, argv, [&] {
     if (inputs.size() != 2) throw UsageError("expected IMAGE REFERENCE");
+    if (final_reference && !effect) throw UsageError("--final-reference needs --effect");
     if (effect) {
       if (!window.empty()) throw UsageError("--window and --effect do not combine");
       RgbImage final_effect = read_exr_rgb(inputs[0], "edit_effect");
-      RgbImage preview = read_exr_rgb(inputs[1], "edited_indirect"), unedited = read_exr_rgb(inputs[1], "indirect");
-      for (std::size_t p = 0; p < preview.pixels.size(); ++p) preview.pixels[p] -= unedited.pixels[p];
+      RgbImage preview = read_exr_rgb(inputs[1], final_reference ? "edit_effect" : "edited_indirect");
+      if (!final_reference) {
+        RgbImage unedited = read_exr_rgb(inputs[1], "indirect");
+        for (std::size_t p = 0; p < preview.pixels.size(); ++p) preview.pixels[p] -= unedited.pixels[p];
+      }
       if (final_effect.width != preview.width || final_effect.height != preview.height)
         final_effect = resample(final_effect, preview.width, preview.height);
       EffectError e = compare_effects(final_effect, preview, inputs[0]);
