@@ -56,3 +56,7 @@ endforeach()
 # Makefile.shots rebuilds only what a key's spec change reaches (a dry run, no tool runs).
 add_test(NAME shot_incremental COMMAND bash ${PROJECT_SOURCE_DIR}/tests/shots/incremental.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(shot_incremental PROPERTIES TIMEOUT 120)
+# Frames of equal camera and geometry share one transport (state keys, the plan, and pixels).
+add_test(NAME shot_reuse COMMAND bash ${PROJECT_SOURCE_DIR}/tests/shots/reuse.sh ${PROJECT_SOURCE_DIR}
+                                 $<TARGET_FILE_DIR:precompute-transport>)
+set_tests_properties(shot_reuse PROPERTIES TIMEOUT 300)

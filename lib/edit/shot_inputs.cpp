@@ -75,7 +75,7 @@ ShotEdit load_shot_edit(const ShotInputs& in, const std::string& edit_path) {
 
 ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
                             const std::string& transport_path, LightUnits light_units,
-                            const std::string& edit_path, TransportRead read) {
+                            const std::string& edit_path, TransportRead read, int frame_number) {
   ShotInputs in;
   in.scene_path = scene_path;
   in.gather_path = gather_path;
@@ -117,11 +117,27 @@ ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& ga
   if (!frame.is_number_integer() || !fps.is_number() || !(fps.get<double>() > 0))
     throw InputError(transport_path, "header 'frame' / 'fps' are not an integer frame and a positive rate");
   in.frame_number = frame.get<int>();
+  in.camera = recorded_camera(transport_file);
+  if (frame_number != kTransportFrame && frame_number != in.frame_number) {
+    // Another frame of the shot reads this transport only if its camera and geometry are the transport's.
+    const std::string at = "frame " + std::to_string(frame_number);
+    if (!transport_file.header().contains("state_key") || !transport_file.header()["state_key"].is_string())
+      throw InputError(transport_path, "is frame " + std::to_string(in.frame_number) +
+                                           "'s and records no state_key, so it cannot be read as " + at +
+                                           " (re-run precompute-transport)");
+    std::string recorded = transport_file.header_field("state_key").get<std::string>();
+    double time = double(frame_number) / fps.get<double>();
+    std::string key = hex64(frame_state_key(in.asset, camera_at(in.asset, in.camera, time), time));
+    if (key != recorded)
+      throw InputError(transport_path, "is frame " + std::to_string(in.frame_number) + "'s (state key " + recorded +
+                                           "); " + at + " has another camera or geometry (state key " + key +
+                                           "), so it needs its own transport");
+    in.frame_number = frame_number;  // equal keys: the recorded camera is this frame's too
+  }
   in.time = double(in.frame_number) / fps.get<double>();
   in.frame = std::make_unique<SceneFrame>(in.asset, in.time);
   evaluate_gather_set(in.gather, *in.frame);
   restore_view_surfaces(in.transport.views, *in.frame, transport_path);
-  in.camera = recorded_camera(transport_file);
 
   in.gather_file.emplace(std::move(gather_file));
   in.transport_file.emplace(std::move(transport_file));

@@ -38,9 +38,17 @@ struct ShotInputs {
 // set, and that gather set and transport were made with `light_units`. Every mismatch is an
 // InputError naming the file and the fact. With TransportRead::ViewsOnly the transport's rows
 // are not read (nor checked against the gather set beyond its hash) and no edit may be named.
+//
+// `frame` is the frame to read the shot at (scene time frame / fps: lights, and interp-keys'
+// time weights); kTransportFrame is the transport's own. Another frame is allowed when its
+// state key (frame_state_key: camera and geometry at that frame) equals the one the
+// transport records, i.e. the transport is that frame's too (Makefile.shots shares one
+// transport among such frames); otherwise, or when the transport records no key, InputError.
+inline constexpr int kTransportFrame = -1;
 ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& gather_path,
                             const std::string& transport_path, LightUnits light_units,
-                            const std::string& edit_path = "", TransportRead read = TransportRead::Everything);
+                            const std::string& edit_path = "", TransportRead read = TransportRead::Everything,
+                            int frame = kTransportFrame);
 
 // An edit file (.edit or .cedit) checked against the loaded shot as load_shot_inputs checks it: made for this
 // transport, gather set, scene and view set. InputError naming the file and the fact.

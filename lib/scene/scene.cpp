@@ -9,6 +9,7 @@
 #include <mutex>
 
 #include "core/error.h"
+#include "core/hash.h"
 #include "core/math.h"
 #include "scene/scene.h"
 
@@ -181,6 +182,31 @@ std::optional<Camera> SceneAsset::camera(const std::string& selector, double tim
   c.camera_to_world = glm::mat4(glm::vec4(x, 0), glm::vec4(y, 0), glm::vec4(z, 0), m[3]);
   c.yfov = def.yfov;
   return c;
+}
+
+std::uint64_t frame_state_key(const SceneAsset& asset, const Camera& camera, double time) {
+  // Exact float bits: an animation held still evaluates to the same bits, and anything else
+  // is a new state.
+  std::vector<float> state;
+  state.reserve(17 + 16 * asset.shapes.size());
+  const float* c = &camera.camera_to_world[0][0];
+  state.insert(state.end(), c, c + 16);
+  state.push_back(camera.yfov);
+  std::vector<glm::mat4> world = asset.world_transforms(time);
+  for (const Shape& shape : asset.shapes) {
+    const float* m = &world[std::size_t(shape.node)][0][0];
+    state.insert(state.end(), m, m + 16);
+  }
+  return hash_bytes(state.data(), state.size() * sizeof(float));
+}
+
+Camera camera_at(const SceneAsset& asset, const Camera& recorded, double time) {
+  for (int n : asset.camera_nodes())
+    if (asset.nodes[std::size_t(n)].name == recorded.name) {
+      std::optional<Camera> camera = asset.camera(recorded.name, time);
+      if (camera && camera->name == recorded.name) return *camera;
+    }
+  return recorded;
 }
 
 std::size_t SceneAsset::triangle_count() const {

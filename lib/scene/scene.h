@@ -158,6 +158,18 @@ class SceneAsset {
   std::size_t triangle_count() const;
 };
 
+// A frame's state key (DESIGN §2, "Transport reuse"): XXH3-64 of what can differ between the
+// frames of one shot and the transport depends on, the shot camera (camera_to_world, yfov)
+// and the world transform of every shape's node at `time`. Punctual lights are left out (T
+// does not depend on them); the scene file (materials, textures, meshes), the gather set and
+// the tool's options are a transport's recorded inputs, the same for every frame of a shot.
+// Two frames of a shot with equal keys have the same transport, bit for bit.
+std::uint64_t frame_state_key(const SceneAsset& asset, const Camera& camera, double time);
+// The shot camera `recorded` (as a transport records it) at another time: a scene camera,
+// named by its node, evaluated at `time`; a command-line or fitted camera (no scene camera
+// of that name) unchanged.
+Camera camera_at(const SceneAsset& asset, const Camera& recorded, double time);
+
 struct EmissiveTriangle {
   std::uint32_t triangle;  // global triangle index in SceneFrame
   // Emitted radiance of the front face (W/(m²·sr)); with an emissive texture its mean over

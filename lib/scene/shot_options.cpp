@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <map>
+#include <optional>
 #include <regex>
 
 #include "core/error.h"
@@ -39,6 +40,36 @@ void add_shot_options(CLI::App& app, ShotOptions& o, const std::string& default_
   app.add_option("--fps", o.fps, "frames per second of the shot")->check(CLI::PositiveNumber)->capture_default_str();
 }
 
+void add_transport_frame_option(CLI::App& app, int& frame) {
+  app.add_option("--frame", frame,
+                 "read the transport as this frame of the shot (scene time frame / fps, for the lights and the keys): "
+                 "a frame whose camera and geometry equal the transport's (the same state key, precompute-transport "
+                 "--state-keys) shares its transport; any other frame is exit 3 (default: the transport's own frame)")
+      ->check(CLI::NonNegativeNumber);
+}
+
+std::vector<int> parse_frame_list(const std::string& text) {
+  static const std::regex item(R"(^([0-9]{1,7})(-([0-9]{1,7}))?$)");
+  std::vector<int> frames;
+  std::string token;
+  auto flush = [&] {
+    if (token.empty()) return;
+    std::smatch m;
+    if (!std::regex_match(token, m, item)) throw UsageError("frame list '" + text + "': '" + token + "' is not N or FIRST-LAST");
+    int a = std::stoi(m[1]), b = m[3].matched ? std::stoi(m[3]) : a;
+    if (b < a) throw UsageError("frame list '" + text + "': range '" + token + "' runs backwards");
+    for (int f = a; f <= b; ++f) frames.push_back(f);
+    token.clear();
+  };
+  for (char c : text) {
+    if (c == ' ' || c == ',' || c == '\t') flush();
+    else token += c;
+  }
+  flush();
+  if (frames.empty()) throw UsageError("frame list '" + text + "' names no frame");
+  return frames;
+}
+
 void add_light_units_option(CLI::App& app, LightUnits& units) {
   static const std::map<std::string, LightUnits> names = {
       {"spec", LightUnits::Spec}, {"compat", LightUnits::Compat}, {"raw", LightUnits::Raw}};
@@ -71,7 +102,9 @@ void validate_shot_options(const ShotOptions& o) {
   if (!o.eye.empty() && !o.camera.empty()) throw UsageError("--camera cannot be combined with --eye/--target");
 }
 
-Camera resolve_camera(const SceneAsset& asset, const SceneFrame& frame, const ShotOptions& o) {
+namespace {
+// resolve_camera; `given` (the frame at o.time()) is built here when null and the camera is fitted to the bounds.
+Camera resolve(const SceneAsset& asset, const SceneFrame* given, const ShotOptions& o) {
   validate_shot_options(o);
   constexpr float kDegrees = kPi / 180.0f;
   if (!o.eye.empty()) {
@@ -81,6 +114,8 @@ Camera resolve_camera(const SceneAsset& asset, const SceneFrame& frame, const Sh
   if (auto camera = asset.camera(o.camera, o.time())) return *camera;
   // No camera in the file (e.g. Blender exports of a camera-less node): frame the
   // bounding box from +z, so the tool still renders something sensible.
+  std::optional<SceneFrame> own;
+  const SceneFrame& frame = given ? *given : own.emplace(asset, o.time());
   glm::vec3 centre = 0.5f * (frame.bounds_min + frame.bounds_max);
   glm::vec3 extent = frame.bounds_max - frame.bounds_min;
   float yfov = o.fov_degrees * kDegrees;
@@ -92,6 +127,14 @@ Camera resolve_camera(const SceneAsset& asset, const SceneFrame& frame, const Sh
        std::to_string(eye.x) + ", " + std::to_string(eye.y) + ", " + std::to_string(eye.z) +
        "); choose one with --eye/--target");
   return look_at_camera(eye, centre, {0.0f, 1.0f, 0.0f}, yfov);
+}
+}  // namespace
+
+Camera resolve_camera(const SceneAsset& asset, const SceneFrame& frame, const ShotOptions& o) { return resolve(asset, &frame, o); }
+
+std::uint64_t shot_state_key(const SceneAsset& asset, ShotOptions options, int frame) {
+  options.frame = frame;
+  return frame_state_key(asset, resolve(asset, nullptr, options), options.time());
 }
 
 }  // namespace icheat

@@ -34,10 +34,12 @@ int main(int argc, char** argv) {
   app.add_option("--bounce-keep", bounce_keep, "coefficients per row of the gather-to-gather transfer, as relight's")
       ->capture_default_str();
   add_light_units_option(app, light_units);
+  int frame = kTransportFrame;
+  add_transport_frame_option(app, frame);
   return tool.run(argc, argv, [&] {
     if (inputs.size() != 4) throw UsageError("expected 4 inputs: SCENE SHOT.gather FRAME.transport SPEC.json");
     EditSpec spec = parse_edit_spec(inputs[3]);
-    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units);
+    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, "", TransportRead::Everything, frame);
     // B(g) as relight forms it (direct light, same samples and seed, then the same bounces), so an hsv or gamma
     // edit is derived on the light it is shown on; other operations read no B and skip the transfer.
     std::vector<glm::vec3> b = gather_direct_radiance(*shot.frame, shot.gather, light_samples, tool.seed());

@@ -37,13 +37,15 @@ int main(int argc, char** argv) {
   app.add_option("--keep", options.keep, "coefficients kept per interpolated row of D and of O (0 = all nonzero)")
       ->capture_default_str();
   add_light_units_option(app, light_units);
+  int frame = kTransportFrame;
+  add_transport_frame_option(app, frame);
   return tool.run(argc, argv, [&] {
     if (inputs.size() < 4) throw UsageError("expected SCENE SHOT.gather FRAME.transport KEY.cedit...: at least one key");
     // Keys' kinds first: a missing key or a file of another kind is reported before the shot is loaded.
     std::vector<Container> key_files;
     for (std::size_t k = 3; k < inputs.size(); ++k) key_files.push_back(Container::open(inputs[k], "cedit"));
     // The frame's view samples are all interp-keys needs of its transport.
-    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, "", TransportRead::ViewsOnly);
+    ShotInputs shot = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, "", TransportRead::ViewsOnly, frame);
     const Container& gather_file = *shot.gather_file;
     std::vector<EditData> edits;
     std::vector<InterpKey> keys;

@@ -42,7 +42,7 @@ int main(int argc, char** argv) {
             "Make a shot's gather set (--make-gather), or one frame's compressed transport rows from a scene and its "
             "gather set, or merge row shards (--merge).");
   std::vector<std::string> inputs;
-  std::string output, rows_text;
+  std::string output, rows_text, state_keys;
   bool make_gather = false, merge = false;
   std::size_t gather_count = 16384;
   double cluster_normal_weight = kDefaultClusterNormalWeight;
@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   TransportOptions options;
   auto& app = tool.app();
   tool.add_inputs(inputs, "SCENE (--make-gather); SCENE SHOT.gather (rows); SHARD.transport... (--merge)");
-  tool.add_output(output, "output file: a .gather or a .transport container");
+  tool.add_output(output, "output file: a .gather or a .transport container (none with --state-keys)", false);
   app.add_flag("--make-gather", make_gather, "make the shot's gather set from SCENE (once per shot)");
   app.add_flag("--merge", merge, "combine row shards into the file a single run would write");
   app.add_option("--gather", gather_count, "gather samples m (with --make-gather)")
@@ -74,12 +74,36 @@ int main(int argc, char** argv) {
                  "computes every row (the bytes of a run without skipping)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  app.add_option("--state-keys", state_keys,
+                 "print the state key of each of these frames (\"0-47\", \"0 5 9-12\") as FRAME KEY lines and write "
+                 "nothing: a hash of the frame's camera and geometry, what its transport depends on besides the scene "
+                 "file, gather set and options (not the lights); frames of equal keys have one transport, which "
+                 "records the key (header state_key) and reads as any of them (--frame in the tools that read it)");
   app.add_option("--rows", rows_text, "compute only view-sample rows FIRST:END (a shard for --merge)");
   add_shot_options(app, shot);
   add_light_units_option(app, light_units);
   return tool.run(argc, argv, [&] {
-    if (int(make_gather) + int(merge) > 1) throw UsageError("--make-gather and --merge exclude each other");
+    if (int(make_gather) + int(merge) + int(!state_keys.empty()) > 1)
+      throw UsageError("--make-gather, --merge and --state-keys exclude each other");
+    if (!state_keys.empty()) {
+      if (inputs.size() != 1) throw UsageError("--state-keys takes one input, the scene");
+      validate_shot_options(shot);
+      std::vector<int> frames = parse_frame_list(state_keys);
+      SceneAsset asset = SceneAsset::load(inputs[0], light_units);
+      nlohmann::json keys = nlohmann::json::array();
+      std::string text;
+      for (int f : frames) {
+        std::string key = hex64(shot_state_key(asset, shot, f));
+        text += std::to_string(f) + " " + key + "\n";
+        keys.push_back({{"frame", f}, {"state_key", key}});
+      }
+      if (!output.empty()) throw UsageError("--state-keys prints the keys and writes no file: no -o");
+      if (tool.json()) tool.emit_json({{"state_keys", keys}});
+      else std::fputs(text.c_str(), stdout);
+      return;
+    }
     auto start = std::chrono::steady_clock::now();
+    if (output.empty()) throw UsageError("-o/--output is required (unless --state-keys)");
     if (merge) {
       std::vector<Container> shards;
       for (auto& path : inputs) shards.push_back(Container::open(path, "transport"));
@@ -129,6 +153,7 @@ int main(int argc, char** argv) {
     header["camera_to_world"] = std::vector<float>(&camera.camera_to_world[0][0], &camera.camera_to_world[0][0] + 16);
     header["yfov"] = camera.yfov;
     header["frame"] = shot.frame;
+    header["state_key"] = hex64(frame_state_key(asset, camera, shot.time()));
     header["fps"] = shot.fps;
     header["keep"] = options.keep;
     header["max_error"] = options.max_error;

@@ -70,6 +70,8 @@ int main(int argc, char** argv) {
                  "--light-units): NAME:intensity=X, NAME:color=R,G,B, NAME:position=X,Y,Z, "
                  "NAME:direction=X,Y,Z; repeatable, later ones win");
   add_light_units_option(app, light_units);
+  int frame = kTransportFrame;
+  add_transport_frame_option(app, frame);
   app.add_option("--bounces", options.bounces,
                  "gather-to-gather bounces on top of the transport's one indirect bounce (0: B(g) is direct light; "
                  "N matches render-final --max-bounces N+1; -1: until a bounce changes B(g) by under 1e-4 of it, "
@@ -123,7 +125,7 @@ int main(int argc, char** argv) {
     for (const auto& text : light_texts) overrides.push_back(parse_light_override(text));
 
     auto start = Clock::now();
-    ShotInputs in = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, edit_path);
+    ShotInputs in = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, edit_path, TransportRead::Everything, frame);
     SceneFrame& frame = *in.frame;
     apply_light_overrides(frame.lights, overrides, in.scene_path);
     std::size_t swept = 0;
