@@ -4,6 +4,7 @@
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/hash.h"
+#include "core/stopwatch.h"
 #include "edit/edit_file.h"
 #include "edit/shot_inputs.h"
 #include "io/container.h"
@@ -41,6 +42,7 @@ int main(int argc, char** argv) {
   add_transport_frame_option(app, frame);
   return tool.run(argc, argv, [&] {
     if (inputs.size() < 4) throw UsageError("expected SCENE SHOT.gather FRAME.transport KEY.cedit...: at least one key");
+    Clock::time_point start = Clock::now();
     // Keys' kinds first: a missing key or a file of another kind is reported before the shot is loaded.
     std::vector<Container> key_files;
     for (std::size_t k = 3; k < inputs.size(); ++k) key_files.push_back(Container::open(inputs[k], "cedit"));
@@ -66,6 +68,7 @@ int main(int argc, char** argv) {
       lighting_dependent = lighting_dependent || edits.back().header.value("lighting_dependent", false);
     }
     for (std::size_t k = 0; k < keys.size(); ++k) keys[k].edit = &edits[k];
+    double seconds_load = seconds_since(start);
     nlohmann::json report;
     EditData out = interpolate_keys(*shot.frame, shot.gather, shot.transport.views, shot.frame_number, keys, options, report);
     out.header["tool"] = tool.name();
@@ -83,13 +86,18 @@ int main(int argc, char** argv) {
       header_report["key_files"].push_back({{"key", keys[k].path}, {"frame", keys[k].frame}, {"cedit_content_hash", key_hashes[k]}});
     out.header["interpolation"] = header_report;
     out.header["keep"] = options.keep;
+    Clock::time_point write_start = Clock::now();
     write_edit_file(output, out);
+    double seconds_write = seconds_since(write_start);
     std::size_t partial = report["disoccluded_in_some_keys"], none = report["disoccluded_in_all_keys"];
     tool.info("wrote " + output + ": frame " + std::to_string(shot.frame_number) + ", " + std::to_string(out.rows.size()) +
               " rows, max row error " + std::to_string(report["max_row_error"].get<double>()) + "; disoccluded: " +
               std::to_string(partial) + " view samples missing in some key (rows from the others), " +
               std::to_string(none) + " in every key (no edit)");
     report["output"] = output;
+    // The split of the wall time: reading and checking the inputs, the interpolation ("seconds"), writing.
+    report["seconds_load"] = seconds_load;
+    report["seconds_write"] = seconds_write;
     tool.emit_json(report);
   });
 }
