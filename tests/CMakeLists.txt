@@ -60,3 +60,7 @@ set_tests_properties(shot_incremental PROPERTIES TIMEOUT 120)
 add_test(NAME shot_reuse COMMAND bash ${PROJECT_SOURCE_DIR}/tests/shots/reuse.sh ${PROJECT_SOURCE_DIR}
                                  $<TARGET_FILE_DIR:precompute-transport>)
 set_tests_properties(shot_reuse PROPERTIES TIMEOUT 300)
+# The contact sheet and the MP4 of a real small shot (skipped without ffmpeg).
+add_test(NAME shot_movie COMMAND bash ${PROJECT_SOURCE_DIR}/tests/shots/movie.sh ${PROJECT_SOURCE_DIR}
+                                 $<TARGET_FILE_DIR:precompute-transport>)
+set_tests_properties(shot_movie PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
