@@ -48,7 +48,7 @@ check '--frame [0-9]' 0
 
 # -- 3
 run=(-s -f Makefile.shots -o build -o setup BUILD="$build" OUT="$out/shot" SCENE=anim EDIT=walk_keyed FRAMES=46-48 KEYS=46
-     RES=32x18 GATHER=256 KEEP=64 EDIT_KEEP=32)
+     RES=32x18 GATHER=256 KEEP=64 EDIT_KEEP=32 QUIET=-q)
 make "${run[@]}" shot >/dev/null
 d="$out/shot/anim"
 ls "$d"/*.transport >"$out/transports"
