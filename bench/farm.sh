@@ -2,7 +2,7 @@
 # farm: the wall time of one small shot made here (make, no FARM) against the same shot
 # made through Slurm (make FARM=slurm, SHARDS row shards per transport), the local run the
 # baseline of the same round, and whether the two made the same data (tests/farm/same_data.sh). The shot is
-# cornell over FRAMES with its key at the first frame (the other frames interp-keys edits). Usage: bench/farm.sh BUILD_DIR OUT_DIR (from the
+# cornell over FRAMES with its key at the first frame (the other frames interp-keys edits), a transport per frame. Usage: bench/farm.sh BUILD_DIR OUT_DIR (from the
 # repository root; as root, it starts the local Slurm, scripts/local-slurm.sh).
 # Environment: RES (80x60), GATHER (1024), SPP (16), FRAMES (0-2), SHARDS (2), RUNS
 # (3 interleaved rounds; the summary gives medians).
@@ -11,7 +11,8 @@ build="$(cd "$1" && pwd)" out="$2"
 mkdir -p "$out"
 res=${RES:-80x60} gather=${GATHER:-1024} spp=${SPP:-16} frames=${FRAMES:-0-2} shards=${SHARDS:-2} runs=${RUNS:-3}
 scripts/local-slurm.sh status >/dev/null 2>&1 || scripts/local-slurm.sh start
-vars=(RES="$res" GATHER="$gather" SPP="$spp")
+# REUSE=0: cornell is static, and the farm's cost is measured on a transport per frame.
+vars=(RES="$res" GATHER="$gather" SPP="$spp" REUSE=0)
 csv="$out/farm.csv"
 echo "round,resolution,gather,frames,shards,local_seconds,farm_seconds,farm_over_local,identical" > "$csv"
 now() { date +%s.%N; }

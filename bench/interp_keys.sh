@@ -99,17 +99,19 @@ import json, statistics, subprocess, sys, time
 build, t, scene, spec = sys.argv[1:]
 def wall(cmd):
     t0 = time.perf_counter(); r = subprocess.run(cmd, check=True, capture_output=True, text=True); return time.perf_counter() - t0, r.stdout
-interp, inner, key = [], [], []
+interp, inner, load, write, key = [], [], [], [], []
 for _ in range(3):
     s, o = wall([f"{build}/interp-keys", scene, f"{t}/shot.gather", f"{t}/f12.transport", f"{t}/k0.cedit", f"{t}/k24.cedit", "-o", f"{t}/f12.cedit", "--json"])
-    interp.append(s); inner.append(json.loads(o)["seconds"])
+    j = json.loads(o)
+    interp.append(s); inner.append(j["seconds"]); load.append(j["seconds_load"]); write.append(j["seconds_write"])
     a, _ = wall([f"{build}/apply-edit", scene, f"{t}/shot.gather", f"{t}/f12.transport", spec, "-o", f"{t}/d12.edit", "-q"])
     c, _ = wall([f"{build}/compress-edits", f"{t}/d12.edit", "-o", f"{t}/d12.cedit", "-q"])
     key.append(a + c)
-print(f"{statistics.median(interp):.3f} {statistics.median(inner):.3f} {statistics.median(key):.3f}")
+m = statistics.median
+print(f"{m(interp):.3f} {m(inner):.3f} {m(key):.3f} {m(load):.3f} {m(write):.3f}")
 PY
 )
-read -r interp_wall interp_inner key_wall <<<"$timing"
+read -r interp_wall interp_inner key_wall interp_load interp_write <<<"$timing"
 summary="$out/summary.txt"
 {
   echo "anim walk, FRAMES=$frames, KEYS=$keys, RES=$res, GATHER=$gather"
@@ -128,6 +130,6 @@ if ks:
     print(f"  key frames: worst relative RMSE {max(float(r['effect_relative_rmse']) for r in ks):.2e}")
 PY
   echo "interp-keys at $tres x $tgather, two keys (anim frame 12 from keys 0 and 24), medians of 3:"
-  echo "  interp-keys wall ${interp_wall} s (its own work ${interp_inner} s); apply-edit + compress-edits at the frame ${key_wall} s;" \
+  echo "  interp-keys wall ${interp_wall} s: loading ${interp_load} s, interpolation ${interp_inner} s, writing ${interp_write} s; apply-edit + compress-edits at the frame ${key_wall} s;" \
        "ratio $(echo "scale=3; $interp_wall / $key_wall" | bc)"
 } | tee "$summary"

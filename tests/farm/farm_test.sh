@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The farm layer (mk/farm.mk) on a local one-node Slurm (scripts/local-slurm.sh), on a small
 # shot: cornell 80x60, gather 1024, FRAMES=0-2 with the key at frame 0 (frames 1 and 2 get
-# interp-keys edits), 2 row shards per transport.
+# interp-keys edits), 2 row shards per transport. cornell is static, so the three frames
+# share frame 0's transport (Makefile.shots' transport reuse).
 #   farm_test.sh compare BUILD WORK  the shot without FARM and with FARM=slurm: the same
 #                                    files, every container section's checksum equal and
 #                                    every output byte-identical (same output paths)
@@ -36,15 +37,15 @@ if [ "$mode" = compare ]; then
   mv "$out" "$work/local"
   make "${shot[@]}" OUT="$out" FRAMES=0-2 FARM=slurm SHARDS=2
   compared="$(tests/farm/same_data.sh "$build" "$work/local/cornell" "$out/cornell")" || fail "the farm's data differ"
-  [ "$compared" = "8 containers 7 images" ] ||
-    fail "compared $compared, expected 8 containers (gather, 3 transports, the key's edit and cedit, 2 interpolated cedits) and 7 images (3 previews, 3 unedited, the contact sheet)"
+  [ "$compared" = "6 containers 7 images" ] ||
+    fail "compared $compared, expected 6 containers (gather, the shared transport, the key's edit and cedit, 2 interpolated cedits) and 7 images (3 previews, 3 unedited, the contact sheet)"
   # The same output paths, so the same bytes everywhere (headers and EXR metadata too).
   (cd "$work/local/cornell" && find . -type f) | while read -r f; do cmp "$work/local/cornell/$f" "$out/cornell/$f" || exit 1; done ||
     fail "files differ"
   [ -z "$(ls "$out/cornell/farm/shards")" ] || fail "shards left after their merges"
-  for n in 0 1 2; do
-    ls "$out/cornell/farm/logs/$(printf f%04d $n).transport.shard1."*.log >/dev/null || fail "no log of frame $n's shard 1"
-  done
+  ls "$out/cornell/farm/logs/f0000.transport.shard1."*.log >/dev/null || fail "no log of frame 0's shard 1"
+  [ ! -e "$out/cornell/f0001.transport" ] && [ ! -e "$out/cornell/f0002.transport" ] ||
+    fail "frames 1 and 2 computed a transport of their own"
   echo "farm test: $compared with equal sections, every file byte-identical"
   exit 0
 fi
