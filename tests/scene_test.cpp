@@ -184,3 +184,41 @@ TEST(SceneErrors, MalformedFilesNameTheProblem) {
   EXPECT_NE(m.find("out of range"), std::string::npos) << m;
   fs::remove_all(dir);
 }
+
+// The state key (DESIGN §2, "Transport reuse"): the camera and every shape's world transform,
+// exact bits; not the lights.
+TEST(StateKey, CameraAndGeometryOnly) {
+  SceneAsset a = SceneAsset::load(source("scenes/anim/anim.gltf"));
+  auto key = [&](double t) { return frame_state_key(a, *a.camera("", t), t); };
+  // The walk moves in every frame up to 47 (its last key, 1.9583 s) and holds after it.
+  for (int f = 0; f < 47; ++f) EXPECT_NE(key(f / 24.0), key((f + 1) / 24.0)) << f;
+  for (int f = 48; f < 72; ++f) EXPECT_EQ(key(f / 24.0), key(47 / 24.0)) << f;
+  double t = 60 / 24.0;
+  std::uint64_t held = key(t);
+  // A punctual light's node is not in it; a mesh node's transform and the camera are.
+  Node lamp;
+  lamp.name = "lamp";
+  lamp.light = int(a.lights.size());
+  lamp.in_scene = true;
+  a.lights.push_back(PunctualLight{});
+  a.nodes.push_back(lamp);
+  a.nodes.back().translation = {1.0f, 2.0f, 3.0f};
+  EXPECT_EQ(key(t), held);
+  a.nodes.back().translation = {4.0f, 2.0f, 3.0f};
+  EXPECT_EQ(key(t), held);
+  Camera moved = *a.camera("", t);
+  moved.camera_to_world[3][0] += 1e-3f;
+  EXPECT_NE(frame_state_key(a, moved, t), held);
+  moved = *a.camera("", t);
+  moved.yfov *= 1.001f;
+  EXPECT_NE(frame_state_key(a, moved, t), held);
+  int couch = a.find_node("couch");
+  ASSERT_GE(couch, 0);
+  a.nodes[std::size_t(couch)].translation.x += 1e-4f;
+  EXPECT_NE(key(t), held);
+  // camera_at re-evaluates a scene camera and keeps a command-line one.
+  Camera cli = look_at_camera({0, 1, 5}, {0, 1, 0}, {0, 1, 0}, 0.7f);
+  EXPECT_EQ(camera_at(a, cli, t).camera_to_world, cli.camera_to_world);
+  Camera scene0 = *a.camera("", 0.0);
+  EXPECT_EQ(camera_at(a, scene0, t).camera_to_world, a.camera("", t)->camera_to_world);
+}
