@@ -248,6 +248,7 @@ class FinalGatherer {
       glm::vec3 diffuse = f.diffuse_color / kPi *
                           (glm::vec3(1.0f) - f.specular_weight * schlick_fresnel(f.f0_dielectric, std::max(glm::dot(x.wo, h), 0.0f)));
       glm::vec3 weight = (s.f - diffuse) * (std::max(0.0f, glm::dot(x.n, s.wi)) / s.pdf);
+      if (!finite3(weight)) continue;  // a near-mirror lobe's f overflowing at its peak: guarded as no light
       GatherRay g = trace(x, s.wi, receiver, rng);
       sum += weight * g.l;
       sum_e += weight * g.l_edit;
@@ -277,6 +278,27 @@ class FinalGatherer {
   std::map<int, SpecularAlbedo> specular_;
   int theta_ = 0, phi_ = 0;
 };
+
+// A pixel's n emitter samples (u_pick, u1, u2) of sample_emitter: a jittered grid over (pick, u2)
+// in a random cell order, u1 the pick's remainder within the chosen emitter's share of the power,
+// so each emitter triangle's samples are stratified over its area as well.
+void stratified_emitter_samples(const SceneFrame& frame, int n, Rng& rng, std::vector<glm::vec3>& out) {
+  out.resize(std::size_t(n));
+  if (frame.emitters.empty() || n <= 0) return;
+  int side = int(std::ceil(std::sqrt(double(n))));
+  std::vector<int> cell(std::size_t(side * side));
+  for (std::size_t c = 0; c < cell.size(); ++c) cell[c] = int(c);
+  for (std::size_t c = cell.size(); c > 1; --c) std::swap(cell[c - 1], cell[rng.next_u32() % c]);
+  for (int i = 0; i < n; ++i) {
+    int c = cell[std::size_t(i)];
+    float a = (float(c % side) + rng.next_float()) / float(side);
+    float b = (float(c / side) + rng.next_float()) / float(side);
+    auto [index, p] = frame.pick_emitter(a);
+    float lo = frame.emitter_cdf[index] - p;
+    float u1 = p > 0 ? std::clamp((a - lo) / p, 0.0f, 1.0f) : a;
+    out[std::size_t(i)] = glm::vec3(a, u1, b);
+  }
+}
 
 // The width a pixel covers at distance t across the view direction.
 float pixel_footprint(const Camera& camera, int height, float t) {
@@ -364,12 +386,16 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
 
   int spp = std::max(1, o.spp);
   int glossy_rays = std::max(1, (std::max(1, o.fg.glossy_rays) + spp - 1) / spp);
+  int light_samples = std::max(1, o.fg.light_samples);
+  int emission_samples = std::max(1, o.fg.emission_samples);
   std::atomic<std::uint64_t> nonfinite{0}, fallback{0};
   Progress progress("final gathering", std::uint64_t(height));
   parallel_chunks(n, std::size_t(width), [&](std::size_t begin, std::size_t end) {
+    std::vector<glm::vec3> emitter_u;
     for (std::size_t pix = begin; pix < end; ++pix) {
       int px = int(pix % std::size_t(width)), py = int(pix / std::size_t(width));
       Rng rng(o.seed, pix);
+      stratified_emitter_samples(frame, spp * light_samples, rng, emitter_u);
       write_first_hit_layers(frame, camera, width, height, pix, r);
       glm::vec3 emitted(0.0f), direct(0.0f), indirect(0.0f), edited(0.0f);
       std::uint64_t dropped = 0, fallbacks = 0;
@@ -380,9 +406,10 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
         auto hit = frame.intersect(ray, 0.0f, kInf);
         if (!hit) continue;
         ShadingPoint x = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -ray.direction);
-        glm::vec3 le = emitted_radiance(frame, x);
+        glm::vec3 le = emission_samples == 1 ? emitted_radiance(frame, x) : glm::vec3(0.0f);
         DirectOptions d;
-        d.emitter_samples = 1;
+        d.emitter_samples = light_samples;
+        d.emitter_u = emitter_u.data() + std::size_t(s) * std::size_t(light_samples);
         glm::vec3 ld = direct_lighting_with(frame, x.surface.position, x.ng, rng, d, [&](glm::vec3 wi) {
           return x.bsdf.eval(x.n, x.wo, wi) * std::max(0.0f, glm::dot(x.n, wi));
         });
@@ -419,6 +446,19 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
         direct += ld;
         indirect += li;
         edited += le_edit;
+      }
+      if (emission_samples > 1) {
+        // The light seen directly needs only the camera ray: its own, denser stratified set.
+        int m = spp * emission_samples;
+        for (int s = 0; s < m; ++s) {
+          glm::vec2 off = stratified_pixel_offset(s, m, rng);
+          Ray ray = camera.generate_ray(float(px) + off.x, float(py) + off.y, width, height);
+          auto hit = frame.intersect(ray, 0.0f, kInf);
+          if (!hit) continue;
+          glm::vec3 le = emitted_radiance(frame, make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -ray.direction));
+          if (finite3(le)) emitted += le / float(emission_samples);
+          else ++dropped;
+        }
       }
       float inv = 1.0f / float(spp);
       emitted *= inv;

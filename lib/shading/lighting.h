@@ -49,6 +49,9 @@ struct DirectOptions {
   int emitter_samples = 1;  // shadow rays to area lights per call
   bool include_punctual = true;
   bool include_emitters = true;
+  // When set, emitter sample k uses emitter_u[k] = (u_pick, u1, u2) of sample_emitter instead
+  // of drawing them (a caller's stratified set); the rng is then not drawn from.
+  const glm::vec3* emitter_u = nullptr;
 };
 
 // Direct light reflected at x: Σ over punctual lights and `emitter_samples` area-light
@@ -68,9 +71,14 @@ glm::vec3 direct_lighting_with(const SceneFrame& frame, glm::vec3 x, glm::vec3 n
   if (options.include_emitters && !frame.emitters.empty() && options.emitter_samples > 0) {
     glm::vec3 sum(0.0f);
     for (int k = 0; k < options.emitter_samples; ++k) {
-      // Stratify the pick across the samples of this call.
-      float u_pick = (float(k) + rng.next_float()) / float(options.emitter_samples);
-      float u1 = rng.next_float(), u2 = rng.next_float();
+      float u_pick, u1, u2;
+      if (options.emitter_u) {
+        u_pick = options.emitter_u[k].x, u1 = options.emitter_u[k].y, u2 = options.emitter_u[k].z;
+      } else {
+        // Stratify the pick across the samples of this call.
+        u_pick = (float(k) + rng.next_float()) / float(options.emitter_samples);
+        u1 = rng.next_float(), u2 = rng.next_float();
+      }
       EmitterSample s = sample_emitter(frame, u_pick, u1, u2);
       glm::vec3 d = s.position - x;
       float r2 = glm::dot(d, d);

@@ -61,6 +61,14 @@ int main(int argc, char** argv) {
   app.add_option("--fg-glossy-rays", f.glossy_rays, "fg: gather rays per pixel for the glossy lobe of glossy materials")
       ->check(CLI::Range(1, 1 << 16))
       ->capture_default_str();
+  app.add_option("--fg-light-samples", f.light_samples,
+                 "fg: area-light samples per camera sample, stratified over the pixel's spp x light samples")
+      ->check(CLI::Range(1, 1 << 12))
+      ->capture_default_str();
+  app.add_option("--fg-emission-samples", f.emission_samples,
+                 "fg: camera rays per camera sample for the light seen directly (emission only; 1 = the shaded samples')")
+      ->check(CLI::Range(1, 1 << 12))
+      ->capture_default_str();
   app.add_option("--fg-photons", f.photons, "fg: photons emitted into the global photon map")
       ->check(CLI::Range(std::size_t(1), std::size_t(1) << 30))
       ->capture_default_str();
@@ -155,6 +163,8 @@ int main(int argc, char** argv) {
       metadata["icheat:integrator"] = "fg";
       metadata["icheat:fg_rays"] = f.rays;
       metadata["icheat:fg_glossy_rays"] = f.glossy_rays;
+      metadata["icheat:fg_light_samples"] = f.light_samples;
+      metadata["icheat:fg_emission_samples"] = f.emission_samples;
       metadata["icheat:fg_photons"] = f.photons;
       metadata["icheat:fg_photon_k"] = f.photon_k;
       metadata["icheat:fg_accuracy"] = f.accuracy;
