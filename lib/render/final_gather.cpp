@@ -416,8 +416,9 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
         glm::vec3 li(0.0f), le_edit(0.0f);
         if (indirect_light) {
           EditReceiver receiver = o.edit ? o.edit->receiver(x.surface) : EditReceiver{};
-          CacheLookup c = cache.lookup(x.surface.position, x.n, sx, sy, fg.signature(receiver));
-          if (c.weight <= 0) c = cache.lookup(x.surface.position, x.n, sx, sy, fg.signature(receiver), 2.0f);
+          EditSignature sig = fg.signature(receiver);
+          CacheLookup c = cache.lookup(x.surface.position, x.n, sx, sy, sig);
+          if (c.weight <= 0) c = cache.lookup(x.surface.position, x.n, sx, sy, sig, 2.0f);
           if (c.weight <= 0) {
             // No record covers this sub-pixel point even at twice the radii: a gather of its own, not stored.
             float harmonic = 0;
