@@ -19,6 +19,11 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr float kPhotonNormalCosine = 0.7f;
 // Streams after every pixel's and every gather record's.
 constexpr std::uint64_t kPhotonStream = std::uint64_t(3) << 40;
+constexpr std::uint64_t kCoverageStream = std::uint64_t(7) << 40;
+// A disc less covered than this is taken as this (a lone photon on a sliver of surface).
+constexpr float kMinCoverage = 0.25f;
+// Half the thickness of the density estimate's disc and of the coverage probes' reach, × r.
+constexpr float kDiscThickness = 0.1f;
 
 // A light source photons leave from: a punctual light (index) or all emissive triangles (-1).
 struct Source {
@@ -43,6 +48,38 @@ struct Stored {
 };
 constexpr std::size_t kEstimateEvery = 4;
 constexpr std::size_t kEstimateCandidates = 8;
+
+// The share of the cone filter's weight over the disc of radius r about x in x's tangent plane
+// that a surface facing like ng covers, from fixed probes (equal-area rings, turned by `turn`):
+// a probe counts if the tangent path to it is free and a compatible surface lies just under it.
+// Past an edge or into a corner's other wall the disc holds no photons of x's surface, so the
+// density estimate divides by this share of π r², not all of it.
+constexpr int kCoverageRings = 4, kCoverageSpokes = 6;
+float disc_coverage(const SceneFrame& frame, glm::vec3 x, glm::vec3 ng, float r, float turn) {
+  glm::vec3 t, b;
+  orthonormal_basis(ng, t, b);
+  float lift = kDiscThickness * r;
+  glm::vec3 origin = x + ng * lift;
+  float covered = 0.0f, all = 0.0f;
+  for (int i = 0; i < kCoverageRings; ++i) {
+    float radius = r * std::sqrt((float(i) + 0.5f) / float(kCoverageRings));
+    float w = 1.0f - radius / r;  // the cone filter's weight: equal-area rings, so the share is of ∫ w dA
+    all += w * float(kCoverageSpokes);
+    for (int k = 0; k < kCoverageSpokes; ++k) {
+      float phi = 2.0f * kPi * (float(k) + 0.5f * float(i % 2) + turn) / float(kCoverageSpokes);
+      glm::vec3 d = t * std::cos(phi) + b * std::sin(phi);
+      if (frame.occluded(origin, d, 0.0f, radius)) continue;
+      Ray down;
+      down.origin = origin + d * radius;
+      down.direction = -ng;
+      auto hit = frame.intersect(down, 0.0f, 2.0f * lift);
+      if (!hit) continue;
+      glm::vec3 n = frame.surface(hit->triangle, hit->b1, hit->b2).geometric_normal;
+      if (std::abs(glm::dot(n, ng)) >= kPhotonNormalCosine) covered += w;
+    }
+  }
+  return covered / all;
+}
 
 }  // namespace
 
@@ -168,7 +205,14 @@ PhotonMap::PhotonMap(const SceneFrame& frame, const PhotonMapOptions& o) : k_(st
       std::size_t j = i * kEstimateEvery;
       estimate_position_[i] = position_[j];
       estimate_normal_[i] = normal_[j];
-      estimate_e_[i] = estimate(position_[j], normal_[j]);
+      float r = 0.0f;
+      glm::vec3 e = estimate(position_[j], normal_[j], std::uint32_t(j), r);
+      if (r > 0.0f && e != glm::vec3(0.0f)) {
+        Rng turn(o.seed, kCoverageStream + i);
+        float cov = disc_coverage(frame, position_[j], normal_[j], r, turn.next_float());
+        e /= std::max(kMinCoverage, cov);
+      }
+      estimate_e_[i] = e;
     }
   });
   estimate_tree_ = std::make_unique<Tree>(estimate_position_);
@@ -184,21 +228,33 @@ std::size_t PhotonMap::bytes() const {
 }
 
 glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng) const {
+  float r = 0.0f;
+  return estimate(x, ng, kNoPhoton, r);
+}
+
+glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, float& r) const {
+  r = 0.0f;
   if (position_.empty()) return glm::vec3(0.0f);
-  constexpr int kMaxK = 512;
+  constexpr int kMaxK = 513;
   std::uint32_t index[kMaxK];
   float dist2[kMaxK];
-  std::size_t k = std::min<std::size_t>({std::size_t(k_), std::size_t(kMaxK), position_.size()});
+  // At a photon's own position that photon is not a sample of the density around it: it would
+  // add its full weight to every estimate made there (a bias of about +3/(k − 2)).
+  std::size_t want = std::size_t(k_) + (exclude != kNoPhoton ? 1 : 0);
+  std::size_t k = std::min<std::size_t>({want, std::size_t(kMaxK), position_.size()});
   float q[3] = {x.x, x.y, x.z};
   std::size_t found = tree_->tree.knnSearch(q, k, index, dist2);
   float r2 = 0.0f;
-  for (std::size_t i = 0; i < found; ++i) r2 = std::max(r2, dist2[i]);
+  for (std::size_t i = 0; i < found; ++i)
+    if (index[i] != exclude) r2 = std::max(r2, dist2[i]);
   if (!(r2 > 0.0f)) return glm::vec3(0.0f);
-  float r = std::sqrt(r2);
+  r = std::sqrt(r2);
   glm::vec3 sum(0.0f);
   for (std::size_t i = 0; i < found; ++i) {
     std::uint32_t j = index[i];
-    if (glm::dot(normal_[j], ng) < kPhotonNormalCosine) continue;
+    if (j == exclude || glm::dot(normal_[j], ng) < kPhotonNormalCosine) continue;
+    // A disc, not a ball: photons off x's tangent plane lie on another surface (the next step).
+    if (std::abs(glm::dot(position_[j] - x, ng)) > kDiscThickness * r) continue;
     sum += power_[j] * (1.0f - std::sqrt(dist2[i]) / r);
   }
   // The cone filter's normalisation (1 − 2/(3k)) with k = 1: ∫ w over the disc is π r²/3.

@@ -45,6 +45,9 @@ class PhotonMap {
   std::size_t bytes() const;  // photons and k-d tree
 
  private:
+  static constexpr std::uint32_t kNoPhoton = 0xffffffffu;
+  // The estimate leaving photon `exclude` out (kNoPhoton: none); r: the disc's radius.
+  glm::vec3 estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, float& r) const;
   struct Tree;
   std::vector<glm::vec3> position_, power_, normal_;
   std::vector<glm::vec3> estimate_position_, estimate_normal_, estimate_e_;  // every fourth photon
