@@ -50,7 +50,8 @@ std::string ok(const test::RunResult& r) { return r.exit_code == 0 ? std::string
 }  // namespace
 
 // The classic two-pass estimate is consistent, not unbiased: the image mean of the reflected
-// light (direct + indirect layers) on the bundled cornell and room against the path tracer at
+// light (direct + indirect layers) on the bundled cornell, room and stairs (whose steps' edges
+// test the photon density estimate at surface boundaries) against the path tracer at
 // many samples within 1%, the budget the README's bias figures meet. The emitted layer is left
 // out: at this size a few pixels on the light's edge carry most of its sampling noise, the same
 // for both integrators (their camera samples differ).
@@ -60,7 +61,7 @@ TEST(FinalGather, ImageMeanMatchesThePathTracer) {
     for (std::size_t p = 0; p < v.size(); ++p) v[p] = r.direct[p] + r.indirect[p];
     return RgbImage{r.width, r.height, v};
   };
-  for (const char* name : {"cornell", "room"}) {
+  for (const char* name : {"cornell", "room", "stairs"}) {
     RenderOptions ref;
     ref.spp = 256;
     ref.seed = 11;
@@ -68,6 +69,9 @@ TEST(FinalGather, ImageMeanMatchesThePathTracer) {
     RenderOptions o;
     o.integrator = Integrator::FinalGather;
     o.spp = 4;
+    // At 48x36 the default 24-pixel record radius spans stairs' steps in one record: its
+    // bound here keeps the cache's share of the bias out of the photon map's check.
+    if (std::strcmp(name, "stairs") == 0) o.fg.max_spacing = 8.0f;
     RenderResult fg = render_file(test::scene_file(name), 48, 36, o);
     ImageError e = compare_images(reflected(fg), reflected(path), name);
     EXPECT_LE(std::abs(e.relative_mean_difference), 0.01) << name;

@@ -24,6 +24,9 @@ constexpr std::uint64_t kCoverageStream = std::uint64_t(7) << 40;
 constexpr float kMinCoverage = 0.25f;
 // Half the thickness of the density estimate's disc and of the coverage probes' reach, × r.
 constexpr float kDiscThickness = 0.1f;
+// Probed only where another surface is within r or the photons' centroid is this far (× r)
+// off x: a whole disc's is ≈ r/(2√k).
+constexpr float kOffCentre = 0.1f;
 
 // A light source photons leave from: a punctual light (index) or all emissive triangles (-1).
 struct Source {
@@ -206,8 +209,9 @@ PhotonMap::PhotonMap(const SceneFrame& frame, const PhotonMapOptions& o) : k_(st
       estimate_position_[i] = position_[j];
       estimate_normal_[i] = normal_[j];
       float r = 0.0f;
-      glm::vec3 e = estimate(position_[j], normal_[j], std::uint32_t(j), r);
-      if (r > 0.0f && e != glm::vec3(0.0f)) {
+      bool cut = false;
+      glm::vec3 e = estimate(position_[j], normal_[j], std::uint32_t(j), r, cut);
+      if (cut && r > 0.0f && e != glm::vec3(0.0f)) {
         Rng turn(o.seed, kCoverageStream + i);
         float cov = disc_coverage(frame, position_[j], normal_[j], r, turn.next_float());
         e /= std::max(kMinCoverage, cov);
@@ -229,11 +233,13 @@ std::size_t PhotonMap::bytes() const {
 
 glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng) const {
   float r = 0.0f;
-  return estimate(x, ng, kNoPhoton, r);
+  bool cut = false;
+  return estimate(x, ng, kNoPhoton, r, cut);
 }
 
-glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, float& r) const {
+glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, float& r, bool& maybe_cut) const {
   r = 0.0f;
+  maybe_cut = false;
   if (position_.empty()) return glm::vec3(0.0f);
   constexpr int kMaxK = 513;
   std::uint32_t index[kMaxK];
@@ -249,14 +255,24 @@ glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, 
     if (index[i] != exclude) r2 = std::max(r2, dist2[i]);
   if (!(r2 > 0.0f)) return glm::vec3(0.0f);
   r = std::sqrt(r2);
-  glm::vec3 sum(0.0f);
+  glm::vec3 sum(0.0f), centroid(0.0f);
+  std::size_t kept = 0;
   for (std::size_t i = 0; i < found; ++i) {
     std::uint32_t j = index[i];
-    if (j == exclude || glm::dot(normal_[j], ng) < kPhotonNormalCosine) continue;
+    if (j == exclude) continue;
     // A disc, not a ball: photons off x's tangent plane lie on another surface (the next step).
-    if (std::abs(glm::dot(position_[j] - x, ng)) > kDiscThickness * r) continue;
+    glm::vec3 d = position_[j] - x;
+    float h = glm::dot(d, ng);
+    if (glm::dot(normal_[j], ng) < kPhotonNormalCosine || std::abs(h) > kDiscThickness * r) {
+      maybe_cut = true;  // another surface within r
+      continue;
+    }
+    centroid += d - h * ng;
+    ++kept;
     sum += power_[j] * (1.0f - std::sqrt(dist2[i]) / r);
   }
+  // A disc the surface ends in (an edge) holds its photons off centre.
+  if (kept && glm::length(centroid) > kOffCentre * r * float(kept)) maybe_cut = true;
   // The cone filter's normalisation (1 − 2/(3k)) with k = 1: ∫ w over the disc is π r²/3.
   return sum * (3.0f / (kPi * r2));
 }

@@ -46,8 +46,9 @@ class PhotonMap {
 
  private:
   static constexpr std::uint32_t kNoPhoton = 0xffffffffu;
-  // The estimate leaving photon `exclude` out (kNoPhoton: none); r: the disc's radius.
-  glm::vec3 estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, float& r) const;
+  // The estimate leaving photon `exclude` out (kNoPhoton: none); r: the disc's radius;
+  // maybe_cut: whether the disc may reach past x's surface (then worth probing).
+  glm::vec3 estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, float& r, bool& maybe_cut) const;
   struct Tree;
   std::vector<glm::vec3> position_, power_, normal_;
   std::vector<glm::vec3> estimate_position_, estimate_normal_, estimate_e_;  // every fourth photon
