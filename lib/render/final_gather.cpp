@@ -456,6 +456,8 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
           Ray ray = camera.generate_ray(float(px) + off.x, float(py) + off.y, width, height);
           auto hit = frame.intersect(ray, 0.0f, kInf);
           if (!hit) continue;
+          const SceneAsset& asset = frame.asset();
+          if (!asset.material(asset.shapes[frame.triangle_shape[hit->triangle]].material).emissive()) continue;
           glm::vec3 le = emitted_radiance(frame, make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -ray.direction));
           if (finite3(le)) emitted += le / float(emission_samples);
           else ++dropped;
