@@ -8,7 +8,6 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <map>
 
 #include "core/math.h"
 #include "core/parallel.h"
@@ -62,10 +61,31 @@ float fresnel_moment(float mu) {
 }
 
 // The GGX lobe's directional albedo with F = 1 (`one`) and with Schlick's F at F0 = 0 (`zero`):
-// any F0's is F0·one + (1 − F0)·zero.
+// any F0's is F0·one + (1 − F0)·zero. Tabulated over roughness √α, so a roughness texture's
+// variation is followed (the lookup interpolates between neighbouring nodes).
 struct SpecularAlbedo {
   AlbedoTable one, zero;
 };
+constexpr int kRoughnessNodes = 33;
+
+const std::array<SpecularAlbedo, kRoughnessNodes>& specular_albedo() {
+  static const std::array<SpecularAlbedo, kRoughnessNodes> table = [] {
+    std::array<SpecularAlbedo, kRoughnessNodes> t{};
+    for (int k = 0; k < kRoughnessNodes; ++k) {
+      float r = float(k) / float(kRoughnessNodes - 1);
+      Bsdf lobe;
+      lobe.diffuse_color = glm::vec3(0.0f);
+      lobe.metallic = 1.0f;
+      lobe.alpha = std::max(r * r, 0.02f * 0.02f);
+      lobe.f0_metal = glm::vec3(1.0f);
+      t[std::size_t(k)].one = directional_albedo(lobe);
+      lobe.f0_metal = glm::vec3(0.0f);
+      t[std::size_t(k)].zero = directional_albedo(lobe);
+    }
+    return t;
+  }();
+  return table;
+}
 
 struct GatherRay {
   glm::vec3 l{0.0f}, l_edit{0.0f};
@@ -76,22 +96,6 @@ class FinalGatherer {
  public:
   FinalGatherer(const SceneFrame& frame, const RenderOptions& o, const PhotonMap& photons)
       : frame_(frame), o_(o), photons_(photons) {
-    const SceneAsset& asset = frame.asset();
-    // Per material, from its factors: a roughness texture's variation is not followed here.
-    for (int m = -1; m < int(asset.materials.size()); ++m) {
-      const Material& material = asset.material(m);
-      Bsdf b = resolve_bsdf(material, MaterialInputs{glm::vec3(1.0f), material.metallic, material.roughness});
-      Bsdf lobe;
-      lobe.diffuse_color = glm::vec3(0.0f);
-      lobe.metallic = 1.0f;
-      lobe.alpha = b.alpha;
-      SpecularAlbedo a;
-      lobe.f0_metal = glm::vec3(1.0f);
-      a.one = directional_albedo(lobe);
-      lobe.f0_metal = glm::vec3(0.0f);
-      a.zero = directional_albedo(lobe);
-      specular_[m] = a;
-    }
     int rays = std::max(8, o.fg.rays);
     theta_ = std::max(2, int(std::lround(std::sqrt(double(rays) / kPiD))));
     phi_ = std::max(3, int(std::lround(double(rays) / theta_)));
@@ -226,9 +230,13 @@ class FinalGatherer {
     glm::vec3 w = f.diffuse_color / kPi *
                   (one - f.specular_weight * (f.f0_dielectric + (one - f.f0_dielectric) * fresnel_moment(mu)));
     if (f.has_specular() && (all_lobes || !f.glossy())) {
-      auto it = specular_.find(x.surface.material);
-      const SpecularAlbedo& a = it != specular_.end() ? it->second : specular_.at(-1);
-      glm::vec3 a1 = a.one.at(mu), a0 = a.zero.at(mu);
+      const auto& table = specular_albedo();
+      float u = std::clamp(std::sqrt(f.alpha), 0.0f, 1.0f) * float(kRoughnessNodes - 1);
+      int k = std::min(int(u), kRoughnessNodes - 2);
+      float t = u - float(k);
+      const SpecularAlbedo &lo = table[std::size_t(k)], &hi = table[std::size_t(k) + 1];
+      glm::vec3 a1 = lo.one.at(mu) * (1.0f - t) + hi.one.at(mu) * t;
+      glm::vec3 a0 = lo.zero.at(mu) * (1.0f - t) + hi.zero.at(mu) * t;
       glm::vec3 dielectric = f.f0_dielectric * a1 + (one - f.f0_dielectric) * a0;
       glm::vec3 metal = f.f0_metal * a1 + (one - f.f0_metal) * a0;
       w += ((1.0f - f.metallic) * f.specular_weight * dielectric + f.metallic * metal) / kPi;
@@ -275,7 +283,6 @@ class FinalGatherer {
   const SceneFrame& frame_;
   const RenderOptions& o_;
   const PhotonMap& photons_;
-  std::map<int, SpecularAlbedo> specular_;
   int theta_ = 0, phi_ = 0;
 };
 
