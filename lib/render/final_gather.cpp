@@ -8,7 +8,6 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <map>
 
 #include "core/math.h"
 #include "core/parallel.h"
@@ -62,10 +61,31 @@ float fresnel_moment(float mu) {
 }
 
 // The GGX lobe's directional albedo with F = 1 (`one`) and with Schlick's F at F0 = 0 (`zero`):
-// any F0's is F0·one + (1 − F0)·zero.
+// any F0's is F0·one + (1 − F0)·zero. Tabulated over roughness √α, so a roughness texture's
+// variation is followed (the lookup interpolates between neighbouring nodes).
 struct SpecularAlbedo {
   AlbedoTable one, zero;
 };
+constexpr int kRoughnessNodes = 33;
+
+const std::array<SpecularAlbedo, kRoughnessNodes>& specular_albedo() {
+  static const std::array<SpecularAlbedo, kRoughnessNodes> table = [] {
+    std::array<SpecularAlbedo, kRoughnessNodes> t{};
+    for (int k = 0; k < kRoughnessNodes; ++k) {
+      float r = float(k) / float(kRoughnessNodes - 1);
+      Bsdf lobe;
+      lobe.diffuse_color = glm::vec3(0.0f);
+      lobe.metallic = 1.0f;
+      lobe.alpha = std::max(r * r, 0.02f * 0.02f);
+      lobe.f0_metal = glm::vec3(1.0f);
+      t[std::size_t(k)].one = directional_albedo(lobe);
+      lobe.f0_metal = glm::vec3(0.0f);
+      t[std::size_t(k)].zero = directional_albedo(lobe);
+    }
+    return t;
+  }();
+  return table;
+}
 
 struct GatherRay {
   glm::vec3 l{0.0f}, l_edit{0.0f};
@@ -76,22 +96,6 @@ class FinalGatherer {
  public:
   FinalGatherer(const SceneFrame& frame, const RenderOptions& o, const PhotonMap& photons)
       : frame_(frame), o_(o), photons_(photons) {
-    const SceneAsset& asset = frame.asset();
-    // Per material, from its factors: a roughness texture's variation is not followed here.
-    for (int m = -1; m < int(asset.materials.size()); ++m) {
-      const Material& material = asset.material(m);
-      Bsdf b = resolve_bsdf(material, MaterialInputs{glm::vec3(1.0f), material.metallic, material.roughness});
-      Bsdf lobe;
-      lobe.diffuse_color = glm::vec3(0.0f);
-      lobe.metallic = 1.0f;
-      lobe.alpha = b.alpha;
-      SpecularAlbedo a;
-      lobe.f0_metal = glm::vec3(1.0f);
-      a.one = directional_albedo(lobe);
-      lobe.f0_metal = glm::vec3(0.0f);
-      a.zero = directional_albedo(lobe);
-      specular_[m] = a;
-    }
     int rays = std::max(8, o.fg.rays);
     theta_ = std::max(2, int(std::lround(std::sqrt(double(rays) / kPiD))));
     phi_ = std::max(3, int(std::lround(double(rays) / theta_)));
@@ -226,9 +230,13 @@ class FinalGatherer {
     glm::vec3 w = f.diffuse_color / kPi *
                   (one - f.specular_weight * (f.f0_dielectric + (one - f.f0_dielectric) * fresnel_moment(mu)));
     if (f.has_specular() && (all_lobes || !f.glossy())) {
-      auto it = specular_.find(x.surface.material);
-      const SpecularAlbedo& a = it != specular_.end() ? it->second : specular_.at(-1);
-      glm::vec3 a1 = a.one.at(mu), a0 = a.zero.at(mu);
+      const auto& table = specular_albedo();
+      float u = std::clamp(std::sqrt(f.alpha), 0.0f, 1.0f) * float(kRoughnessNodes - 1);
+      int k = std::min(int(u), kRoughnessNodes - 2);
+      float t = u - float(k);
+      const SpecularAlbedo &lo = table[std::size_t(k)], &hi = table[std::size_t(k) + 1];
+      glm::vec3 a1 = lo.one.at(mu) * (1.0f - t) + hi.one.at(mu) * t;
+      glm::vec3 a0 = lo.zero.at(mu) * (1.0f - t) + hi.zero.at(mu) * t;
       glm::vec3 dielectric = f.f0_dielectric * a1 + (one - f.f0_dielectric) * a0;
       glm::vec3 metal = f.f0_metal * a1 + (one - f.f0_metal) * a0;
       w += ((1.0f - f.metallic) * f.specular_weight * dielectric + f.metallic * metal) / kPi;
@@ -248,6 +256,7 @@ class FinalGatherer {
       glm::vec3 diffuse = f.diffuse_color / kPi *
                           (glm::vec3(1.0f) - f.specular_weight * schlick_fresnel(f.f0_dielectric, std::max(glm::dot(x.wo, h), 0.0f)));
       glm::vec3 weight = (s.f - diffuse) * (std::max(0.0f, glm::dot(x.n, s.wi)) / s.pdf);
+      if (!finite3(weight)) continue;  // a near-mirror lobe's f overflowing at its peak: guarded as no light
       GatherRay g = trace(x, s.wi, receiver, rng);
       sum += weight * g.l;
       sum_e += weight * g.l_edit;
@@ -274,9 +283,29 @@ class FinalGatherer {
   const SceneFrame& frame_;
   const RenderOptions& o_;
   const PhotonMap& photons_;
-  std::map<int, SpecularAlbedo> specular_;
   int theta_ = 0, phi_ = 0;
 };
+
+// A pixel's n emitter samples (u_pick, u1, u2) of sample_emitter: a jittered grid over (pick, u2)
+// in a random cell order, u1 the pick's remainder within the chosen emitter's share of the power,
+// so each emitter triangle's samples are stratified over its area as well.
+void stratified_emitter_samples(const SceneFrame& frame, int n, Rng& rng, std::vector<glm::vec3>& out) {
+  out.resize(std::size_t(n));
+  if (frame.emitters.empty() || n <= 0) return;
+  int side = int(std::ceil(std::sqrt(double(n))));
+  std::vector<int> cell(std::size_t(side * side));
+  for (std::size_t c = 0; c < cell.size(); ++c) cell[c] = int(c);
+  for (std::size_t c = cell.size(); c > 1; --c) std::swap(cell[c - 1], cell[rng.next_u32() % c]);
+  for (int i = 0; i < n; ++i) {
+    int c = cell[std::size_t(i)];
+    float a = (float(c % side) + rng.next_float()) / float(side);
+    float b = (float(c / side) + rng.next_float()) / float(side);
+    auto [index, p] = frame.pick_emitter(a);
+    float lo = frame.emitter_cdf[index] - p;
+    float u1 = p > 0 ? std::clamp((a - lo) / p, 0.0f, 1.0f) : a;
+    out[std::size_t(i)] = glm::vec3(a, u1, b);
+  }
+}
 
 // The width a pixel covers at distance t across the view direction.
 float pixel_footprint(const Camera& camera, int height, float t) {
@@ -364,12 +393,16 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
 
   int spp = std::max(1, o.spp);
   int glossy_rays = std::max(1, (std::max(1, o.fg.glossy_rays) + spp - 1) / spp);
+  int light_samples = std::max(1, o.fg.light_samples);
+  int emission_samples = std::max(1, o.fg.emission_samples);
   std::atomic<std::uint64_t> nonfinite{0}, fallback{0};
   Progress progress("final gathering", std::uint64_t(height));
   parallel_chunks(n, std::size_t(width), [&](std::size_t begin, std::size_t end) {
+    std::vector<glm::vec3> emitter_u;
     for (std::size_t pix = begin; pix < end; ++pix) {
       int px = int(pix % std::size_t(width)), py = int(pix / std::size_t(width));
       Rng rng(o.seed, pix);
+      stratified_emitter_samples(frame, spp * light_samples, rng, emitter_u);
       write_first_hit_layers(frame, camera, width, height, pix, r);
       glm::vec3 emitted(0.0f), direct(0.0f), indirect(0.0f), edited(0.0f);
       std::uint64_t dropped = 0, fallbacks = 0;
@@ -380,17 +413,19 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
         auto hit = frame.intersect(ray, 0.0f, kInf);
         if (!hit) continue;
         ShadingPoint x = make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -ray.direction);
-        glm::vec3 le = emitted_radiance(frame, x);
+        glm::vec3 le = emission_samples == 1 ? emitted_radiance(frame, x) : glm::vec3(0.0f);
         DirectOptions d;
-        d.emitter_samples = 1;
+        d.emitter_samples = light_samples;
+        d.emitter_u = emitter_u.data() + std::size_t(s) * std::size_t(light_samples);
         glm::vec3 ld = direct_lighting_with(frame, x.surface.position, x.ng, rng, d, [&](glm::vec3 wi) {
           return x.bsdf.eval(x.n, x.wo, wi) * std::max(0.0f, glm::dot(x.n, wi));
         });
         glm::vec3 li(0.0f), le_edit(0.0f);
         if (indirect_light) {
           EditReceiver receiver = o.edit ? o.edit->receiver(x.surface) : EditReceiver{};
-          CacheLookup c = cache.lookup(x.surface.position, x.n, sx, sy, fg.signature(receiver));
-          if (c.weight <= 0) c = cache.lookup(x.surface.position, x.n, sx, sy, fg.signature(receiver), 2.0f);
+          EditSignature sig = fg.signature(receiver);
+          CacheLookup c = cache.lookup(x.surface.position, x.n, sx, sy, sig);
+          if (c.weight <= 0) c = cache.lookup(x.surface.position, x.n, sx, sy, sig, 2.0f);
           if (c.weight <= 0) {
             // No record covers this sub-pixel point even at twice the radii: a gather of its own, not stored.
             float harmonic = 0;
@@ -419,6 +454,21 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
         direct += ld;
         indirect += li;
         edited += le_edit;
+      }
+      if (emission_samples > 1) {
+        // The light seen directly needs only the camera ray: its own, denser stratified set.
+        int m = spp * emission_samples;
+        for (int s = 0; s < m; ++s) {
+          glm::vec2 off = stratified_pixel_offset(s, m, rng);
+          Ray ray = camera.generate_ray(float(px) + off.x, float(py) + off.y, width, height);
+          auto hit = frame.intersect(ray, 0.0f, kInf);
+          if (!hit) continue;
+          const SceneAsset& asset = frame.asset();
+          if (!asset.material(asset.shapes[frame.triangle_shape[hit->triangle]].material).emissive()) continue;
+          glm::vec3 le = emitted_radiance(frame, make_shading_point(frame, frame.surface(hit->triangle, hit->b1, hit->b2), -ray.direction));
+          if (finite3(le)) emitted += le / float(emission_samples);
+          else ++dropped;
+        }
       }
       float inv = 1.0f / float(spp);
       emitted *= inv;
