@@ -429,3 +429,80 @@ TEST(Transport, GatherTransferRowsEqualTheFormula) {
   EXPECT_THROW(gather_transfer_rows(frame, g, 0, 17, rows.data()), std::invalid_argument);
   EXPECT_THROW(gather_transfer_rows(frame, g, 992, 9, rows.data()), std::invalid_argument);
 }
+
+// The packed encoding (transport/packed_rows.h): what a file stores by default, read back as stored (Packed) or
+// decoded (Everything) within its reported error; the float encoding of container 1.2 stays readable, bit for bit;
+// converting by --merge gives the bytes a run with that encoding writes.
+TEST(TransportFile, PackedRowsRoundTripWithinTheirReportedErrorAndFloatRowsStayExact) {
+  test::TempDir dir;
+  std::string scene = scene_file("cornell");
+  auto ok = [](const test::RunResult& r) { return r.exit_code == 0 ? std::string() : r.err; };
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "256", "-o", dir / "shot.gather"})), "");
+  std::vector<std::string> common = {scene, dir / "shot.gather", "--res", "16x12", "--keep", "32", "--quiet"};
+  auto run = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = common;
+    args.insert(args.end(), extra.begin(), extra.end());
+    return ok(test::run_tool("precompute-transport", args));
+  };
+  ASSERT_EQ(run({"-o", dir / "packed.transport"}), "");
+  ASSERT_EQ(run({"--row-encoding", "float", "-o", dir / "float.transport"}), "");
+  Container packed_file = Container::open(dir / "packed.transport", "transport");
+  Container float_file = Container::open(dir / "float.transport", "transport");
+  EXPECT_EQ(packed_file.header().value("row_encoding", ""), "packed16");
+  EXPECT_EQ(packed_file.find("coef_index"), nullptr);
+  EXPECT_EQ(float_file.find("coef_words"), nullptr);
+  TransportFile exact = read_transport_file(float_file);
+  TransportFile decoded = read_transport_file(packed_file);
+  TransportFile stored = read_transport_file(packed_file, TransportRead::Packed);
+  ASSERT_FALSE(exact.packed);
+  ASSERT_TRUE(decoded.packed && stored.packed);
+  EXPECT_TRUE(stored.rows.index.empty());
+  ASSERT_EQ(stored.rows.row_offset, exact.rows.row_offset);
+  // The float file holds the rows a packed one was made from: packing them again gives the stored words.
+  PackedRows again = pack_rows(exact.rows);
+  EXPECT_EQ(again.words, stored.packed->words);
+  EXPECT_EQ(again.basis, stored.packed->basis);
+  // Bytes: 2 + 2·rank per coefficient; the decoded rows within the reported error, per row and channel.
+  std::uint64_t words = 0, rank1 = 0;
+  for (std::size_t r = 0; r < stored.packed->rows(); ++r) {
+    std::uint64_t count = exact.rows.row_offset[r + 1] - exact.rows.row_offset[r];
+    words += count * (1u + stored.packed->rank[r]);
+    rank1 += stored.packed->rank[r] == 1;
+    double err[3] = {0, 0, 0}, energy[3] = {0, 0, 0};
+    for (std::uint64_t k = exact.rows.row_offset[r]; k < exact.rows.row_offset[r + 1]; ++k) {
+      ASSERT_EQ(decoded.rows.index[k], exact.rows.index[k]);
+      for (int c = 0; c < 3; ++c) {
+        double d = double(decoded.rows.value[3 * k + std::size_t(c)]) - exact.rows.value[3 * k + std::size_t(c)];
+        err[c] += d * d;
+        energy[c] += double(exact.rows.value[3 * k + std::size_t(c)]) * exact.rows.value[3 * k + std::size_t(c)];
+      }
+    }
+    for (int c = 0; c < 3; ++c) {
+      double reported = stored.packed->encode_error[3 * r + std::size_t(c)];
+      EXPECT_LE(reported, PackOptions{}.tolerance) << "row " << r;
+      if (energy[c] > 0) EXPECT_NEAR(std::sqrt(err[c] / energy[c]), reported, 1e-6 + 1e-3 * reported) << "row " << r;
+    }
+  }
+  EXPECT_EQ(words, stored.packed->words.size());
+  EXPECT_GT(rank1, stored.packed->rows() / 2) << "cornell's receivers are mostly Lambertian: one colour per row";
+  // Converting either way gives the other run's bytes.
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--merge", dir / "float.transport", "--row-encoding", "packed",
+                                                         "-o", dir / "converted.transport"})), "");
+  Container converted = Container::open(dir / "converted.transport", "transport");
+  TransportFile c = read_transport_file(converted, TransportRead::Packed);
+  ASSERT_TRUE(c.packed);
+  EXPECT_EQ(c.packed->words, stored.packed->words);
+  EXPECT_EQ(c.packed->encode_error, stored.packed->encode_error);
+  // A packed row whose index is past the basis: the checksums hold, decoding refuses it, naming the file.
+  PackedRows broken = pack_rows(exact.rows);
+  std::vector<std::uint16_t>& w = broken.words.owned();
+  w[0] = std::uint16_t(exact.rows.haar_size);
+  write_transport_file(dir / "broken.transport", exact.views, broken, packed_file.header());
+  Container broken_file = Container::open(dir / "broken.transport", "transport");
+  try {
+    read_transport_file(broken_file);
+    ADD_FAILURE() << "an index past the basis was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("past the basis"), std::string::npos) << e.what();
+  }
+}

@@ -1,6 +1,8 @@
 // The one loader of a frame's shot files and its belongs-together checks.
 #include "edit/shot_inputs.h"
 
+#include "core/stopwatch.h"
+
 #include <filesystem>
 #include <stdexcept>
 
@@ -83,7 +85,9 @@ ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& ga
   in.edit_path = edit_path;
   // Kinds first: a .gather passed as the transport is "the wrong kind", not "another gather set".
   Container gather_file = Container::open(gather_path, "gather");
+  auto transport_start = Clock::now();
   Container transport_file = Container::open(transport_path, "transport");
+  in.transport_seconds = seconds_since(transport_start);
   std::optional<Container> edit_file;
   if (!edit_path.empty()) edit_file.emplace(open_edit_file(edit_path));
   in.asset = SceneAsset::load(scene_path, light_units);
@@ -98,10 +102,12 @@ ShotInputs load_shot_inputs(const std::string& scene_path, const std::string& ga
   check_light_units(transport_file, light_units);
 
   in.gather = read_gather_set(gather_file);
+  transport_start = Clock::now();
   in.transport = read_transport_file(transport_file, read);
+  in.transport_seconds += seconds_since(transport_start);
   const TransportRows& rows = in.transport.rows;
   std::size_t n = in.transport.views.samples.size();
-  if (read == TransportRead::Everything) {
+  if (read != TransportRead::ViewsOnly) {
     if (rows.row_begin != 0 || rows.rows() != n)
       throw InputError(transport_path, "holds rows " + std::to_string(rows.row_begin) + ":" +
                                            std::to_string(rows.row_begin + rows.rows()) + " of " + std::to_string(n) +

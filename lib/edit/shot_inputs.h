@@ -23,6 +23,7 @@ struct ShotInputs {
   Camera camera;                      // the transport's shot camera
   std::optional<EditData> edit;
   int frame_number = 0;
+  double transport_seconds = 0.0;  // opening, verifying and reading the transport (its share of the load)
   double time = 0.0;  // frame_number / fps, seconds
   std::string scene_path, gather_path, transport_path, edit_path;
   // hex64 of each file's content (Container::content_hash for the containers); edit_hash empty without an edit.

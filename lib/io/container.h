@@ -27,8 +27,9 @@ namespace icheat {
 // Magic and version in one place (OpenEXR ImfVersion.h style).
 inline constexpr unsigned char kContainerMagic[8] = {0x89, 'I', 'C', 'H', 'E', 'A', 'T', '\n'};
 inline constexpr std::uint16_t kContainerMajor = 1;
-// 1.1: per-section codec byte. 1.2: edit files carry their keyframe's view samples.
-inline constexpr std::uint16_t kContainerMinor = 2;
+// 1.1: per-section codec byte. 1.2: edit files carry their keyframe's view samples. 1.3: transport rows packed
+// (transport/packed_rows.h; 1.0–1.2 transports, float rows, stay readable).
+inline constexpr std::uint16_t kContainerMinor = 3;
 inline constexpr std::size_t kFileHeaderSize = 96;
 inline constexpr std::size_t kSectionEntrySize = 128;
 inline constexpr std::size_t kSectionAlignment = 64;

@@ -15,6 +15,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "io/container.h"
+#include "transport/packed_rows.h"
 #include "shading/lighting.h"
 #include "wavelet/haar.h"
 
@@ -527,8 +528,9 @@ std::span<const float> as_floats(const std::vector<T>& v) {
 
 }  // namespace
 
-void write_transport_file(const std::string& path, const ViewSet& views, const TransportRows& rows,
-                          nlohmann::json header) {
+namespace {
+
+void add_view_sections(ContainerWriter& w, const ViewSet& views) {
   std::uint64_t n = views.samples.size();
   std::vector<std::uint32_t> pixel(n), triangle(n);
   std::vector<glm::vec2> bary(n);
@@ -541,29 +543,69 @@ void write_transport_file(const std::string& path, const ViewSet& views, const T
     position[i] = v.surface.position;
     wo[i] = v.wo;
   }
-  header["width"] = views.width;
-  header["height"] = views.height;
-  header["view_count"] = n;
-  header["gather_count"] = rows.gather_count;
-  header["haar_size"] = rows.haar_size;
-  header["rows"] = {rows.row_begin, rows.row_begin + rows.rows()};
-  header["coefficients"] = rows.index.size();
-  if (!rows.row_source.empty()) {
-    if (rows.row_source.size() != rows.rows()) throw std::logic_error("write_transport_file: row_source per row");
-    header["rows_interpolated"] = std::count_if(rows.row_source.begin(), rows.row_source.end(), [](auto s) { return s != 0; });
-  }
-  ContainerWriter w("transport", std::move(header));
   w.add("view_pixel", pixel);
   w.add("view_triangle", triangle);
   w.add("view_bary", std::vector<float>(as_floats(bary).begin(), as_floats(bary).end()), {n, 2});
   w.add("view_position", std::vector<float>(as_floats(position).begin(), as_floats(position).end()), {n, 3});
   w.add("view_wo", std::vector<float>(as_floats(wo).begin(), as_floats(wo).end()), {n, 3});
+}
+
+void fill_row_header(nlohmann::json& header, const ViewSet& views, std::size_t gather_count, std::size_t haar_size,
+                     std::size_t row_begin, std::size_t rows, std::uint64_t coefficients,
+                     std::span<const std::uint8_t> row_source) {
+  header["width"] = views.width;
+  header["height"] = views.height;
+  header["view_count"] = views.samples.size();
+  header["gather_count"] = gather_count;
+  header["haar_size"] = haar_size;
+  header["rows"] = {row_begin, row_begin + rows};
+  header["coefficients"] = coefficients;
+  if (!row_source.empty()) {
+    if (row_source.size() != rows) throw std::logic_error("write_transport_file: row_source per row");
+    header["rows_interpolated"] = std::count_if(row_source.begin(), row_source.end(), [](auto s) { return s != 0; });
+  }
+}
+
+}  // namespace
+
+void write_transport_file(const std::string& path, const ViewSet& views, const TransportRows& rows,
+                          nlohmann::json header, RowEncoding encoding, const PackOptions& pack) {
+  if (encoding == RowEncoding::Packed && rows.haar_size <= kPackedMaxHaarSize) {
+    header["row_tolerance"] = pack.tolerance;
+    write_transport_file(path, views, pack_rows(rows, pack), std::move(header));
+    return;
+  }
+  header.erase("row_encoding");
+  header.erase("row_tolerance");
+  fill_row_header(header, views, rows.gather_count, rows.haar_size, rows.row_begin, rows.rows(), rows.index.size(),
+                  rows.row_source);
+  ContainerWriter w("transport", std::move(header));
+  add_view_sections(w, views);
   w.add_borrowed("row_offset", std::span<const std::uint64_t>(rows.row_offset));
   w.add_borrowed("coef_index", std::span<const std::uint32_t>(rows.index));
   w.add_borrowed("coef_value", std::span<const float>(rows.value), {rows.index.size(), 3});
   w.add("row_error", rows.row_error, {rows.rows(), 3});
   w.add("row_energy", rows.row_energy, {rows.rows(), 3});
   if (!rows.row_source.empty()) w.add("row_source", rows.row_source);
+  w.write(path);
+}
+
+void write_transport_file(const std::string& path, const ViewSet& views, const PackedRows& rows,
+                          nlohmann::json header) {
+  fill_row_header(header, views, rows.gather_count, rows.haar_size, rows.row_begin, rows.rows(), rows.coefficients(),
+                  rows.row_source.span());
+  header["row_encoding"] = kPackedEncodingName;
+  ContainerWriter w("transport", std::move(header));
+  add_view_sections(w, views);
+  std::uint64_t n = rows.rows();
+  w.add_borrowed("row_offset", rows.row_offset.span());
+  w.add_borrowed("coef_words", rows.words.span());
+  w.add_borrowed("row_rank", rows.rank.span());
+  w.add_borrowed("row_basis", rows.basis.span(), {n, 3, 3});
+  w.add_borrowed("row_encode_error", rows.encode_error.span(), {n, 3});
+  w.add_borrowed("row_error", rows.row_error.span(), {n, 3});
+  w.add_borrowed("row_energy", rows.row_energy.span(), {n, 3});
+  if (!rows.row_source.empty()) w.add_borrowed("row_source", rows.row_source.span());
   w.write(path);
 }
 
@@ -594,23 +636,81 @@ TransportFile read_transport_file(const Container& f, TransportRead read) {
     t.views.pixel_sample[pixel[i]] = std::int32_t(i);
   }
   if (read == TransportRead::ViewsOnly) return t;
-  auto offset = f.view<std::uint64_t>("row_offset", 1);
-  auto index = f.view<std::uint32_t>("coef_index", 1);
-  auto value = f.view<float>("coef_value", 2);
-  auto err = f.view<float>("row_error", 2);
-  auto energy = f.view<float>("row_energy", 2);
-  TransportRows& r = t.rows;
-  r.gather_count = f.header_field("gather_count").get<std::size_t>();
-  r.haar_size = f.header_field("haar_size").get<std::size_t>();
   auto range = f.header_field("rows").get<std::vector<std::size_t>>();
   if (range.size() != 2 || range[0] > range[1] || range[1] > n) throw InputError(f.path(), "header 'rows' is not a valid range");
-  r.row_begin = range[0];
-  std::size_t rows = range[1] - range[0];
-  if (offset.size() != rows + 1 || offset[0] != 0 || offset[rows] != index.size() || value.size() != 3 * index.size() ||
-      err.size() != 3 * rows || energy.size() != 3 * rows)
+  std::size_t rows = range[0] <= range[1] ? range[1] - range[0] : 0;
+  auto gather_count = f.header_field("gather_count").get<std::size_t>();
+  auto haar_size = f.header_field("haar_size").get<std::size_t>();
+  auto offset = f.view<std::uint64_t>("row_offset", 1);
+  auto err = f.view<float>("row_error", 2);
+  auto energy = f.view<float>("row_energy", 2);
+  std::span<const std::uint8_t> source;
+  if (f.find("row_source")) {
+    source = f.view<std::uint8_t>("row_source", 1);
+    if (source.size() != rows) throw InputError(f.path(), "row_source disagrees with the header's row range");
+  }
+  if (offset.size() != rows + 1 || offset[0] != 0 || err.size() != 3 * rows || energy.size() != 3 * rows)
     throw InputError(f.path(), "row sections disagree with the header's row range");
   for (std::size_t k = 0; k < rows; ++k)
     if (offset[k + 1] < offset[k]) throw InputError(f.path(), "row_offset is not monotonic at row " + std::to_string(k));
+
+  if (f.find("coef_words")) {
+    // The packed encoding: borrowed from the mapping, checked, and decoded to float rows only when asked to.
+    if (f.header().value("row_encoding", std::string()) != kPackedEncodingName)
+      throw InputError(f.path(), "has packed rows (coef_words) but its header's row_encoding is not '" +
+                                     std::string(kPackedEncodingName) + "'");
+    if (haar_size > kPackedMaxHaarSize)
+      throw InputError(f.path(), "packed rows need a basis of at most " + std::to_string(kPackedMaxHaarSize) +
+                                     ", the header says " + std::to_string(haar_size));
+    auto keep = f.storage();
+    PackedRows p;
+    p.gather_count = gather_count;
+    p.haar_size = haar_size;
+    p.row_begin = range[0];
+    p.row_offset = SharedArray<std::uint64_t>::borrow(offset, keep);
+    p.words = SharedArray<std::uint16_t>::borrow(f.view<std::uint16_t>("coef_words", 1), keep);
+    p.rank = SharedArray<std::uint8_t>::borrow(f.view<std::uint8_t>("row_rank", 1), keep);
+    p.basis = SharedArray<float>::borrow(f.view<float>("row_basis", 3), keep);
+    p.encode_error = SharedArray<float>::borrow(f.view<float>("row_encode_error", 2), keep);
+    p.row_error = SharedArray<float>::borrow(err, keep);
+    p.row_energy = SharedArray<float>::borrow(energy, keep);
+    p.row_source = SharedArray<std::uint8_t>::borrow(source, keep);
+    if (p.rank.size() != rows || p.basis.size() != 9 * rows || p.encode_error.size() != 3 * rows)
+      throw InputError(f.path(), "packed row sections disagree with the header's row range");
+    if (!p.derive_word_offsets())
+      throw InputError(f.path(), "coef_words disagrees with row_offset and row_rank (a rank outside 1..3, or " +
+                                     std::to_string(p.words.size()) + " words for the rows' coefficients)");
+    // Indices are not checked against the basis here (a pass over every word, as long as the checksum's): the
+    // packed product reads a vector padded to kPackedMaxHaarSize, where an index past M finds zeros, and decoding
+    // (unpack_rows) refuses such an index.
+    if (read == TransportRead::Everything) {
+      try {
+        t.rows = unpack_rows(p);
+      } catch (const std::out_of_range& e) {
+        throw InputError(f.path(), e.what());
+      }
+    } else {
+      t.rows = TransportRows{};
+      t.rows.gather_count = gather_count;
+      t.rows.haar_size = haar_size;
+      t.rows.row_begin = range[0];
+      t.rows.row_offset.assign(offset.begin(), offset.end());
+      t.rows.row_error.assign(err.begin(), err.end());
+      t.rows.row_energy.assign(energy.begin(), energy.end());
+      t.rows.row_source.assign(source.begin(), source.end());
+    }
+    t.packed = std::move(p);
+    return t;
+  }
+
+  auto index = f.view<std::uint32_t>("coef_index", 1);
+  auto value = f.view<float>("coef_value", 2);
+  TransportRows& r = t.rows;
+  r.gather_count = gather_count;
+  r.haar_size = haar_size;
+  r.row_begin = range[0];
+  if (offset[rows] != index.size() || value.size() != 3 * index.size())
+    throw InputError(f.path(), "row sections disagree with the header's row range");
   for (auto ix : index)
     if (ix >= r.haar_size) throw InputError(f.path(), "coefficient index " + std::to_string(ix) + " exceeds the basis size");
   r.row_offset.assign(offset.begin(), offset.end());
@@ -618,18 +718,14 @@ TransportFile read_transport_file(const Container& f, TransportRead read) {
   r.value.assign(value.begin(), value.end());
   r.row_error.assign(err.begin(), err.end());
   r.row_energy.assign(energy.begin(), energy.end());
-  if (f.find("row_source")) {
-    auto source = f.view<std::uint8_t>("row_source", 1);
-    if (source.size() != rows) throw InputError(f.path(), "row_source disagrees with the header's row range");
-    r.row_source.assign(source.begin(), source.end());
-  }
+  r.row_source.assign(source.begin(), source.end());
   return t;
 }
 
 TransportFile merge_transport_shards(const std::vector<Container>& shards) {
   if (shards.empty()) throw UsageError("--merge needs at least one shard");
   std::vector<TransportFile> parts;
-  for (const auto& s : shards) parts.push_back(read_transport_file(s));
+  for (const auto& s : shards) parts.push_back(read_transport_file(s, TransportRead::Packed));
   std::vector<std::size_t> order(parts.size());
   for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
   std::sort(order.begin(), order.end(), [&](auto a, auto b) { return parts[a].rows.row_begin < parts[b].rows.row_begin; });
@@ -641,6 +737,10 @@ TransportFile merge_transport_shards(const std::vector<Container>& shards) {
   };
   TransportFile out = parts[order[0]];
   std::size_t next = 0;
+  std::vector<std::uint16_t> words;
+  std::vector<std::uint8_t> rank;
+  std::vector<float> basis, encode_error;
+  out.packed.reset();
   out.rows = TransportRows{};
   out.rows.gather_count = parts[order[0]].rows.gather_count;
   out.rows.haar_size = parts[order[0]].rows.haar_size;
@@ -652,10 +752,18 @@ TransportFile merge_transport_shards(const std::vector<Container>& shards) {
     if (p.rows.row_begin != next)
       throw InputError(name, "rows start at " + std::to_string(p.rows.row_begin) + ", expected " + std::to_string(next) +
                                  (p.rows.row_begin > next ? " (a gap)" : " (an overlap)"));
-    std::uint64_t base = out.rows.index.size();
+    if (p.packed.has_value() != parts[order[0]].packed.has_value())
+      throw InputError(name, "is a shard of a different run than " + shards[order[0]].path() + " (row encoding)");
+    std::uint64_t base = out.rows.row_offset.back();
     for (std::size_t r = 0; r < p.rows.rows(); ++r) out.rows.row_offset.push_back(base + p.rows.row_offset[r + 1]);
     out.rows.index.insert(out.rows.index.end(), p.rows.index.begin(), p.rows.index.end());
     out.rows.value.insert(out.rows.value.end(), p.rows.value.begin(), p.rows.value.end());
+    if (p.packed) {
+      words.insert(words.end(), p.packed->words.begin(), p.packed->words.end());
+      rank.insert(rank.end(), p.packed->rank.begin(), p.packed->rank.end());
+      basis.insert(basis.end(), p.packed->basis.begin(), p.packed->basis.end());
+      encode_error.insert(encode_error.end(), p.packed->encode_error.begin(), p.packed->encode_error.end());
+    }
     out.rows.row_error.insert(out.rows.row_error.end(), p.rows.row_error.begin(), p.rows.row_error.end());
     out.rows.row_energy.insert(out.rows.row_energy.end(), p.rows.row_energy.begin(), p.rows.row_energy.end());
     if (p.rows.row_source.empty() != parts[order[0]].rows.row_source.empty())
@@ -667,6 +775,21 @@ TransportFile merge_transport_shards(const std::vector<Container>& shards) {
     throw InputError(shards[order.back()].path(), "shards end at row " + std::to_string(next) + " of " +
                                                       std::to_string(out.views.samples.size()));
   out.header = identity(out.header);
+  if (parts[order[0]].packed) {
+    PackedRows p;
+    p.gather_count = out.rows.gather_count;
+    p.haar_size = out.rows.haar_size;
+    p.row_offset = out.rows.row_offset;
+    p.words = std::move(words);
+    p.rank = std::move(rank);
+    p.basis = std::move(basis);
+    p.encode_error = std::move(encode_error);
+    p.row_error = out.rows.row_error;
+    p.row_energy = out.rows.row_energy;
+    p.row_source = out.rows.row_source;
+    if (!p.derive_word_offsets()) throw std::logic_error("merge_transport_shards: packed rows disagree");
+    out.packed = std::move(p);
+  }
   return out;
 }
 

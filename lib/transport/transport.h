@@ -6,12 +6,14 @@
 #include <cstdint>
 #include <glm/glm.hpp>
 #include <limits>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <span>
 #include <string>
 #include <vector>
 
 #include "sampling/gather.h"
+#include "transport/packed_rows.h"
 #include "sampling/view_samples.h"
 #include "scene/scene.h"
 
@@ -50,6 +52,7 @@ struct TransportRows {
   std::vector<std::uint8_t> row_source;
   TransportStats stats;
   std::size_t rows() const { return row_offset.size() - 1; }
+  std::uint64_t coefficients() const { return row_offset.back(); }
 };
 
 // The unoccluded transport of one pair (receiver p, gather sample j) — the single
@@ -94,17 +97,28 @@ std::vector<glm::dvec3> gather_vector_coefficients(std::span<const glm::vec3> va
 // Σ_j T(i,j)∘B(g_j) for every row, from the compressed rows and B's coefficients.
 std::vector<glm::vec3> multiply_rows(const TransportRows& rows, std::span<const glm::dvec3> coefficients);
 
-// Container I/O, kind "transport": the view samples of the rows and the rows.
+// Container I/O, kind "transport": the view samples of the rows and the rows, in one of two encodings (DESIGN §6):
+// packed (transport/packed_rows.h; container 1.3, header row_encoding "packed16", the default; M ≤ 65536) or float
+// (coef_index u32 and coef_value f32 RGB, 16 bytes per coefficient, as container 1.2 wrote them; always for
+// M > 65536).
+enum class RowEncoding { Float, Packed };
+inline constexpr const char* kPackedEncodingName = "packed16";
 void write_transport_file(const std::string& path, const ViewSet& views, const TransportRows& rows,
+                          nlohmann::json header, RowEncoding encoding = RowEncoding::Packed, const PackOptions& pack = {});
+void write_transport_file(const std::string& path, const ViewSet& views, const PackedRows& rows,
                           nlohmann::json header);
 struct TransportFile {
   ViewSet views;  // surface points are reconstructed only partially: see read_transport_file
   TransportRows rows;
+  // A packed file's rows as stored (borrowed from the mapping, which they keep alive); empty for a float file.
+  std::optional<PackedRows> packed;
   nlohmann::json header;
 };
 // ViewsOnly leaves `rows` empty: for a tool that needs the frame's view samples alone
-// (interp-keys), not the hundreds of MB of rows. The file is verified whole either way.
-enum class TransportRead { Everything, ViewsOnly };
+// (interp-keys), not the hundreds of MB of rows. Packed decodes no rows: `packed` holds a packed file's rows and
+// `rows` only their offsets, errors, energies and sources (a float file's rows are read as with Everything).
+// Everything also decodes packed rows into `rows`. The file is verified whole either way.
+enum class TransportRead { Everything, ViewsOnly, Packed };
 TransportFile read_transport_file(const Container& file, TransportRead read = TransportRead::Everything);
 // Concatenates shards (in row order) into the rows of a full run; InputError on gaps,
 // overlaps or shards from different runs.

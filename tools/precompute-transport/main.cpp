@@ -1,6 +1,7 @@
 // precompute-transport: the gather set of a shot, and per frame the compressed transport
 // rows from view samples to gather samples (Hašan et al. 2006; DESIGN §3, §5).
 #include <chrono>
+#include <map>
 #include <regex>
 
 #include "core/cli.h"
@@ -74,6 +75,21 @@ int main(int argc, char** argv) {
                  "computes every row (the bytes of a run without skipping)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  RowEncoding encoding = RowEncoding::Packed;
+  std::map<std::string, RowEncoding> encodings = {{"packed", RowEncoding::Packed}, {"float", RowEncoding::Float}};
+  auto* encoding_option = app.add_option("--row-encoding", encoding,
+                 "how rows are stored (with --merge: the shards' encoding unless given, so a converted file is the "
+                 "bytes a run with this encoding writes): packed (each row over its own channel basis of rank 1-3, 16-bit indices and "
+                 "half values: 4 bytes per coefficient of a rank-1 row; M <= 65536, else float) or float (32-bit "
+                 "index and float RGB, 16 bytes, container 1.2's rows)")
+      ->transform(CLI::CheckedTransformer(encodings, CLI::ignore_case))
+      ->default_str("packed");
+  PackOptions pack;
+  app.add_option("--row-tolerance", pack.tolerance,
+                 "packed rows: the relative L2 error per row and channel the encoding may add (a row that needs more "
+                 "takes a higher rank)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   app.add_option("--rows", rows_text, "compute only view-sample rows FIRST:END (a shard for --merge)");
   add_shot_options(app, shot);
   add_light_units_option(app, light_units);
@@ -84,7 +100,14 @@ int main(int argc, char** argv) {
       std::vector<Container> shards;
       for (auto& path : inputs) shards.push_back(Container::open(path, "transport"));
       TransportFile merged = merge_transport_shards(shards);
-      write_transport_file(output, merged.views, merged.rows, merged.header);
+      bool convert = encoding_option->count() > 0 && (encoding == RowEncoding::Packed) != merged.packed.has_value();
+      if (merged.packed && !convert)
+        write_transport_file(output, merged.views, *merged.packed, merged.header);
+      else if (merged.packed)
+        write_transport_file(output, merged.views, unpack_rows(*merged.packed), merged.header, RowEncoding::Float);
+      else
+        write_transport_file(output, merged.views, merged.rows, merged.header, convert ? encoding : RowEncoding::Float,
+                             pack);
       tool.info("merged " + std::to_string(shards.size()) + " shards into " + output);
       tool.emit_json({{"output", output}, {"shards", shards.size()}, {"rows", merged.rows.rows()}});
       return;
@@ -137,7 +160,9 @@ int main(int argc, char** argv) {
       header["skip_error"] = skip.error;
       header["skip_lattice"] = 1 << skip.levels;
     }
-    write_transport_file(output, views, rows, header);
+    if (encoding == RowEncoding::Packed && rows.haar_size > kPackedMaxHaarSize)
+      tool.info("a basis of " + std::to_string(rows.haar_size) + " exceeds packed rows' 16-bit indices: float rows");
+    write_transport_file(output, views, rows, header, encoding, pack);
     double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     double pairs = double(rows.stats.pairs);
     double mean_error = 0;
