@@ -23,3 +23,6 @@ target_link_libraries(edit_update_bench PRIVATE icheat)
 add_executable(ray-limit ray_limit.cpp)
 target_link_libraries(ray-limit PRIVATE icheat)
 set_target_properties(ray-limit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+# A transport's load against reading its bytes once (bench/relight.sh), measured in the same run.
+add_executable(transport_load transport_load.cpp)
+target_link_libraries(transport_load PRIVATE icheat)

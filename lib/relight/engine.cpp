@@ -32,8 +32,12 @@ class LightsSwap {
 }  // namespace
 
 Relighter::Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& views, const TransportRows& rows,
-                     const EditData* edit, const RelightOptions& options)
-    : frame_(frame), gather_(gather), views_(views), rows_(rows), options_(options) {
+                     const EditData* edit, const RelightOptions& options, const PackedRows* packed)
+    : frame_(frame), gather_(gather), views_(views), rows_(rows), packed_(packed), options_(options) {
+  if (packed && (packed->rows() != rows.rows() || packed->coefficients() != rows.coefficients()))
+    throw std::invalid_argument("Relighter: the packed rows are not the transport rows");
+  if (!packed && rows.index.size() != rows.coefficients())
+    throw std::invalid_argument("Relighter: the transport rows hold no coefficients and no packed rows are given");
   if (rows.row_begin != 0 || rows.rows() != views.samples.size() || rows.gather_count != gather.size())
     throw std::invalid_argument("Relighter: the transport rows do not cover the view set and gather set");
   if (edit && (edit->view_count != views.samples.size() || edit->gather_count != gather.size()))
@@ -49,7 +53,7 @@ Relighter::Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& 
   });
   if (options.bounces != 0) bounces_.emplace(frame, gather, options.bounce_keep, options.compact);
   // Compact rows are made from the exact ones (the matrix update reads float T), once.
-  if (options.compact && rows.haar_size <= kCompactMaxHaarSize) compact_t_ = compact_rows(rows);
+  if (!packed && options.compact && rows.haar_size <= kCompactMaxHaarSize) compact_t_ = compact_rows(rows);
   if (edit) use_edit(prepare_edit(edit));
 }
 
@@ -59,9 +63,22 @@ std::shared_ptr<const PreparedEdit> Relighter::prepare_edit(const EditData* edit
     throw std::invalid_argument("Relighter: the edit does not fit the view set and gather set");
   auto prepared = std::make_shared<PreparedEdit>();
   prepared->edit = edit;
-  if (!edit->rows.empty()) prepared->update = compute_edit_update(rows_, *edit, options_.edit_keep);
-  if (prepared->update && compact_t_) prepared->compact = compact_rows(prepared->update->e);
+  if (!edit->rows.empty()) {
+    if (rows_.index.size() == rows_.coefficients()) {
+      prepared->update = compute_edit_update(rows_, *edit, options_.edit_keep);
+    } else {
+      // Packed rows only: the edited rows decoded, the others left empty (the update reads no other row).
+      TransportRows edited = unpack_rows(*packed_, edit->rows);
+      prepared->update = compute_edit_update(edited, *edit, options_.edit_keep);
+    }
+  }
+  if (prepared->update && (compact_t_ || (packed_ && options_.compact))) prepared->compact = compact_rows(prepared->update->e);
   return prepared;
+}
+
+double Relighter::coefficient_bytes() const {
+  if (packed_) return packed_->coefficients() ? 2.0 * double(packed_->words.size()) / double(packed_->coefficients()) : 2.0;
+  return compact_t_ ? 8.0 : 16.0;
 }
 
 void Relighter::use_edit(std::shared_ptr<const PreparedEdit> edit) { edit_ = std::move(edit); }
@@ -95,6 +112,9 @@ RelightImage Relighter::shade(const Direct& direct, RelightTimings timings) {
   auto product = [](const TransportRows& rows, const std::optional<CompactRows>& compact,
                     const std::vector<PackedCoefficient>& w) {
     return compact ? sparse_product(*compact, w) : sparse_product(rows, w);
+  };
+  auto transport_product = [&](const std::vector<PackedCoefficient>& w) {
+    return packed_ ? sparse_product(*packed_, w) : product(rows_, compact_t_, w);
   };
   RelightImage img;
   img.coefficient_bytes = coefficient_bytes();
@@ -131,11 +151,11 @@ RelightImage Relighter::shade(const Direct& direct, RelightTimings timings) {
   auto transformed = Clock::now();
   timings.transform += std::chrono::duration<double>(transformed - start).count();
 
-  img.indirect = product(rows_, compact_t_, wb);
-  img.coefficients_read += rows_.index.size();
+  img.indirect = transport_product(wb);
+  img.coefficients_read += rows_.coefficients();
   if (gather_vectors) {
-    img.edited_indirect = product(rows_, compact_t_, wb_prime);
-    img.coefficients_read += rows_.index.size();
+    img.edited_indirect = transport_product(wb_prime);
+    img.coefficients_read += rows_.coefficients();
   } else {
     img.edited_indirect = img.indirect;
   }

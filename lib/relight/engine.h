@@ -51,13 +51,10 @@ struct RelightImage {
   int bounces = 0;                         // gather-to-gather bounces run (with kConverged: until converged)
   RelightTimings timings;
   std::uint64_t coefficients_read = 0;     // T, E and F coefficients the products read
-  double coefficient_bytes = 16.0;         // bytes each of them takes (8 with compact rows)
+  double coefficient_bytes = 16.0;         // bytes each T coefficient takes (packed: 2 + 2·rank on average; compact 8)
   double product_seconds() const { return timings.product + timings.edit_product + timings.bounces; }
   double bytes_read() const { return double(coefficients_read) * coefficient_bytes; }
 };
-
-// STREAM triad of the development machine (DESIGN §9), the ceiling the sparse product is compared against.
-inline constexpr double kStreamBytesPerSecond = 40e9;
 
 // An edit made ready for a Relighter: its matrix update (and the update's compact rows), computed once. Relighters
 // over the same rows and options can share it; it keeps a reference to the EditData, which must outlive it.
@@ -71,9 +68,11 @@ class Relighter {
  public:
   // `frame` is at the transport's time with any light overrides applied; `gather` evaluated at that frame; `views`
   // restored (restore_view_surfaces); `rows` all rows of the view set; `edit` may be null. The edit's matrix update
-  // and, with bounces, F are computed here, once. The references must outlive the Relighter.
+  // and, with bounces, F are computed here, once. With `packed` (the same rows as the file packs them) the product
+  // streams those, and `rows` may hold only their offsets and errors (TransportRead::Packed): the matrix update
+  // decodes the edited rows alone. The references must outlive the Relighter.
   Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& views, const TransportRows& rows,
-            const EditData* edit, const RelightOptions& options);
+            const EditData* edit, const RelightOptions& options, const PackedRows* packed = nullptr);
 
   // Everything under the frame's current lights.
   RelightImage relight();
@@ -92,8 +91,9 @@ class Relighter {
   // The rows the products read when options.compact (T, then E and F when present); null otherwise.
   const CompactRows* compact_transport() const { return compact_t_ ? &*compact_t_ : nullptr; }
   const CompactRows* compact_edit() const { return edit_ && edit_->compact ? &*edit_->compact : nullptr; }
-  // Bytes per coefficient the products stream: 8 compact, 16 float.
-  double coefficient_bytes() const { return compact_t_ ? 8.0 : 16.0; }
+  const PackedRows* packed_transport() const { return packed_; }
+  // Bytes per T coefficient the products stream: packed 2 + 2·rank (mean over the rows), 8 compact, 16 float.
+  double coefficient_bytes() const;
   const TransportRows* gather_transfer() const { return bounces_ ? &bounces_->transfer() : nullptr; }
   double transfer_seconds() const { return bounces_ ? bounces_->seconds() : 0.0; }
   SceneFrame& frame() { return frame_; }
@@ -110,6 +110,7 @@ class Relighter {
   const GatherSet& gather_;
   const ViewSet& views_;
   const TransportRows& rows_;
+  const PackedRows* packed_ = nullptr;
   std::shared_ptr<const PreparedEdit> edit_;
   RelightOptions options_;
   std::vector<ShadingPoint> points_;  // the view samples ready for shading, made once (textures looked up)

@@ -228,4 +228,95 @@ std::vector<glm::vec3> sparse_product(const CompactRows& rows, std::span<const P
   return out;
 }
 
+namespace {
+
+#if defined(__x86_64__) || defined(__i386__)
+// One row of rank R: four interleaved sums per component (coefficients k ≡ j mod 4), combined (a0+a1)+(a2+a3).
+template <int R>
+__attribute__((target("sse2,f16c"))) glm::vec3 packed_row_f16c(const std::uint16_t* words, std::uint64_t count,
+                                                                const float* basis, const PackedCoefficient* w) {
+  __m128 a[R][4];
+  for (auto& q : a)
+    for (auto& x : q) x = _mm_setzero_ps();
+  std::uint64_t k = 0;
+  constexpr int S = R + 1;
+  for (; k + 4 <= count; k += 4, words += 4 * S)
+    for (int j = 0; j < 4; ++j) {
+      const std::uint16_t* c = words + j * S;
+      __m128 b = _mm_load_ps(w[c[0]].rgb);
+      for (int q = 0; q < R; ++q) a[q][j] = _mm_add_ps(a[q][j], _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(c[1 + q])), b));
+    }
+  for (; k < count; ++k, words += S) {
+    __m128 b = _mm_load_ps(w[words[0]].rgb);
+    for (int q = 0; q < R; ++q) a[q][0] = _mm_add_ps(a[q][0], _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(words[1 + q])), b));
+  }
+  glm::vec3 out(0.0f);
+  for (int q = 0; q < R; ++q) {
+    alignas(16) float sum[4];
+    _mm_store_ps(sum, _mm_add_ps(_mm_add_ps(a[q][0], a[q][1]), _mm_add_ps(a[q][2], a[q][3])));
+    out += glm::vec3(sum[0], sum[1], sum[2]) * glm::vec3(basis[3 * q], basis[3 * q + 1], basis[3 * q + 2]);
+  }
+  return out;
+}
+
+__attribute__((target("sse2,f16c"))) void packed_product_f16c(const PackedRows& rows, const PackedCoefficient* w,
+                                                               std::size_t r0, std::size_t r1, glm::vec3* out) {
+  for (std::size_t r = r0; r < r1; ++r) {
+    const std::uint16_t* words = rows.words.data() + rows.word_offset[r];
+    std::uint64_t count = rows.row_offset[r + 1] - rows.row_offset[r];
+    const float* basis = rows.basis.data() + 9 * r;
+    switch (rows.rank[r]) {
+      case 1: out[r] = packed_row_f16c<1>(words, count, basis, w); break;
+      case 2: out[r] = packed_row_f16c<2>(words, count, basis, w); break;
+      default: out[r] = packed_row_f16c<3>(words, count, basis, w); break;
+    }
+  }
+}
+#endif
+
+void packed_product_scalar(const PackedRows& rows, const PackedCoefficient* w, std::size_t r0, std::size_t r1,
+                           glm::vec3* out) {
+  for (std::size_t r = r0; r < r1; ++r) {
+    int rank = rows.rank[r];
+    const std::uint16_t* words = rows.words.data() + rows.word_offset[r];
+    std::uint64_t count = rows.row_offset[r + 1] - rows.row_offset[r];
+    glm::vec3 sum[3] = {glm::vec3(0.0f), glm::vec3(0.0f), glm::vec3(0.0f)};
+    for (std::uint64_t k = 0; k < count; ++k, words += 1 + rank) {
+      const float* b = w[words[0]].rgb;
+      for (int q = 0; q < rank; ++q) sum[q] += imath_half_to_float(words[1 + q]) * glm::vec3(b[0], b[1], b[2]);
+    }
+    const float* basis = rows.basis.data() + 9 * r;
+    glm::vec3 acc(0.0f);
+    for (int q = 0; q < rank; ++q) acc += sum[q] * glm::vec3(basis[3 * q], basis[3 * q + 1], basis[3 * q + 2]);
+    out[r] = acc;
+  }
+}
+
+}  // namespace
+
+std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const PackedCoefficient> w_in) {
+  std::vector<glm::vec3> out(rows.rows());
+  if (w_in.size() < rows.haar_size || rows.word_offset.size() != rows.rows() + 1)
+    throw std::invalid_argument("sparse_product: rows and vector disagree");
+  // Padded with zeros to every 16-bit index: the rows' indices are not checked against M on load.
+  std::vector<PackedCoefficient> padded;
+  std::span<const PackedCoefficient> w = w_in;
+  if (w.size() < kPackedMaxHaarSize) {
+    padded.assign(kPackedMaxHaarSize, PackedCoefficient{{0.0f, 0.0f, 0.0f}, 0.0f});
+    std::copy(w_in.begin(), w_in.end(), padded.begin());
+    w = padded;
+  }
+  bool f16c = has_f16c();
+  parallel_chunks(rows.rows(), 512, [&](std::size_t r0, std::size_t r1) {
+#if defined(__x86_64__) || defined(__i386__)
+    if (f16c) {
+      packed_product_f16c(rows, w.data(), r0, r1, out.data());
+      return;
+    }
+#endif
+    packed_product_scalar(rows, w.data(), r0, r1, out.data());
+  });
+  return out;
+}
+
 }  // namespace icheat

@@ -7,6 +7,7 @@
 #include <span>
 #include <vector>
 
+#include "transport/packed_rows.h"
 #include "transport/transport.h"
 
 namespace icheat {
@@ -44,5 +45,9 @@ inline constexpr std::size_t kCompactMaxHaarSize = 65536;
 CompactRows compact_rows(const TransportRows& rows);
 // The product over compact rows (F16C conversion where the CPU has it, checked at run time).
 std::vector<glm::vec3> sparse_product(const CompactRows& rows, std::span<const PackedCoefficient> w);
+
+// The product over packed rows straight from the transport file (transport/packed_rows.h): per row the `rank`
+// running sums Σ_k s_qk·w_k, then Σ_q u_q ∘ sum_q; 2 + 2·rank bytes streamed per coefficient.
+std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const PackedCoefficient> w);
 
 }  // namespace icheat

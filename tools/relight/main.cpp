@@ -25,9 +25,7 @@ nlohmann::json bandwidth_json(std::uint64_t coefficients, double bytes, double s
   return {{"coefficients_read", coefficients},
           {"bytes_read", bytes},
           {"seconds", seconds},
-          {"bytes_per_second", rate},
-          {"stream_bytes_per_second", kStreamBytesPerSecond},
-          {"fraction_of_stream", rate / kStreamBytesPerSecond}};
+          {"bytes_per_second", rate}};
 }
 
 nlohmann::json timings_json(const RelightTimings& t) {
@@ -56,8 +54,10 @@ int main(int argc, char** argv) {
   bool serve = false;
   SweepMode sweep_mode = SweepMode::Rotate;
   std::map<std::string, SweepMode> modes = {{"rotate", SweepMode::Rotate}, {"scale", SweepMode::Scale}};
-  std::map<std::string, bool> formats = {{"compact", true}, {"float", false}};
-  options.compact = true;
+  enum class RowFormat { Auto, Packed, Compact, Float };
+  RowFormat row_format = RowFormat::Auto;
+  std::map<std::string, RowFormat> formats = {
+      {"auto", RowFormat::Auto}, {"packed", RowFormat::Packed}, {"compact", RowFormat::Compact}, {"float", RowFormat::Float}};
   auto& app = tool.app();
   tool.add_inputs(inputs, "SCENE SHOT.gather FRAME.transport");
   tool.add_output(output, "output EXR: beauty as R,G,B plus direct, indirect (unedited) and edited_indirect layers",
@@ -88,11 +88,13 @@ int main(int argc, char** argv) {
   app.add_option("--bounce-keep", options.bounce_keep,
                  "wavelet coefficients kept per row of the gather-to-gather transfer (0 = every nonzero)")
       ->capture_default_str();
-  app.add_option("--row-format", options.compact,
-                 "rows as the products stream them: compact (half-float values, 16-bit indices, 8 bytes per "
-                 "coefficient, rounding error measured and reported; M <= 65536) or float (16 bytes, as stored)")
+  app.add_option("--row-format", row_format,
+                 "rows as the products stream them: packed (as a packed transport stores them, read from the file "
+                 "without decoding: 2 + 2*rank bytes per coefficient), compact (half-float RGB and a 16-bit index, 8 "
+                 "bytes, made on load; M <= 65536), float (16 bytes, decoded on load) or auto (packed for a packed "
+                 "transport, else compact); the rounding error of packed and compact rows is reported")
       ->transform(CLI::CheckedTransformer(formats, CLI::ignore_case))
-      ->default_str("compact");
+      ->default_str("auto");
   app.add_option("--sweep", sweep, "animate one light over N frames and report frames per second")
       ->check(CLI::Range(0, 1 << 20));
   app.add_option("--sweep-light", sweep_light, "the punctual light to animate (default: the first)");
@@ -122,8 +124,13 @@ int main(int argc, char** argv) {
     std::vector<LightOverride> overrides;
     for (const auto& text : light_texts) overrides.push_back(parse_light_override(text));
 
+    options.compact = row_format != RowFormat::Float;
+    bool want_packed = row_format == RowFormat::Auto || row_format == RowFormat::Packed;
     auto start = Clock::now();
-    ShotInputs in = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, edit_path);
+    ShotInputs in = load_shot_inputs(inputs[0], inputs[1], inputs[2], light_units, edit_path,
+                                     want_packed ? TransportRead::Packed : TransportRead::Everything);
+    if (row_format == RowFormat::Packed && !in.transport.packed)
+      throw InputError(inputs[2], "has float rows (row encoding float); --row-format packed needs a packed transport");
     SceneFrame& frame = *in.frame;
     apply_light_overrides(frame.lights, overrides, in.scene_path);
     std::size_t swept = 0;
@@ -142,8 +149,9 @@ int main(int argc, char** argv) {
            std::to_string(options.bounces) + " (re-run apply-edit with the same --bounces for the exact edit)");
     double load_seconds = seconds_since(start);
 
+    const PackedRows* packed = want_packed && in.transport.packed ? &*in.transport.packed : nullptr;
     Relighter relighter(frame, in.gather, in.transport.views, in.transport.rows, in.edit ? &*in.edit : nullptr,
-                        options);
+                        options, packed);
     const ViewSet& views = in.transport.views;
     if (serve) {
       RelightServer server(in, relighter, tool.name(), tool.command_line(), light_units, options, !overrides.empty(),
@@ -162,7 +170,7 @@ int main(int argc, char** argv) {
     if (!output.empty()) write_relight_outputs(output, png, views, image, metadata, exposure);
 
     std::size_t n = views.samples.size();
-    double per_row = n ? double(rows.index.size()) / double(n) : 0.0;
+    double per_row = n ? double(rows.coefficients()) / double(n) : 0.0;
     nlohmann::json summary = {{"output", output},
                               {"png", png},
                               {"width", views.width},
@@ -175,6 +183,8 @@ int main(int argc, char** argv) {
                               {"bounces", options.bounces},
                               {"bounces_run", image.bounces},
                               {"load_seconds", load_seconds},
+                              {"transport_load_seconds", in.transport_seconds},
+                              {"transport_bytes", in.transport_file ? in.transport_file->file_size() : 0},
                               {"timings", timings_json(image.timings)},
                               {"product", bandwidth_json(image.coefficients_read, image.bytes_read(), image.product_seconds())},
                               {"means", relight_image_means(image)}};
@@ -184,7 +194,15 @@ int main(int argc, char** argv) {
     // The once-per-input costs beside the per-lighting ones, in one place.
     summary["timings"]["matrix_update"] = relighter.edit_update() ? relighter.edit_update()->seconds : 0.0;
     summary["timings"]["gather_transfer"] = relighter.transfer_seconds();
-    summary["row_format"] = relighter.compact_transport() ? "compact" : "float";
+    summary["row_format"] = packed ? "packed" : relighter.compact_transport() ? "compact" : "float";
+    summary["coefficient_bytes"] = relighter.coefficient_bytes();
+    if (packed) {
+      std::vector<float> e(packed->encode_error.begin(), packed->encode_error.end());
+      std::uint64_t ranks[4] = {0, 0, 0, 0};
+      for (auto q : packed->rank) ++ranks[q & 3];
+      summary["packed_row_error"] = {{"mean", mean_error(e)}, {"max", e.empty() ? 0.0f : *std::max_element(e.begin(), e.end())}};
+      summary["packed_rows_by_rank"] = {ranks[1], ranks[2], ranks[3]};
+    }
     if (const CompactRows* c = relighter.compact_transport())
       summary["compact_row_error"] = {{"mean", mean_error(c->row_error)},
                                       {"max", c->row_error.empty() ? 0.0f : *std::max_element(c->row_error.begin(), c->row_error.end())}};
@@ -239,8 +257,7 @@ int main(int argc, char** argv) {
                           {"product", bandwidth_json(s.coefficients_read, s.bytes_read, s.product_seconds)}};
       tool.info("sweep of '" + frame.lights[swept].name + "' over " + std::to_string(s.frames) + " frames: " +
                 std::to_string(s.frames_per_second()).substr(0, 7) + " frames/s, sparse product at " +
-                std::to_string(s.bandwidth() / 1e9).substr(0, 5) + " GB/s (" +
-                std::to_string(100 * s.bandwidth() / kStreamBytesPerSecond).substr(0, 4) + "% of STREAM)" +
+                std::to_string(s.bandwidth() / 1e9).substr(0, 5) + " GB/s" +
                 (sweep_out.empty() ? "" : ", frames in " + sweep_out));
     }
     tool.emit_json(summary);
