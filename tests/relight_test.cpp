@@ -275,6 +275,27 @@ TEST(Relight, UneditedEqualsDenseTransportTimesGatherRadiance) {
       EXPECT_LE(std::abs(cimg.indirect[i][c] - img.indirect[i][c]), 1.01 * bound + 1e-5 * std::abs(img.indirect[i][c]))
           << "row " << i;
     }
+  // Packed rows (the transport file's default encoding), streamed as stored, with `rows` holding only their offsets
+  // (as relight reads a packed file): the relit image equals the float rows' within the reported encoding error.
+  PackedRows packed = pack_rows(p->rows);
+  TransportRows shell = p->rows;
+  shell.index.clear();
+  shell.value.clear();
+  Relighter packed_relighter(*p->frame, p->gather, p->views, shell, nullptr, o, &packed);
+  ASSERT_EQ(packed_relighter.packed_transport(), &packed);
+  EXPECT_LE(packed_relighter.coefficient_bytes(), 6.0);
+  RelightImage pimg = packed_relighter.relight();
+  double sum_float = 0, sum_packed = 0;
+  for (std::size_t i = 0; i < p->views.samples.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      double eps = packed.encode_error[3 * i + std::size_t(c)];
+      double bound = eps * std::sqrt(double(p->rows.row_energy[3 * i + std::size_t(c)]) * b_norm2[c]);
+      EXPECT_LE(std::abs(pimg.indirect[i][c] - img.indirect[i][c]), 1.01 * bound + 1e-5 * std::abs(img.indirect[i][c]))
+          << "row " << i;
+      sum_float += img.indirect[i][c];
+      sum_packed += pimg.indirect[i][c];
+    }
+  EXPECT_NEAR(sum_packed / sum_float, 1.0, 1e-3);
 }
 
 class RelightAgainstPathTracer : public ::testing::TestWithParam<const char*> {};

@@ -480,7 +480,9 @@ TEST(TransportFile, PackedRowsRoundTripWithinTheirReportedErrorAndFloatRowsStayE
     for (int c = 0; c < 3; ++c) {
       double reported = stored.packed->encode_error[3 * r + std::size_t(c)];
       EXPECT_LE(reported, PackOptions{}.tolerance) << "row " << r;
-      if (energy[c] > 0) EXPECT_NEAR(std::sqrt(err[c] / energy[c]), reported, 1e-6 + 1e-3 * reported) << "row " << r;
+      if (energy[c] > 0) {
+        EXPECT_NEAR(std::sqrt(err[c] / energy[c]), reported, 1e-6 + 1e-3 * reported) << "row " << r;
+      }
     }
   }
   EXPECT_EQ(words, stored.packed->words.size());

@@ -259,14 +259,36 @@ __attribute__((target("sse2,f16c"))) glm::vec3 packed_row_f16c(const std::uint16
   return out;
 }
 
-__attribute__((target("sse2,f16c"))) void packed_product_f16c(const PackedRows& rows, const PackedCoefficient* w,
+// Rank 1, four coefficients per 16-byte load: the four halves gathered into one vector and converted at once, each
+// broadcast to its coefficient's lanes; the same four sums and order as packed_row_f16c<1>, so the same bytes.
+__attribute__((target("ssse3,f16c"))) glm::vec3 packed_row1_ssse3(const std::uint16_t* words, std::uint64_t count,
+                                                                   const float* basis, const PackedCoefficient* w) {
+  __m128 a0 = _mm_setzero_ps(), a1 = _mm_setzero_ps(), a2 = _mm_setzero_ps(), a3 = _mm_setzero_ps();
+  const __m128i halves = _mm_setr_epi8(2, 3, 6, 7, 10, 11, 14, 15, -1, -1, -1, -1, -1, -1, -1, -1);
+  std::uint64_t k = 0;
+  for (; k + 4 <= count; k += 4, words += 8) {
+    __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(words));
+    __m128 s = _mm_cvtph_ps(_mm_shuffle_epi8(v, halves));
+    a0 = _mm_add_ps(a0, _mm_mul_ps(_mm_shuffle_ps(s, s, 0x00), _mm_load_ps(w[_mm_extract_epi16(v, 0)].rgb)));
+    a1 = _mm_add_ps(a1, _mm_mul_ps(_mm_shuffle_ps(s, s, 0x55), _mm_load_ps(w[_mm_extract_epi16(v, 2)].rgb)));
+    a2 = _mm_add_ps(a2, _mm_mul_ps(_mm_shuffle_ps(s, s, 0xaa), _mm_load_ps(w[_mm_extract_epi16(v, 4)].rgb)));
+    a3 = _mm_add_ps(a3, _mm_mul_ps(_mm_shuffle_ps(s, s, 0xff), _mm_load_ps(w[_mm_extract_epi16(v, 6)].rgb)));
+  }
+  for (; k < count; ++k, words += 2)
+    a0 = _mm_add_ps(a0, _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(words[1])), _mm_load_ps(w[words[0]].rgb)));
+  alignas(16) float sum[4];
+  _mm_store_ps(sum, _mm_add_ps(_mm_add_ps(a0, a1), _mm_add_ps(a2, a3)));
+  return glm::vec3(0.0f) + glm::vec3(sum[0], sum[1], sum[2]) * glm::vec3(basis[0], basis[1], basis[2]);
+}
+
+__attribute__((target("ssse3,f16c"))) void packed_product_f16c(const PackedRows& rows, const PackedCoefficient* w,
                                                                std::size_t r0, std::size_t r1, glm::vec3* out) {
   for (std::size_t r = r0; r < r1; ++r) {
     const std::uint16_t* words = rows.words.data() + rows.word_offset[r];
     std::uint64_t count = rows.row_offset[r + 1] - rows.row_offset[r];
     const float* basis = rows.basis.data() + 9 * r;
     switch (rows.rank[r]) {
-      case 1: out[r] = packed_row_f16c<1>(words, count, basis, w); break;
+      case 1: out[r] = packed_row1_ssse3(words, count, basis, w); break;
       case 2: out[r] = packed_row_f16c<2>(words, count, basis, w); break;
       default: out[r] = packed_row_f16c<3>(words, count, basis, w); break;
     }
