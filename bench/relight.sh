@@ -9,9 +9,9 @@
 # measured side by side in the same run: packed rows streamed as stored against compact (8 B) and float (16 B) rows
 # made from the float file, with the packed image's mean difference from the float one.
 # Usage: bench/relight.sh BUILD_DIR OUT_DIR (from the repository root).
-# Environment: SCENE (room), LIGHT (sun), FRAMES (30), KEEPS (transport coefficients per row: "1024", precompute-
+# Environment: BOUNCES (relight --bounces for every run), SERVE_FRAMES (4; 0 skips the lighting pass), SCENE (room), LIGHT (sun), FRAMES (30), KEEPS (transport coefficients per row: "1024", precompute-
 # transport's default; each is its own transport), CONFIGS ("320x240:16384"; BIG=1 adds 640x480:65536, whose 2e10-pair
-# transport took 7 min 41 s at --keep 256 on 2 cores), EDIT_SPEC (scenes/$SCENE/edits/*.json, the first; needs
+# transport took 7 min 41 s at --keep 256 on 2 cores), EDIT_SPEC (scenes/$SCENE/edits/*.json, the first, or none; needs
 # apply-edit and compress-edits in BUILD_DIR; the edit is measured on the first configuration only unless EDIT_ALL=1:
 # apply-edit holds the raw edit in memory, ~11 GB at 320x240 for the room's fig. 1 edit). Inputs are cached in OUT_DIR
 # and reused. A scene without punctual lights (cornell) has no sweep: its frame rate is that of the per-lighting
@@ -29,6 +29,10 @@ configs=${CONFIGS:-"320x240:16384"}
 if [ "${BIG:-0}" = 1 ]; then configs="$configs 640x480:65536"; fi
 first=1
 spec=${EDIT_SPEC:-$(ls scenes/"$scene"/edits/*.json 2>/dev/null | head -1 || true)}
+if [ "$spec" = none ]; then spec=""; fi
+# relight --bounces for every run (default: relight's own, which computes the gather-to-gather transfer F once per run).
+bounce_args=()
+if [ -n "${BOUNCES:-}" ]; then bounce_args=(--bounces "$BOUNCES"); fi
 file=scenes/$scene/$scene.gltf
 csv="$out/relight.csv"
 # This machine's memory bandwidth, measured now: the product's GB/s is reported against it.
@@ -68,11 +72,11 @@ for keep in $keeps; do
     fmt=${rep%%:*}
     path=${rep#*:}
     echo "relight $scene $res m=$m keep=$keep, $fmt rows" >&2
-    one=$("$build/relight" "$file" "$gather" "$path" --row-format "$fmt" --bounces 0 -o "$out/${scene}_${res}_${fmt}.exr" \
+    one=$("$build/relight" "$file" "$gather" "$path" --row-format "$fmt" "${bounce_args[@]}" -o "$out/${scene}_${res}_${fmt}.exr" \
       --json --quiet)
     sw="{}"
     if [ "$has_light" = 1 ]; then
-      sw=$("$build/relight" "$file" "$gather" "$path" --row-format "$fmt" --sweep "$frames" --sweep-light "$light" \
+      sw=$("$build/relight" "$file" "$gather" "$path" --row-format "$fmt" "${bounce_args[@]}" --sweep "$frames" --sweep-light "$light" \
         --json --quiet)
     fi
     reps=$(python3 -c "import json,sys; r=json.loads(sys.argv[1]); r[sys.argv[2]]={'one': json.loads(sys.argv[3]), 'sweep': json.loads(sys.argv[4])}; print(json.dumps(r))" "$reps" "$fmt" "$one" "$sw")
@@ -100,7 +104,7 @@ PY
   echo "relight $scene $res m=$m keep=$keep: sweep of $frames frames" >&2
   sweep_args=()
   if [ "$has_light" = 1 ]; then sweep_args=(--sweep "$frames" --sweep-light "$light"); fi
-  plain=$("$build/relight" "$file" "$gather" "$transport" "${sweep_args[@]}" --row-format "$format" --json --quiet)
+  plain=$("$build/relight" "$file" "$gather" "$transport" "${sweep_args[@]}" "${bounce_args[@]}" --row-format "$format" --json --quiet)
   edited="{}"
   update="{}"
   if [ "$first" = 1 ] || [ "${EDIT_ALL:-0}" = 1 ]; then
@@ -113,7 +117,7 @@ PY
         "$build/compress-edits" "$raw" -o "$cedit" --quiet
       fi
       echo "relight $scene $res m=$m with $cedit: matrix update, then a sweep of $frames frames" >&2
-      edited=$("$build/relight" "$file" "$gather" "$transport" --edit "$cedit" "${sweep_args[@]}" \
+      edited=$("$build/relight" "$file" "$gather" "$transport" --edit "$cedit" "${sweep_args[@]}" "${bounce_args[@]}" \
         --row-format "$format" --json --quiet)
       if [ -x "$build/bench/edit_update_bench" ]; then
         echo "matrix update of $cedit: sparse against the dense reference" >&2
@@ -135,12 +139,12 @@ PY
   done
   echo "relight --serve: $serve_frames frames in one process, then as many one-shot runs" >&2
   t0=$(date +%s.%N)
-  "$build/relight" "$file" "$gather" "$transport" --row-format "$format" --quiet --serve < "$requests" > "$frames_dir/replies.jsonl"
+  "$build/relight" "$file" "$gather" "$transport" --row-format "$format" "${bounce_args[@]}" --quiet --serve < "$requests" > "$frames_dir/replies.jsonl"
   t1=$(date +%s.%N)
   for f in $(seq 1 "$serve_frames"); do
     light_args=()
     if [ "$has_light" = 1 ]; then light_args=(--light "$light:intensity=$f"); fi
-    "$build/relight" "$file" "$gather" "$transport" --row-format "$format" --quiet "${light_args[@]}" \
+    "$build/relight" "$file" "$gather" "$transport" --row-format "$format" "${bounce_args[@]}" --quiet "${light_args[@]}" \
       -o "$frames_dir/s$f.exr"
   done
   t2=$(date +%s.%N)
@@ -213,6 +217,8 @@ for r in rows:
               f"updates/s = {d / s:.2f}x{verdict}; CPU seconds {sc:.3f} against {dc:.3f} = {dc / sc:.2f}x "
               f"({2 / sc:.1f} updates/s on 2 idle cores); relative L2 distance {r['update_distance']}")
     n = int(r["serve_frames"])
+    if n == 0:
+        continue
     sv, one = float(r["serve_seconds"]), float(r["one_shot_seconds"])
     print(f"  lighting pass of {n} frames: one relight --serve {sv:.2f} s against {n} one-shot runs {one:.2f} s = "
           f"{one / sv:.2f}x ({sv / n:.2f} against {one / n:.2f} s per frame, loading included)")
