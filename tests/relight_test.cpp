@@ -402,6 +402,21 @@ TEST(Relight, EditedEqualsSampleDomainFormulaAndCompressedStaysWithinItsError) {
   ASSERT_NE(exact.edit_update(), nullptr);
   EXPECT_EQ(exact.edit_update()->view_rows.size(), raw.rows.size());
 
+  // Over packed rows alone (as relight reads a packed file), the matrix update decodes just the edited rows: the
+  // same E as over all rows decoded.
+  {
+    PackedRows packed = pack_rows(p->rows);
+    TransportRows shell = p->rows, decoded = unpack_rows(packed);
+    shell.index.clear();
+    shell.value.clear();
+    Relighter over_packed(*p->frame, p->gather, p->views, shell, &raw, o, &packed);
+    Relighter over_decoded(*p->frame, p->gather, p->views, decoded, &raw, o);
+    ASSERT_NE(over_packed.edit_update(), nullptr);
+    EXPECT_EQ(over_packed.edit_update()->e.index, over_decoded.edit_update()->e.index);
+    EXPECT_EQ(over_packed.edit_update()->e.value, over_decoded.edit_update()->e.value);
+    EXPECT_EQ(over_packed.edit_update()->e.row_offset, over_decoded.edit_update()->e.row_offset);
+  }
+
   // DESIGN §4 in the sample domain, in double, from dense rows: s^v∘Σ_j (T + D∘T + O)∘(s^g∘B + o^g) + o^v.
   const auto& b = img.gather_radiance;
   std::vector<glm::dvec3> b_prime(m);
