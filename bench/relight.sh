@@ -103,7 +103,7 @@ for fmt in ("packed", "compact", "float"):
 PY
   echo "relight $scene $res m=$m keep=$keep: sweep of $frames frames" >&2
   sweep_args=()
-  if [ "$has_light" = 1 ]; then sweep_args=(--sweep "$frames" --sweep-light "$light"); fi
+  if [ "$has_light" = 1 ]; then sweep_args=(--sweep "$frames" --sweep-light "$light"); else sweep_args=(-o "$out/${scene}_${res}_plain.exr"); fi
   plain=$("$build/relight" "$file" "$gather" "$transport" "${sweep_args[@]}" "${bounce_args[@]}" --row-format "$format" --json --quiet)
   edited="{}"
   update="{}"
@@ -148,7 +148,7 @@ PY
       -o "$frames_dir/s$f.exr"
   done
   t2=$(date +%s.%N)
-  serve="{\"serve_seconds\": $(echo "$t1 - $t0" | bc), \"one_shot_seconds\": $(echo "$t2 - $t1" | bc), \"frames\": $serve_frames}"
+  serve="{\"serve_seconds\": $(python3 -c "print($t1 - $t0)"), \"one_shot_seconds\": $(python3 -c "print($t2 - $t1)"), \"frames\": $serve_frames}"
   python3 - "$scene" "$res" "$m" "$keep" "$format" "$precompute_json" "$plain" "$edited" "$update" "$serve" "$out/stream.json" >> "$csv" <<'PY'
 import json, os, sys
 scene, res, m, keep, fmt, pre_path, plain, edited, update, serve, stream = sys.argv[1:12]

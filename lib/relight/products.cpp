@@ -259,41 +259,82 @@ __attribute__((target("sse2,f16c"))) glm::vec3 packed_row_f16c(const std::uint16
   return out;
 }
 
-// Rank 1, four coefficients per 16-byte load: the four halves gathered into one vector and converted at once, each
-// broadcast to its coefficient's lanes; the same four sums and order as packed_row_f16c<1>, so the same bytes.
+// Rank 1, four coefficients per 16-byte load: the four halves gathered into one vector and converted at once. Eight
+// running sums a_j over the coefficients k ≡ j (mod 8), the tail into a_0, combined as in combine_sums (without the
+// scale); packed_row1_avx512 keeps the same sums in two 512-bit registers, so both give the same bytes.
+inline __m128i packed_halves_of_pairs() {
+  return _mm_setr_epi8(2, 3, 6, 7, 10, 11, 14, 15, -1, -1, -1, -1, -1, -1, -1, -1);
+}
+
 __attribute__((target("ssse3,f16c"))) glm::vec3 packed_row1_ssse3(const std::uint16_t* words, std::uint64_t count,
                                                                    const float* basis, const PackedCoefficient* w) {
-  __m128 a0 = _mm_setzero_ps(), a1 = _mm_setzero_ps(), a2 = _mm_setzero_ps(), a3 = _mm_setzero_ps();
-  const __m128i halves = _mm_setr_epi8(2, 3, 6, 7, 10, 11, 14, 15, -1, -1, -1, -1, -1, -1, -1, -1);
+  __m128 a[8];
+  for (auto& x : a) x = _mm_setzero_ps();
+  const __m128i halves = packed_halves_of_pairs();
   std::uint64_t k = 0;
-  for (; k + 4 <= count; k += 4, words += 8) {
-    __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(words));
-    __m128 s = _mm_cvtph_ps(_mm_shuffle_epi8(v, halves));
-    a0 = _mm_add_ps(a0, _mm_mul_ps(_mm_shuffle_ps(s, s, 0x00), _mm_load_ps(w[_mm_extract_epi16(v, 0)].rgb)));
-    a1 = _mm_add_ps(a1, _mm_mul_ps(_mm_shuffle_ps(s, s, 0x55), _mm_load_ps(w[_mm_extract_epi16(v, 2)].rgb)));
-    a2 = _mm_add_ps(a2, _mm_mul_ps(_mm_shuffle_ps(s, s, 0xaa), _mm_load_ps(w[_mm_extract_epi16(v, 4)].rgb)));
-    a3 = _mm_add_ps(a3, _mm_mul_ps(_mm_shuffle_ps(s, s, 0xff), _mm_load_ps(w[_mm_extract_epi16(v, 6)].rgb)));
-  }
+  for (; k + 8 <= count; k += 8, words += 16)
+    for (int g = 0; g < 2; ++g) {
+      const std::uint16_t* q = words + 8 * g;
+      __m128 s = _mm_cvtph_ps(_mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q)), halves));
+      a[4 * g] = _mm_add_ps(a[4 * g], _mm_mul_ps(_mm_shuffle_ps(s, s, 0x00), _mm_load_ps(w[q[0]].rgb)));
+      a[4 * g + 1] = _mm_add_ps(a[4 * g + 1], _mm_mul_ps(_mm_shuffle_ps(s, s, 0x55), _mm_load_ps(w[q[2]].rgb)));
+      a[4 * g + 2] = _mm_add_ps(a[4 * g + 2], _mm_mul_ps(_mm_shuffle_ps(s, s, 0xaa), _mm_load_ps(w[q[4]].rgb)));
+      a[4 * g + 3] = _mm_add_ps(a[4 * g + 3], _mm_mul_ps(_mm_shuffle_ps(s, s, 0xff), _mm_load_ps(w[q[6]].rgb)));
+    }
   for (; k < count; ++k, words += 2)
-    a0 = _mm_add_ps(a0, _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(words[1])), _mm_load_ps(w[words[0]].rgb)));
-  alignas(16) float sum[4];
-  _mm_store_ps(sum, _mm_add_ps(_mm_add_ps(a0, a1), _mm_add_ps(a2, a3)));
-  return glm::vec3(0.0f) + glm::vec3(sum[0], sum[1], sum[2]) * glm::vec3(basis[0], basis[1], basis[2]);
+    a[0] = _mm_add_ps(a[0], _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(words[1])), _mm_load_ps(w[words[0]].rgb)));
+  return combine_sums(a, 1.0f) * glm::vec3(basis[0], basis[1], basis[2]);
+}
+
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+__attribute__((target("avx512f,ssse3,f16c"))) inline __m512 packed_terms4(const std::uint16_t* q,
+                                                                          const PackedCoefficient* w) {
+  const __m512i spread = _mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
+  __m128 s = _mm_cvtph_ps(_mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q)), packed_halves_of_pairs()));
+  __m512 b = _mm512_castps128_ps512(_mm_load_ps(w[q[0]].rgb));
+  b = _mm512_insertf32x4(b, _mm_load_ps(w[q[2]].rgb), 1);
+  b = _mm512_insertf32x4(b, _mm_load_ps(w[q[4]].rgb), 2);
+  b = _mm512_insertf32x4(b, _mm_load_ps(w[q[6]].rgb), 3);
+  return _mm512_mul_ps(_mm512_permutexvar_ps(spread, _mm512_castps128_ps512(s)), b);
+}
+
+__attribute__((target("avx512f,ssse3,f16c"))) glm::vec3 packed_row1_avx512(const std::uint16_t* words,
+                                                                           std::uint64_t count, const float* basis,
+                                                                           const PackedCoefficient* w) {
+  __m512 low = _mm512_setzero_ps(), high = _mm512_setzero_ps();
+  std::uint64_t k = 0;
+  for (; k + 8 <= count; k += 8, words += 16) {
+    low = _mm512_add_ps(low, packed_terms4(words, w));
+    high = _mm512_add_ps(high, packed_terms4(words + 8, w));
+  }
+  __m128 a[8] = {_mm512_castps512_ps128(low),     _mm512_extractf32x4_ps(low, 1),
+                 _mm512_extractf32x4_ps(low, 2),  _mm512_extractf32x4_ps(low, 3),
+                 _mm512_castps512_ps128(high),    _mm512_extractf32x4_ps(high, 1),
+                 _mm512_extractf32x4_ps(high, 2), _mm512_extractf32x4_ps(high, 3)};
+  for (; k < count; ++k, words += 2)
+    a[0] = _mm_add_ps(a[0], _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(words[1])), _mm_load_ps(w[words[0]].rgb)));
+  return combine_sums(a, 1.0f) * glm::vec3(basis[0], basis[1], basis[2]);
 }
 
 __attribute__((target("ssse3,f16c"))) void packed_product_f16c(const PackedRows& rows, const PackedCoefficient* w,
-                                                               std::size_t r0, std::size_t r1, glm::vec3* out) {
+                                                               std::size_t r0, std::size_t r1, glm::vec3* out,
+                                                               bool avx512) {
   for (std::size_t r = r0; r < r1; ++r) {
     const std::uint16_t* words = rows.words.data() + rows.word_offset[r];
     std::uint64_t count = rows.row_offset[r + 1] - rows.row_offset[r];
     const float* basis = rows.basis.data() + 9 * r;
     switch (rows.rank[r]) {
-      case 1: out[r] = packed_row1_ssse3(words, count, basis, w); break;
+      case 1:
+        out[r] = avx512 ? packed_row1_avx512(words, count, basis, w) : packed_row1_ssse3(words, count, basis, w);
+        break;
       case 2: out[r] = packed_row_f16c<2>(words, count, basis, w); break;
       default: out[r] = packed_row_f16c<3>(words, count, basis, w); break;
     }
   }
 }
+#pragma GCC diagnostic pop
 #endif
 
 void packed_product_scalar(const PackedRows& rows, const PackedCoefficient* w, std::size_t r0, std::size_t r1,
@@ -328,11 +369,11 @@ std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const Pa
     std::copy(w_in.begin(), w_in.end(), padded.begin());
     w = padded;
   }
-  bool f16c = has_f16c();
+  bool f16c = has_f16c(), avx512 = has_avx512();
   parallel_chunks(rows.rows(), 512, [&](std::size_t r0, std::size_t r1) {
 #if defined(__x86_64__) || defined(__i386__)
     if (f16c) {
-      packed_product_f16c(rows, w.data(), r0, r1, out.data());
+      packed_product_f16c(rows, w.data(), r0, r1, out.data(), avx512);
       return;
     }
 #endif
