@@ -20,7 +20,7 @@ struct BrokenFixture {
 const std::vector<BrokenFixture> kBroken = {
     {"truncated.gather", {}, "truncated: 448 bytes of 896"},
     {"bad_magic.gather", {}, "bad magic"},
-    {"unknown_major.gather", {}, "unsupported format version: found 2.2, expected 1.x"},
+    {"unknown_major.gather", {}, "unsupported format version: found 2.3, expected 1.x"},
     {"checksum_mismatch.gather", {}, "section 'irradiance': checksum mismatch"},
     {"wrong_kind.transport", {"--kind", "transport"}, "expected kind 'transport'"},
     {"section_out_of_bounds.gather", {}, "section 'ids': out of bounds"},

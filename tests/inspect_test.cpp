@@ -25,7 +25,7 @@ TEST(Inspect, SummaryShowsKindVersionHeaderAndSectionTable) {
   RunResult r = run_tool("inspect", {kGood});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("kind:     gather\n"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("version:  1.2\n"), std::string::npos);
+  EXPECT_NE(r.out.find("version:  1.3\n"), std::string::npos);
   EXPECT_NE(r.out.find("size:     896 bytes\n"), std::string::npos);
   EXPECT_NE(r.out.find("\"gather_count\": 5"), std::string::npos);
   EXPECT_NE(r.out.find("sections: 3\n"), std::string::npos);
@@ -44,7 +44,7 @@ TEST(Inspect, JsonSummaryHasStatistics) {
   ASSERT_TRUE(j.is_array());
   ASSERT_EQ(j.size(), 1u);
   EXPECT_EQ(j[0]["kind"], "gather");
-  EXPECT_EQ(j[0]["version"], "1.2");
+  EXPECT_EQ(j[0]["version"], "1.3");
   EXPECT_EQ(j[0]["file_size"], 896);
   EXPECT_EQ(j[0]["header"]["gather_count"], 5);
   auto& sections = j[0]["sections"];
