@@ -203,12 +203,17 @@ TEST(FinalEdit, BadInputsExitWithTheFactAndWriteNothing) {
 // Per channel the image means agree within 3% of mean |ΔL|, and the relative RMSE is at most
 // 0.25. One gather set and transport per scene, shared by its specs.
 // Size and samples per case: fig2c's effect comes from short, strongly scaled paths, so its path
-// traced ΔL is noisy and needs more samples, at a smaller size to stay fast.
+// traced ΔL is noisy and needs more samples, at a smaller size to stay fast. room's character
+// picks up light from its own nearby surfaces, which culled rows lose (about 3% at K = 256): it
+// is compared with lossless transport rows and edit rows E = D∘T + O (relight --edit-keep 0),
+// at 64x48 to stay fast.
 struct SpecCase {
   const char* scene;
   const char* spec;
   const char* res = "128x96";
   const char* spp = "256";
+  const char* keep = "256";       // transport coefficients per row
+  const char* edit_keep = "256";  // relight --edit-keep (0: every nonzero)
 };
 
 class FinalEditSpecs : public ::testing::TestWithParam<SpecCase> {};
@@ -217,14 +222,14 @@ TEST_P(FinalEditSpecs, PathTracerEditEffectMatchesRelight) {
   const SpecCase c = GetParam();
   const std::string res = c.res, scene = test::scene_file(c.scene);
   static std::map<std::string, std::unique_ptr<test::TempDir>> shots;
-  auto& shot = shots[std::string(c.scene) + " " + res];
+  auto& shot = shots[std::string(c.scene) + " " + res + " " + c.keep];
   if (!shot) {
     shot = std::make_unique<test::TempDir>();
     const test::TempDir& dir = *shot;
     ASSERT_EQ(ok(run_tool("precompute-transport",
                           {"--make-gather", scene, "--gather", "4096", "-o", dir / "shot.gather", "--quiet"})),
               "");
-    ASSERT_EQ(ok(run_tool("precompute-transport", {scene, dir / "shot.gather", "--res", res, "--keep", "256", "-o",
+    ASSERT_EQ(ok(run_tool("precompute-transport", {scene, dir / "shot.gather", "--res", res, "--keep", c.keep, "-o",
                                                    dir / "f.transport", "--quiet"},
                           std::chrono::seconds(300))),
               "");
@@ -237,7 +242,8 @@ TEST_P(FinalEditSpecs, PathTracerEditEffectMatchesRelight) {
             "");
   ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
   ASSERT_EQ(ok(run_tool("relight", {scene, dir / "shot.gather", dir / "f.transport", "--edit", dir / "k.cedit",
-                                    "--bounces", "0", "-o", dir / "preview.exr", "--quiet"})),
+                                    "--bounces", "0", "--edit-keep", c.edit_keep, "-o", dir / "preview.exr",
+                                    "--quiet"})),
             "");
   ASSERT_EQ(ok(run_tool("render-final", {scene, "--res", res, "--spp", c.spp, "--max-bounces", "1", "--pixel-sampling",
                                          "centre", "--gather", dir / "shot.gather", "--edit", dir / "k.cedit", "-o",
@@ -257,13 +263,13 @@ TEST_P(FinalEditSpecs, PathTracerEditEffectMatchesRelight) {
 auto spec_name = [](const auto& info) { return std::string(info.param.scene) + "_" + info.param.spec; };
 INSTANTIATE_TEST_SUITE_P(Bundled, FinalEditSpecs,
                          ::testing::Values(SpecCase{"cornell", "fig2b_hue"},
-                                           SpecCase{"cornell", "fig2c_falloff", "64x48", "4096"}),
+                                           SpecCase{"cornell", "fig2c_falloff", "64x48", "4096"},
+                                           SpecCase{"room", "fig1_character", "64x48", "1024", "4096", "0"}),
                          spec_name);
 // These miss the bounds (README, "Renderer independence", has the figures and the causes); run them with
 // --gtest_also_run_disabled_tests.
 INSTANTIATE_TEST_SUITE_P(DISABLED_OutsideTheBounds, FinalEditSpecs,
-                         ::testing::Values(SpecCase{"cornell", "fig2d_bleeding"}, SpecCase{"room", "fig1_character"},
-                                           SpecCase{"stairs", "fig3_cylinder"}),
+                         ::testing::Values(SpecCase{"cornell", "fig2d_bleeding"}, SpecCase{"stairs", "fig3_cylinder"}),
                          spec_name);
 
 // Pixels matched: an edit of the floor's view samples. Relight's effect is nonzero exactly on the
