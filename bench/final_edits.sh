@@ -5,7 +5,8 @@
 # (render-final --pixel-sampling centre: every camera sample through the point relight's view sample is). Per channel the
 # difference of the image means over mean |ΔL| (bound 3%) and the relative RMSE of ΔL (bound 0.25). And the overhead:
 # render-final with the edit against without, interleaved runs of the same build, median ratio.
-# Usage: bench/final_edits.sh BUILD_DIR OUT_DIR (from the repository root). RES, GATHER, KEEP, EDIT_KEEP, SPP,
+# Usage: bench/final_edits.sh BUILD_DIR OUT_DIR (from the repository root). RES, GATHER, KEEP, EDIT_KEEP (compress-edits),
+# RELIGHT_EDIT_KEEP (relight --edit-keep, coefficients per edit row E = D∘T + O, default 256; 0 keeps every one), SPP,
 # BOUNCES (relight's; default 0, i.e. one indirect bounce), PIXEL_SAMPLING (default centre; box compares the
 # box-filtered frame), RUNS (overhead repetitions, default 3; 0 skips it) and
 # SCENES (default "cornell room stairs") override.
@@ -18,6 +19,7 @@ res=${RES:-128x96}
 gather=${GATHER:-4096}
 keep=${KEEP:-256}
 edit_keep=${EDIT_KEEP:-100}
+relight_edit_keep=${RELIGHT_EDIT_KEEP:-256}
 spp=${SPP:-256}
 bounces=${BOUNCES:-0}
 runs=${RUNS:-3}
@@ -36,7 +38,7 @@ for scene in ${SCENES:-cornell room stairs}; do
     "$build/apply-edit" "$file" "$out/$tag.gather" "$out/$tag.transport" "$spec" --bounces "$bounces" -o "$base.edit" --quiet
     "$build/compress-edits" "$base.edit" --keep "$edit_keep" -o "$base.cedit" --quiet
     "$build/relight" "$file" "$out/$tag.gather" "$out/$tag.transport" --edit "$base.cedit" --bounces "$bounces" \
-      -o "${base}_preview.exr" --quiet
+      --edit-keep "$relight_edit_keep" -o "${base}_preview.exr" --quiet
     start=$(date +%s.%N)
     "$build/render-final" "$file" --res "$res" --spp "$spp" --max-bounces "$max_bounces" --pixel-sampling "$pixel_sampling" \
       --gather "$out/$tag.gather" --edit "$base.cedit" -o "${base}_final.exr" --quiet
