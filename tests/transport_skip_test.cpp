@@ -11,8 +11,10 @@
 #include "sampling/gather.h"
 #include "shot_fixture.h"
 #include "tool_runner.h"
+#include "transport/cluster_visibility.h"
 #include "transport/skip.h"
 #include "transport/transport.h"
+#include "wavelet/haar.h"
 
 using namespace icheat;
 namespace fs = std::filesystem;
@@ -54,13 +56,22 @@ TEST_P(SkippedRows, RelitIndirectMeetsTheBoundsAgainstEveryRowComputed) {
   EXPECT_EQ(stats.computed + stats.interpolated, full.rows());  // one shard: every row is one or the other
   // The scenes are mostly smooth walls: at least a third of the rows are skipped, or the test measures nothing.
   EXPECT_GT(double(interpolated), full.rows() / 3.0);
-  // Computed rows are exactly the full transport's.
+  // Cluster visibility decided pairs of the computed rows, and saved rays by it.
+  EXPECT_GT(stats.clusters.visible, 0u);
+  EXPECT_GT(stats.clusters.pairs_decided, stats.clusters.probe_rays);
+  // Without it, computed rows are exactly the full transport's.
+  SkipOptions rows_only = skip;
+  rows_only.cluster_ratio = 0;
+  SkipStats rows_only_stats;
+  TransportRows traced = compute_transport_skipping(*s.frame, s.views, s.gather, options, rows_only, rows_only_stats);
+  EXPECT_EQ(rows_only_stats.clusters.visible + rows_only_stats.clusters.occluded, 0u);
+  EXPECT_LT(skipped.stats.rays, traced.stats.rays);
   for (std::size_t r = 0; r < full.rows(); ++r) {
-    if (skipped.row_source[r] != std::uint8_t(RowSource::kComputed)) continue;
-    ASSERT_EQ(skipped.row_offset[r + 1] - skipped.row_offset[r], full.row_offset[r + 1] - full.row_offset[r]) << r;
-    for (auto k = skipped.row_offset[r], f = full.row_offset[r]; k < skipped.row_offset[r + 1]; ++k, ++f) {
-      ASSERT_EQ(skipped.index[k], full.index[f]);
-      ASSERT_EQ(skipped.value[3 * k], full.value[3 * f]);
+    if (traced.row_source[r] != std::uint8_t(RowSource::kComputed)) continue;
+    ASSERT_EQ(traced.row_offset[r + 1] - traced.row_offset[r], full.row_offset[r + 1] - full.row_offset[r]) << r;
+    for (auto k = traced.row_offset[r], f = full.row_offset[r]; k < traced.row_offset[r + 1]; ++k, ++f) {
+      ASSERT_EQ(traced.index[k], full.index[f]);
+      ASSERT_EQ(traced.value[3 * k], full.value[3 * f]);
     }
   }
   auto b = gather_direct_radiance(*s.frame, s.gather, 16, 3);
@@ -118,7 +129,7 @@ TEST(SkippedRowsTool, SkipErrorZeroIsTheTransportWithoutSkipping) {
 TEST(SkippedRowsTool, ThreadsAndShardsGiveTheSameBytes) {
   test::TempDir dir;
   std::string scene = test::scene_file("room");
-  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "512", "-o", dir / "shot.gather"})), "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "2048", "-o", dir / "shot.gather"})), "");
   std::vector<std::string> common = {scene, dir / "shot.gather", "--res", "40x30", "--keep", "64", "--quiet"};
   auto with = [&](std::vector<std::string> extra) {
     auto args = common;
@@ -128,6 +139,11 @@ TEST(SkippedRowsTool, ThreadsAndShardsGiveTheSameBytes) {
   ASSERT_EQ(ok(test::run_tool("precompute-transport", with({"-o", dir / "one.transport", "--threads", "1"}))), "");
   ASSERT_EQ(ok(test::run_tool("precompute-transport", with({"-o", dir / "two.transport", "--threads", "2"}))), "");
   EXPECT_EQ(test::read_text(dir / "one.transport"), test::read_text(dir / "two.transport"));
+  // Clusters were decided (else the comparisons below say nothing about them); merging sums the shards' counts.
+  nlohmann::json one = Container::open(dir / "one.transport", "transport").header();
+  EXPECT_GT(one["cluster_decisions_visible"].get<std::uint64_t>(), 0u);
+  EXPECT_GT(one["cluster_decisions_hidden"].get<std::uint64_t>(), 0u);
+  EXPECT_GT(one["cluster_pairs_decided"].get<std::uint64_t>(), one["cluster_probe_rays"].get<std::uint64_t>());
   // Shard boundaries inside a lattice cell: each shard computes the neighbours it needs beyond its rows.
   ASSERT_EQ(ok(test::run_tool("precompute-transport", with({"-o", dir / "a.transport", "--rows", "0:333"}))), "");
   ASSERT_EQ(ok(test::run_tool("precompute-transport", with({"-o", dir / "b.transport", "--rows", "333:701"}))), "");
@@ -146,7 +162,7 @@ TEST(SkippedRowsTool, AnEditOnSkippedRowsRelightsAsOnEveryRowWithinTheReportedEr
   test::TempDir dir;
   std::string scene = test::scene_file("cornell");
   std::string spec = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2c_falloff.json";
-  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "512", "-o", dir / "shot.gather"})), "");
+  ASSERT_EQ(ok(test::run_tool("precompute-transport", {"--make-gather", scene, "--gather", "2048", "-o", dir / "shot.gather"})), "");
   double reported = 0;
   std::vector<RgbImage> edited, unedited;
   for (std::string e : {"0", "default"}) {
@@ -163,6 +179,7 @@ TEST(SkippedRowsTool, AnEditOnSkippedRowsRelightsAsOnEveryRowWithinTheReportedEr
       // The error the file reports for its rows: the RMS of row_error over rows and channels.
       TransportFile file = read_transport_file(Container::open(t, "transport"));
       ASSERT_FALSE(file.rows.row_source.empty());
+      EXPECT_GT(file.header["cluster_pairs_decided"].get<std::uint64_t>(), 0u);  // rows and clusters were skipped
       double sum = 0;
       for (float x : file.rows.row_error) sum += double(x) * x;
       reported = std::sqrt(sum / double(file.rows.row_error.size()));
@@ -176,4 +193,134 @@ TEST(SkippedRowsTool, AnEditOnSkippedRowsRelightsAsOnEveryRowWithinTheReportedEr
   EXPECT_LT(base.relative_rmse, reported);
   EXPECT_LT(edit.relative_rmse, reported);
   EXPECT_LT(std::abs(edit.relative_mean_difference), reported);
+}
+
+// ------------------------------------------------------------------ cluster visibility
+
+TEST(ClusterVisibility, SpheresBoundTheirSamplesAndNodesAreTheHaarSupports) {
+  test::Shot s;
+  test::load_shot(s, test::scene_file("cornell"), 1000, 8, 6);  // m not a power of two: padded supports
+  GatherClusters tree(s.gather);
+  ASSERT_EQ(tree.haar_size, 1024u);
+  std::size_t first, last;
+  tree.range(1, first, last);
+  EXPECT_EQ(first, 0u);
+  EXPECT_EQ(last, 1000u);
+  for (std::size_t node = 1; node < tree.haar_size; ++node) {
+    tree.range(node, first, last);
+    if (last <= first) continue;
+    float slack = 1e-5f * (1.0f + glm::length(tree.center[node]));
+    for (std::size_t j = first; j < last; ++j)
+      ASSERT_LE(glm::length(s.gather.position[j] - tree.center[node]), tree.radius[node] + slack) << node << " " << j;
+    std::size_t f0, l0, f1, l1;
+    tree.range(2 * node, f0, l0);
+    tree.range(2 * node + 1, f1, l1);
+    // The children tile the parent (the right one may be empty, past m).
+    EXPECT_EQ(f0, first);
+    if (l1 > f1) {
+      EXPECT_EQ(l0, f1);
+      EXPECT_EQ(l1, last);
+    } else {
+      EXPECT_EQ(l0, last);
+    }
+  }
+}
+
+namespace {
+
+struct ClusteredRows {
+  std::vector<CulledRow> rows;
+  std::vector<ClusterCounts> counts;
+  TransportStats stats;
+};
+
+ClusteredRows clustered_rows(const test::Shot& s, const ClusterVisibility* cv) {
+  std::vector<std::size_t> samples(s.views.samples.size());
+  for (std::size_t i = 0; i < samples.size(); ++i) samples[i] = i;
+  ClusteredRows out;
+  out.rows.resize(samples.size());
+  if (cv) out.counts.resize(samples.size());
+  CullOptions cull;
+  cull.keep = 128;
+  compute_culled_rows(*s.frame, s.views, s.gather, samples, cull, out.rows, out.stats, cv, out.counts);
+  return out;
+}
+
+void expect_same_rows(const std::vector<CulledRow>& a, const std::vector<CulledRow>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t r = 0; r < a.size(); ++r) {
+    ASSERT_EQ(a[r].index, b[r].index) << r;
+    ASSERT_EQ(a[r].value, b[r].value) << r;
+  }
+}
+
+ClusterCounts total(const std::vector<ClusterCounts>& counts) {
+  ClusterCounts t;
+  for (const auto& c : counts) t += c;
+  return t;
+}
+
+}  // namespace
+
+TEST(ClusterVisibility, NoFarClusterTracesEveryPairAsWithout) {
+  test::Shot s;
+  test::load_shot(s, test::scene_file("cornell"), 1024, 16, 12);
+  GatherClusters tree(s.gather);
+  ClusterVisibility cv;
+  cv.clusters = &tree;
+  cv.size_ratio = 1e-9;
+  ClusteredRows exact = clustered_rows(s, nullptr), none = clustered_rows(s, &cv);
+  expect_same_rows(exact.rows, none.rows);
+  EXPECT_EQ(none.stats.rays, exact.stats.rays);
+  EXPECT_EQ(total(none.counts).visible + total(none.counts).occluded, 0u);
+}
+
+TEST(ClusterVisibility, InsideAConvexEnclosureEveryDecisionIsVisibleAndTheRowsAreExact) {
+  // Every pair of points on the inside of a convex surface sees the other: a wrong "hidden" decision would zero
+  // pairs, a right "visible" one gives exactly the traced value.
+  test::Shot s;
+  test::load_shot(s, test::test_scene_file("furnace"), 2048, 16, 16);
+  GatherClusters tree(s.gather);
+  ClusterVisibility cv;
+  cv.clusters = &tree;
+  cv.size_ratio = 0.5;
+  cv.min_samples = 16;
+  ClusteredRows exact = clustered_rows(s, nullptr), decided = clustered_rows(s, &cv);
+  ASSERT_EQ(exact.stats.visible, exact.stats.rays);  // the premise: no traced pair is occluded
+  expect_same_rows(exact.rows, decided.rows);
+  ClusterCounts t = total(decided.counts);
+  EXPECT_GT(t.visible, 0u);
+  EXPECT_EQ(t.occluded, 0u);
+  EXPECT_GT(t.pairs_decided, 0u);
+  // Decisions replaced rays: fewer were traced, probes included.
+  EXPECT_LT(decided.stats.rays + t.pairs_decided / 2, exact.stats.rays);
+  EXPECT_LE(t.probe_rays, decided.stats.rays);
+}
+
+TEST(ClusterVisibility, RowsAreTheSameWhateverSamplesAreTracedBesideThem) {
+  // Decisions are per receiver: the rows of every other sample, traced alone, are the rows traced among all.
+  test::Shot s;
+  test::load_shot(s, test::scene_file("room"), 1024, 16, 12);
+  GatherClusters tree(s.gather);
+  ClusterVisibility cv;
+  cv.clusters = &tree;
+  cv.size_ratio = 0.5;
+  cv.min_samples = 8;
+  ClusteredRows all = clustered_rows(s, &cv);
+  ClusterCounts t = total(all.counts);
+  EXPECT_GT(t.visible, 0u);
+  EXPECT_GT(t.occluded, 0u);  // room has walls between clusters and receivers
+  std::vector<std::size_t> odd;
+  for (std::size_t i = 1; i < s.views.samples.size(); i += 2) odd.push_back(i);
+  std::vector<CulledRow> rows(odd.size());
+  std::vector<ClusterCounts> counts(odd.size());
+  TransportStats stats;
+  CullOptions cull;
+  cull.keep = 128;
+  compute_culled_rows(*s.frame, s.views, s.gather, odd, cull, rows, stats, &cv, counts);
+  for (std::size_t k = 0; k < odd.size(); ++k) {
+    ASSERT_EQ(rows[k].index, all.rows[odd[k]].index) << odd[k];
+    ASSERT_EQ(rows[k].value, all.rows[odd[k]].value) << odd[k];
+    EXPECT_EQ(counts[k].pairs_decided, all.counts[odd[k]].pairs_decided);
+  }
 }

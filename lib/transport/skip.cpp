@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include <malloc.h>
 
@@ -85,14 +86,25 @@ struct Scratch {
 bool interpolate_row(const CulledRow* const* rows, int count, double budget, std::size_t coarse, const CullOptions& cull,
                      Scratch& s, CulledRow& out) {
   const double w = 1.0 / count;
+  // The neighbours' indices merged in ascending order (each row's are ascending), each index's terms summed in
+  // neighbour order.
   s.touched.clear();
-  for (int k = 0; k < count; ++k) {
-    const CulledRow& r = *rows[k];
-    for (std::size_t e = 0; e < r.index.size(); ++e) {
-      std::uint32_t ix = r.index[e];
-      if (!s.used[ix]) s.used[ix] = 1, s.touched.push_back(ix), s.acc[ix] = glm::dvec3(0.0);
-      s.acc[ix] += w * glm::dvec3(r.value[3 * e], r.value[3 * e + 1], r.value[3 * e + 2]);
+  std::size_t at[4] = {0, 0, 0, 0};
+  for (;;) {
+    std::uint32_t ix = std::numeric_limits<std::uint32_t>::max();
+    for (int k = 0; k < count; ++k)
+      if (at[k] < rows[k]->index.size()) ix = std::min(ix, rows[k]->index[at[k]]);
+    if (ix == std::numeric_limits<std::uint32_t>::max()) break;
+    glm::dvec3 a(0.0);
+    for (int k = 0; k < count; ++k) {
+      const CulledRow& r = *rows[k];
+      std::size_t e = at[k];
+      if (e < r.index.size() && r.index[e] == ix) {
+        a += w * glm::dvec3(r.value[3 * e], r.value[3 * e + 1], r.value[3 * e + 2]);
+        ++at[k];
+      }
     }
+    s.used[ix] = 1, s.touched.push_back(ix), s.acc[ix] = a;
   }
   auto release = [&] {
     for (auto ix : s.touched) s.used[ix] = 0;
@@ -152,12 +164,13 @@ bool interpolate_row(const CulledRow* const* rows, int count, double budget, std
     std::nth_element(s.order.begin(), s.order.begin() + std::ptrdiff_t(kept), s.order.end(), better);
   }
   s.order.resize(kept);
-  std::sort(s.order.begin(), s.order.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
+  for (auto& entry : s.order) s.used[entry.second] = 2;  // kept, output in ascending index order below
   out = CulledRow{};
   out.index.reserve(kept);
   out.value.reserve(3 * kept);
   glm::dvec3 kept_energy(0.0);
-  for (auto& [key, ix] : s.order) {
+  for (auto ix : s.touched) {
+    if (s.used[ix] != 2) continue;
     const glm::dvec3& a = s.acc[ix];
     out.index.push_back(ix);
     for (int c = 0; c < 3; ++c) out.value.push_back(float(a[c]));
@@ -210,6 +223,16 @@ TransportRows compute_transport_skipping(const SceneFrame& frame, const ViewSet&
   std::vector<std::uint8_t> source(n, std::uint8_t(RowSource::kComputed));
   TransportStats traced;
   PerThread<Scratch> scratch([&] { return Scratch(haar); });
+  std::optional<GatherClusters> tree;
+  ClusterVisibility visibility;
+  if (skip.cluster_ratio > 0.0) {
+    tree.emplace(g);
+    visibility.clusters = &*tree;
+    visibility.size_ratio = skip.cluster_ratio * skip.error;
+    visibility.probes = skip.cluster_probes;
+    visibility.min_samples = skip.cluster_min_samples;
+  }
+  std::vector<ClusterCounts> cluster_counts;
   for (int l = skip.levels; l >= 0; --l) {
     std::vector<std::size_t> candidates;
     for (std::size_t i = 0; i < n; ++i)
@@ -237,8 +260,12 @@ TransportRows compute_transport_skipping(const SceneFrame& frame, const ViewSet&
       }
     }
     std::vector<CulledRow> computed(compute.size());
-    compute_culled_rows(frame, views, g, compute, cull, computed, traced);
+    cluster_counts.assign(visibility.clusters ? compute.size() : 0, ClusterCounts{});
+    compute_culled_rows(frame, views, g, compute, cull, computed, traced, visibility.clusters ? &visibility : nullptr,
+                        cluster_counts);
     for (std::size_t k = 0; k < compute.size(); ++k) rows[compute[k]] = std::move(computed[k]);
+    for (std::size_t k = 0; k < cluster_counts.size(); ++k)
+      if (compute[k] >= begin && compute[k] < end) stats.clusters += cluster_counts[k];
     stats.computed += compute.size();
   }
   // Rows outside the shard were only neighbours: free them before the output is assembled.

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 
+#include "transport/cluster_visibility.h"
 #include "transport/transport.h"
 
 namespace icheat {
@@ -29,6 +30,13 @@ struct SkipOptions {
   // differ between neighbours wherever a gather sample is near (the 1/r² peak moves with the receiver) without
   // moving the relit image; judged on 256 instead, room 320x240 interpolated about half as many rows.
   std::size_t coarse = 16;
+  // Cluster visibility for the rows that are computed (transport/cluster_visibility.h): a cluster is far when its
+  // radius is at most cluster_ratio × error × its distance (0.3 at the default budget); 0 traces every pair.
+  // Clusters of fewer than cluster_min_samples are traced per sample. The README gives the measurements behind
+  // these values.
+  double cluster_ratio = 3.0;
+  int cluster_probes = 4;
+  std::size_t cluster_min_samples = 32;
 };
 
 // The default budget of precompute-transport --skip-error (README gives what it measured).
@@ -39,6 +47,7 @@ struct SkipStats {
   std::uint64_t interpolated = 0;        // rows of the output taken from neighbours
   std::uint64_t refused_geometry = 0;    // candidates whose neighbours are missing or on another surface
   std::uint64_t refused_agreement = 0;   // candidates whose neighbours' rows disagree beyond the budget
+  ClusterCounts clusters;                // cluster visibility of the computed rows of the output
 };
 
 // Rows [row_begin, row_end) as compute_transport computes them, with rows skipped as above; rows.row_source says

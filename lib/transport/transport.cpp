@@ -16,6 +16,7 @@
 #include "core/progress.h"
 #include "io/container.h"
 #include "shading/lighting.h"
+#include "transport/cluster_visibility.h"
 #include "wavelet/haar.h"
 
 namespace icheat {
@@ -256,6 +257,163 @@ void evaluate_lanes(const SceneFrame& frame, const ReceiverLanes& lanes, int cou
   }
 }
 
+// Cluster visibility (transport/cluster_visibility.h) for one tile of lanes. Every decision is made per lane, from
+// that lane's receiver and rays alone, so a row does not depend on the receivers traced beside it; the lanes share
+// the traversal and their probes share packets.
+constexpr std::uint8_t kTrace = 0, kVisible = 1, kHidden = 2;
+
+struct ClusterScratch {
+  std::vector<std::uint8_t> state;  // per gather sample 16 lanes: trace, visible or hidden (or never contributes)
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> stack;  // (node, lane mask)
+};
+
+// The segment of a pair as evaluate_lanes traces it: from the lane's offset origin to the offset gather sample.
+struct Segment {
+  alignas(64) int ray[kLanes];
+  alignas(64) int touching[kLanes];
+};
+
+inline void pair_segments(const ShadowPacket16& origins, const PairLanes& pairs, const GatherPoint& q, float eps,
+                          unsigned mask, ShadowPacket16& packet, Segment& seg) {
+  float bx = q.x + q.nx * eps, by = q.y + q.ny * eps, bz = q.z + q.nz * eps;
+  for (int a = 0; a < kLanes; ++a) {
+    float sx = bx - origins.ox[a], sy = by - origins.oy[a], sz = bz - origins.oz[a];
+    float len = std::sqrt(sx * sx + sy * sy + sz * sz);
+    bool on = (mask >> a) & 1u;
+    bool ray = on & (pairs.valid[a] != 0) & (len > 2.0f * eps);
+    float inv = 1.0f / std::max(len, 1e-30f);
+    packet.dx[a] = sx * inv, packet.dy[a] = sy * inv, packet.dz[a] = ray ? sz * inv : 1.0f;
+    packet.tmax[a] = ray ? len - eps : 0.0f;
+    packet.valid[a] = ray ? -1 : 0;
+    seg.ray[a] = ray;
+    seg.touching[a] = on & (pairs.valid[a] != 0) & !ray;
+  }
+}
+
+// Fills s.state: for each lane, the clusters its probes decided, every other sample left to be traced.
+void decide_clusters(const SceneFrame& frame, const ReceiverLanes& lanes, int count, const GatherSet& g,
+                     const ClusterVisibility& cv, const ShadowPacket16& origins, float eps, float r_min2,
+                     ClusterScratch& s, RowCounters& counters, ClusterCounts* lane_counts) {
+  const GatherClusters& tree = *cv.clusters;
+  std::size_t m = g.size();
+  unsigned live = 0;
+  for (int a = 0; a < count; ++a)
+    if (lanes.n_dot_o[a] > 0.0f) live |= 1u << a;
+  alignas(16) std::uint8_t pattern[kLanes];
+  for (int a = 0; a < kLanes; ++a) pattern[a] = (live >> a) & 1u ? kTrace : kHidden;
+  s.state.resize(kLanes * m);
+  for (std::size_t j = 0; j < m; ++j) std::memcpy(&s.state[kLanes * j], pattern, kLanes);
+  s.stack.clear();
+  if (live) s.stack.push_back({1u, live});
+  const float ratio2 = float(cv.size_ratio * cv.size_ratio);
+  ShadowPacket16 packet = origins;
+  PairLanes pairs;
+  Segment seg;
+  while (!s.stack.empty()) {
+    auto [node, mask] = s.stack.back();
+    s.stack.pop_back();
+    std::size_t first, last;
+    tree.range(node, first, last);
+    if (last - first < cv.min_samples) continue;
+    glm::vec3 c = tree.center[node];
+    float rad2 = tree.radius[node] * tree.radius[node];
+    unsigned far = 0;
+    for (int a = 0; a < kLanes; ++a) {
+      if (!((mask >> a) & 1u)) continue;
+      float dx = c.x - lanes.px[a], dy = c.y - lanes.py[a], dz = c.z - lanes.pz[a];
+      if (rad2 <= ratio2 * (dx * dx + dy * dy + dz * dz)) far |= 1u << a;
+    }
+    unsigned split = mask & ~far;
+    if (far) {
+      int visible[kLanes] = {}, hidden[kLanes] = {};
+      std::size_t size = last - first, probes = std::size_t(cv.probes);
+      for (std::size_t k = 0; k < probes; ++k) {
+        GatherPoint q = gather_point(g, first + (2 * k + 1) * size / (2 * probes));
+        pair_lanes(lanes, q, r_min2, pairs);
+        pair_segments(origins, pairs, q, eps, far, packet, seg);
+        int rays = 0;
+        for (int a = 0; a < kLanes; ++a) rays += seg.ray[a];
+        if (rays) {
+          frame.occluded16(packet);
+          counters.rays += std::uint64_t(rays);
+        }
+        for (int a = 0; a < kLanes; ++a) {
+          if (seg.ray[a] && lane_counts) ++lane_counts[a].probe_rays;
+          visible[a] += seg.touching[a] | (seg.ray[a] & !packet.occluded[a]);
+          hidden[a] += seg.ray[a] & packet.occluded[a];
+        }
+      }
+      for (int a = 0; a < kLanes; ++a) {
+        if (!((far >> a) & 1u)) continue;
+        if (visible[a] + hidden[a] < 2 || (visible[a] && hidden[a])) {
+          split |= 1u << a;
+          continue;
+        }
+        std::uint8_t decided = visible[a] ? kVisible : kHidden;
+        for (std::size_t j = first; j < last; ++j) s.state[kLanes * j + std::size_t(a)] = decided;
+        if (lane_counts) {
+          ++(visible[a] ? lane_counts[a].visible : lane_counts[a].occluded);
+          lane_counts[a].pairs_decided += last - first;
+        }
+      }
+    }
+    if (split)
+      for (std::uint32_t child : {2 * node + 1, 2 * node}) {
+        std::size_t f, l;
+        tree.range(child, f, l);
+        if (l > f) s.stack.push_back({child, split});
+      }
+  }
+}
+
+// evaluate_lanes with visibility decided per cluster where it can be: pairs of a decided cluster take its decision
+// instead of a ray, and a gather sample hidden from every lane is not evaluated at all.
+template <class Sink>
+void evaluate_lanes_clustered(const SceneFrame& frame, const ReceiverLanes& lanes, int count, const GatherSet& g,
+                              const ClusterVisibility& cv, ClusterScratch& scratch, RowCounters& counters,
+                              ClusterCounts* lane_counts, const Sink& sink) {
+  const float eps = 1e-5f * frame.scene_scale;
+  const float r_min2 = float(g.r_min * g.r_min);
+  ShadowPacket16 origins;
+  for (int a = 0; a < count; ++a) {
+    origins.ox[a] = lanes.px[a] + lanes.gx[a] * eps;
+    origins.oy[a] = lanes.py[a] + lanes.gy[a] * eps;
+    origins.oz[a] = lanes.pz[a] + lanes.gz[a] * eps;
+  }
+  decide_clusters(frame, lanes, count, g, cv, origins, eps, r_min2, scratch, counters, lane_counts);
+  alignas(16) std::uint8_t all_hidden[kLanes];
+  std::memset(all_hidden, kHidden, kLanes);
+  ShadowPacket16 packet = origins;
+  PairLanes pairs;
+  Segment seg;
+  for (std::size_t j = 0; j < g.size(); ++j) {
+    const std::uint8_t* state = &scratch.state[kLanes * j];
+    if (std::memcmp(state, all_hidden, kLanes) == 0) {
+      for (int a = 0; a < count; ++a) sink(a, j, 0.0f, 0.0f, 0.0f);
+      continue;
+    }
+    GatherPoint q = gather_point(g, j);
+    pair_lanes(lanes, q, r_min2, pairs);
+    unsigned trace = 0;
+    for (int a = 0; a < kLanes; ++a) trace |= unsigned(state[a] == kTrace) << a;
+    pair_segments(origins, pairs, q, eps, trace, packet, seg);
+    int rays = 0;
+    for (int a = 0; a < kLanes; ++a) rays += seg.ray[a];
+    if (rays) {
+      counters.rays += std::uint64_t(rays);
+      frame.occluded16(packet);
+    }
+    for (int a = 0; a < count; ++a) {
+      bool unblocked = pairs.valid[a] && (state[a] == kVisible || (state[a] == kTrace && (seg.touching[a] || !packet.occluded[a])));
+      counters.visible += seg.ray[a] && !packet.occluded[a];
+      if (unblocked)
+        sink(a, j, pairs.t[0][a], pairs.t[1][a], pairs.t[2][a]);
+      else
+        sink(a, j, 0.0f, 0.0f, 0.0f);
+    }
+  }
+}
+
 // The same for view samples: their receivers are shaded on the side they are seen from.
 template <class Sink>
 void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
@@ -263,6 +421,15 @@ void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int 
   ReceiverLanes lanes;
   for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
   evaluate_lanes(frame, lanes, count, g, counters, sink);
+}
+
+template <class Sink>
+void evaluate_tile_clustered(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
+                             const ClusterVisibility& cv, ClusterScratch& scratch, RowCounters& counters,
+                             ClusterCounts* lane_counts, const Sink& sink) {
+  ReceiverLanes lanes;
+  for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
+  evaluate_lanes_clustered(frame, lanes, count, g, cv, scratch, counters, lane_counts, sink);
 }
 
 // Groups rows [begin, end) into tiles of up to 4×4 neighbouring pixels, in tile order.
@@ -432,8 +599,10 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
 
 void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
                          std::span<const std::size_t> samples, const CullOptions& cull, std::span<CulledRow> out,
-                         TransportStats& stats) {
+                         TransportStats& stats, const ClusterVisibility* clusters, std::span<ClusterCounts> counts) {
   if (out.size() != samples.size()) throw std::invalid_argument("compute_culled_rows: one output row per sample");
+  if (clusters && counts.size() != samples.size())
+    throw std::invalid_argument("compute_culled_rows: one cluster count per sample");
   std::size_t m = g.size();
   // Any subset of the view samples, in Morton order of their pixels and cut into runs of 16: on a full image these
   // are the 4×4 tiles, on a lattice of every s-th pixel its 4×4 tiles, and on scattered samples runs of near ones.
@@ -454,8 +623,9 @@ void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const Ga
   struct Worker {
     RowCompressor compressor;
     std::vector<double> dense;
+    ClusterScratch clusters;
   };
-  PerThread<Worker> workers([&] { return Worker{RowCompressor(m, 3), std::vector<double>(16 * 3 * m)}; });
+  PerThread<Worker> workers([&] { return Worker{RowCompressor(m, 3), std::vector<double>(16 * 3 * m), {}}; });
   parallel_chunks(tiles, 1, [&](std::size_t t0, std::size_t t1) {
     Worker& worker = workers.local();
     for (std::size_t t = t0; t < t1; ++t) {
@@ -464,12 +634,19 @@ void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const Ga
       auto start = Clock::now();
       const ViewSample* members[kLanes];
       for (int a = 0; a < count; ++a) members[a] = &views.samples[samples[keyed[first + std::size_t(a)].second]];
-      evaluate_tile(frame, members, count, g, counters[t], [&](int a, std::size_t j, float r, float gr, float b) {
+      auto sink = [&](int a, std::size_t j, float r, float gr, float b) {
         double* row = worker.dense.data() + std::size_t(a) * 3 * m;
         row[j] = r;
         row[m + j] = gr;
         row[2 * m + j] = b;
-      });
+      };
+      if (clusters) {
+        ClusterCounts lane_counts[kLanes];
+        evaluate_tile_clustered(frame, members, count, g, *clusters, worker.clusters, counters[t], lane_counts, sink);
+        for (int a = 0; a < count; ++a) counts[keyed[first + std::size_t(a)].second] = lane_counts[a];
+      } else {
+        evaluate_tile(frame, members, count, g, counters[t], sink);
+      }
       auto traced = Clock::now();
       for (int a = 0; a < count; ++a) {
         double* row = worker.dense.data() + std::size_t(a) * 3 * m;
@@ -633,10 +810,14 @@ TransportFile merge_transport_shards(const std::vector<Container>& shards) {
   std::vector<std::size_t> order(parts.size());
   for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
   std::sort(order.begin(), order.end(), [&](auto a, auto b) { return parts[a].rows.row_begin < parts[b].rows.row_begin; });
+  // Counts of what each shard's own rows skipped add up to the single run's.
+  static const char* const kSummed[] = {"cluster_decisions_visible", "cluster_decisions_hidden", "cluster_pairs_decided",
+                                        "cluster_probe_rays"};
   auto identity = [](nlohmann::json h) {
     h.erase("rows");
     h.erase("coefficients");
     h.erase("rows_interpolated");
+    for (const char* key : kSummed) h.erase(key);
     return h;
   };
   TransportFile out = parts[order[0]];
@@ -667,6 +848,16 @@ TransportFile merge_transport_shards(const std::vector<Container>& shards) {
     throw InputError(shards[order.back()].path(), "shards end at row " + std::to_string(next) + " of " +
                                                       std::to_string(out.views.samples.size()));
   out.header = identity(out.header);
+  for (const char* key : kSummed) {
+    if (!parts[order[0]].header.contains(key)) continue;
+    std::uint64_t total = 0;
+    for (std::size_t k = 0; k < parts.size(); ++k) {
+      if (!parts[k].header.contains(key) || !parts[k].header[key].is_number_unsigned())
+        throw InputError(shards[k].path(), std::string("header '") + key + "' is missing or not a count");
+      total += parts[k].header[key].get<std::uint64_t>();
+    }
+    out.header[key] = total;
+  }
   return out;
 }
 

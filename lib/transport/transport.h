@@ -81,10 +81,15 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
 
 // The culled rows of the view samples `samples` (any subset, any order): out[k] is sample samples[k]'s row, exactly
 // the row compute_transport gives it (a row does not depend on the samples traced beside it). Adds to `stats`.
+// With `clusters`, visibility is decided per gather cluster where it can be (transport/cluster_visibility.h), and
+// counts[k] receives what was decided for sample samples[k]'s row (still independent of the samples beside it).
 struct CullOptions;
+struct ClusterVisibility;
+struct ClusterCounts;
 void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
                          std::span<const std::size_t> samples, const CullOptions& cull, std::span<CulledRow> out,
-                         TransportStats& stats);
+                         TransportStats& stats, const ClusterVisibility* clusters = nullptr,
+                         std::span<ClusterCounts> counts = {});
 
 // One dense, uncompressed row in the sample domain (tests and references).
 std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& gather);

@@ -70,8 +70,10 @@ int main(int argc, char** argv) {
   skip.error = kDefaultSkipError;
   app.add_option("--skip-error", skip.error,
                  "relative error budget for skipped rows: a row between computed lattice rows is interpolated from "
-                 "them where they lie on its surface and their coarse Haar coefficients agree within this share; 0 "
-                 "computes every row (the bytes of a run without skipping)")
+                 "them where they lie on its surface and their coarse Haar coefficients agree within this share, and "
+                 "in the rows still computed a gather cluster farther than its radius / (3 E) is decided visible or "
+                 "hidden by 4 probe rays where they agree; 0 computes every row and traces every pair (the bytes of a "
+                 "run without skipping)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   app.add_option("--rows", rows_text, "compute only view-sample rows FIRST:END (a shard for --merge)");
@@ -136,6 +138,13 @@ int main(int argc, char** argv) {
     if (skip.error > 0) {
       header["skip_error"] = skip.error;
       header["skip_lattice"] = 1 << skip.levels;
+      header["cluster_size_ratio"] = skip.cluster_ratio * skip.error;
+      header["cluster_probes"] = skip.cluster_probes;
+      header["cluster_min_samples"] = skip.cluster_min_samples;
+      header["cluster_decisions_visible"] = skipped.clusters.visible;
+      header["cluster_decisions_hidden"] = skipped.clusters.occluded;
+      header["cluster_pairs_decided"] = skipped.clusters.pairs_decided;
+      header["cluster_probe_rays"] = skipped.clusters.probe_rays;
     }
     write_transport_file(output, views, rows, header);
     double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -159,6 +168,10 @@ int main(int argc, char** argv) {
                     {"rows_interpolated", skipped.interpolated},
                     {"refused_geometry", skipped.refused_geometry},
                     {"refused_agreement", skipped.refused_agreement},
+                    {"cluster_decisions_visible", skipped.clusters.visible},
+                    {"cluster_decisions_hidden", skipped.clusters.occluded},
+                    {"cluster_pairs_decided", skipped.clusters.pairs_decided},
+                    {"cluster_probe_rays", skipped.clusters.probe_rays},
                     {"thread_seconds_rows", rows.stats.seconds_rows},
                     {"thread_seconds_compress", rows.stats.seconds_compress},
                     {"seconds", seconds}});
