@@ -1,7 +1,8 @@
 // Skipping rows the image does not need (DESIGN §3, "Skipped rows"): neighbouring view samples on one surface have
 // nearly the same transport row, so rows are computed on a coarse lattice of pixels first and a sample in between
 // takes the linear interpolation (in Haar coefficients) of its lattice neighbours' rows where the neighbours lie on
-// its surface and their rows agree within the error budget; every other row is computed.
+// its surface and their rows agree within the error budget; every other row is computed, with visibility decided per
+// far gather cluster where a few probe rays agree (transport/cluster_visibility.h).
 #pragma once
 
 #include <cstdint>
