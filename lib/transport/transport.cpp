@@ -199,6 +199,18 @@ bool unoccluded_pair_transport(const ShadingPoint& p, const GatherSet& g, std::s
 
 namespace {
 
+// A packet whose lanes start at the receivers, each offset along its geometric normal by
+// eps (SceneFrame::visibility_segment's offset); directions and lengths are the caller's.
+ShadowPacket16 lane_origins(const ReceiverLanes& lanes, int count, float eps) {
+  ShadowPacket16 packet;
+  for (int a = 0; a < count; ++a) {
+    packet.ox[a] = lanes.px[a] + lanes.gx[a] * eps;
+    packet.oy[a] = lanes.py[a] + lanes.gy[a] * eps;
+    packet.oz[a] = lanes.pz[a] + lanes.gz[a] * eps;
+  }
+  return packet;
+}
+
 // T_c(i, j) for up to 16 view samples (a tile of neighbouring pixels) against every
 // gather sample. Pairs that cannot contribute (either end facing away, zero BRDF) are
 // skipped before any ray; the rest of one gather sample's column is traced as one
@@ -213,12 +225,7 @@ void evaluate_lanes(const SceneFrame& frame, const ReceiverLanes& lanes, int cou
                     RowCounters& counters, const Sink& sink) {
   const float eps = 1e-5f * frame.scene_scale;
   const float r_min2 = float(g.r_min * g.r_min);
-  ShadowPacket16 packet;
-  for (int a = 0; a < count; ++a) {
-    packet.ox[a] = lanes.px[a] + lanes.gx[a] * eps;
-    packet.oy[a] = lanes.py[a] + lanes.gy[a] * eps;
-    packet.oz[a] = lanes.pz[a] + lanes.gz[a] * eps;
-  }
+  ShadowPacket16 packet = lane_origins(lanes, count, eps);
   PairLanes pairs;
   for (std::size_t j = 0; j < g.size(); ++j) {
     GatherPoint q = gather_point(g, j);
@@ -375,12 +382,7 @@ void evaluate_lanes_clustered(const SceneFrame& frame, const ReceiverLanes& lane
                               ClusterCounts* lane_counts, const Sink& sink) {
   const float eps = 1e-5f * frame.scene_scale;
   const float r_min2 = float(g.r_min * g.r_min);
-  ShadowPacket16 origins;
-  for (int a = 0; a < count; ++a) {
-    origins.ox[a] = lanes.px[a] + lanes.gx[a] * eps;
-    origins.oy[a] = lanes.py[a] + lanes.gy[a] * eps;
-    origins.oz[a] = lanes.pz[a] + lanes.gz[a] * eps;
-  }
+  const ShadowPacket16 origins = lane_origins(lanes, count, eps);
   decide_clusters(frame, lanes, count, g, cv, origins, eps, r_min2, scratch, counters, lane_counts);
   alignas(16) std::uint8_t all_hidden[kLanes];
   std::memset(all_hidden, kHidden, kLanes);
