@@ -6,7 +6,7 @@
 # difference of the image means over mean |ΔL| (bound 3%) and the relative RMSE of ΔL (bound 0.25). And the overhead:
 # render-final with the edit against without, interleaved runs of the same build, median ratio.
 # Usage: bench/final_edits.sh BUILD_DIR OUT_DIR (from the repository root). RES, GATHER, KEEP, EDIT_KEEP (compress-edits),
-# RELIGHT_EDIT_KEEP (relight --edit-keep, coefficients per edit row E = D∘T + O, default 256; 0 keeps every one), SPP,
+# RELIGHT_EDIT_KEEP (relight --edit-keep, coefficients per edit row E = D∘T + O, default inputs: as many as the row's T and O hold; 0 keeps every one), SPP,
 # BOUNCES (relight's; default 0, i.e. one indirect bounce), PIXEL_SAMPLING (default centre; box compares the
 # box-filtered frame), RUNS (overhead repetitions, default 3; 0 skips it) and
 # SCENES (default "cornell room stairs") override.
@@ -19,7 +19,7 @@ res=${RES:-128x96}
 gather=${GATHER:-4096}
 keep=${KEEP:-256}
 edit_keep=${EDIT_KEEP:-100}
-relight_edit_keep=${RELIGHT_EDIT_KEEP:-256}
+relight_edit_keep=${RELIGHT_EDIT_KEEP:-inputs}
 spp=${SPP:-256}
 bounces=${BOUNCES:-0}
 runs=${RUNS:-3}

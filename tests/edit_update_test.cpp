@@ -129,3 +129,51 @@ TEST_P(EditUpdateSparse, EqualsTheSampleDomainUpdate) {
 INSTANTIATE_TEST_SUITE_P(Sizes, EditUpdateSparse,
                          ::testing::Combine(::testing::Values(std::size_t(512), std::size_t(300), std::size_t(1)),
                                             ::testing::Bool()));
+
+// relight's default keep: each E row keeps as many coefficients as its T and O rows hold together. A scale (D
+// constant over the row) then gives E = D·T with every coefficient of T, where a fixed keep below T's count culls
+// it; a D that varies is culled to that budget, in both updates alike.
+TEST(EditUpdateKeep, TheDefaultKeepsAScaleWhole) {
+  const std::size_t m = 512;
+  Case c = make_case(m, true, 11);
+  const double d = 0.9;  // S = 1.9 on every real column: coefficient 0 of a constant is d·√M
+  EditData scale = c.edit;
+  scale.d = {};
+  scale.o = {};
+  for (std::size_t r = 0; r < scale.rows.size(); ++r) {
+    scale.d.append_row({0}, {float(d * std::sqrt(double(m))), float(d * std::sqrt(double(m))), float(d * std::sqrt(double(m)))});
+    scale.o.append_row({}, {});
+  }
+  EditUpdate whole = compute_edit_update(c.t, scale, kEditKeepInputs), fixed = compute_edit_update(c.t, scale, 8);
+  bool some_culled = false;
+  for (std::size_t r = 0; r < scale.rows.size(); ++r) {
+    std::size_t t_row = scale.rows[r], t_count = c.t.row_offset[t_row + 1] - c.t.row_offset[t_row];
+    ASSERT_EQ(whole.e.row_offset[r + 1] - whole.e.row_offset[r], t_count) << "row " << r;
+    for (std::size_t k = 0; k < t_count; ++k) {
+      EXPECT_EQ(whole.e.index[whole.e.row_offset[r] + k], c.t.index[c.t.row_offset[t_row] + k]);
+      for (std::size_t ch = 0; ch < 3; ++ch)
+        EXPECT_NEAR(whole.e.value[3 * (whole.e.row_offset[r] + k) + ch], d * c.t.value[3 * (c.t.row_offset[t_row] + k) + ch],
+                    1e-6);
+    }
+    for (std::size_t ch = 0; ch < 3; ++ch) EXPECT_LE(whole.e.row_error[3 * r + ch], 1e-6f);
+    some_culled = some_culled || (t_count > 8 && fixed.e.row_error[3 * r] > 0.0f);
+  }
+  EXPECT_TRUE(some_culled);  // the fixed keep does cull these rows
+
+  // A varying D and O: at most T's + O's count per row, and the sparse update equals the dense reference.
+  EditUpdate sparse = compute_edit_update(c.t, c.edit, kEditKeepInputs),
+             reference = compute_edit_update_dense(c.t, c.edit, kEditKeepInputs);
+  ASSERT_EQ(sparse.e.rows(), reference.e.rows());
+  for (std::size_t r = 0; r < sparse.e.rows(); ++r) {
+    std::size_t t_row = c.edit.rows[r];
+    std::size_t budget = edit_row_keep(kEditKeepInputs, c.t.row_offset[t_row + 1] - c.t.row_offset[t_row],
+                                       c.edit.o.offset[r + 1] - c.edit.o.offset[r]);
+    EXPECT_LE(sparse.e.row_offset[r + 1] - sparse.e.row_offset[r], budget) << "row " << r;
+    auto a = dense(sparse.e, r, m), b = dense(reference.e, r, m);
+    double norm = 0.0, diff = 0.0;
+    for (std::size_t k = 0; k < a.size(); ++k) norm += b[k] * b[k], diff += (a[k] - b[k]) * (a[k] - b[k]);
+    EXPECT_LE(std::sqrt(diff), 1e-6 * std::sqrt(norm) + 1e-12) << "row " << r;
+  }
+  EXPECT_EQ(edit_row_keep(24, 100, 7), 24u);
+  EXPECT_EQ(edit_row_keep(0, 100, 7), 0u);
+}

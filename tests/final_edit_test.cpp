@@ -205,15 +205,16 @@ TEST(FinalEdit, BadInputsExitWithTheFactAndWriteNothing) {
 // Size and samples per case: fig2c's effect comes from short, strongly scaled paths, so its path
 // traced ΔL is noisy and needs more samples, at a smaller size to stay fast. room's character
 // picks up light from its own nearby surfaces, which culled rows lose (about 3% at K = 256): it
-// is compared with lossless transport rows and edit rows E = D∘T + O (relight --edit-keep 0),
-// at 64x48 to stay fast.
+// is compared with lossless transport rows (relight's default keeps its edit rows E = D∘T + O at
+// the coefficients of their T and O rows, so the character's scale stays lossless too), at 64x48
+// to stay fast.
 struct SpecCase {
   const char* scene;
   const char* spec;
   const char* res = "128x96";
   const char* spp = "256";
   const char* keep = "256";       // transport coefficients per row
-  const char* edit_keep = "256";  // relight --edit-keep (0: every nonzero)
+  const char* edit_keep = "inputs";  // relight --edit-keep (its default; 0: every nonzero)
 };
 
 class FinalEditSpecs : public ::testing::TestWithParam<SpecCase> {};
@@ -264,7 +265,7 @@ auto spec_name = [](const auto& info) { return std::string(info.param.scene) + "
 INSTANTIATE_TEST_SUITE_P(Bundled, FinalEditSpecs,
                          ::testing::Values(SpecCase{"cornell", "fig2b_hue"},
                                            SpecCase{"cornell", "fig2c_falloff", "64x48", "4096"},
-                                           SpecCase{"room", "fig1_character", "64x48", "1024", "4096", "0"}),
+                                           SpecCase{"room", "fig1_character", "64x48", "1024", "4096"}),
                          spec_name);
 // These miss the bounds (README, "Renderer independence", has the figures and the causes); run them with
 // --gtest_also_run_disabled_tests.

@@ -34,6 +34,11 @@ void check_edit_fits(const TransportRows& t, const EditData& edit) {
 
 }  // namespace
 
+std::size_t edit_row_keep(std::size_t keep, std::size_t t_count, std::size_t o_count) {
+  if (keep != kEditKeepInputs) return keep;
+  return std::max<std::size_t>(1, t_count + o_count);
+}
+
 EditUpdate compute_edit_update_dense(const TransportRows& t, const EditData& edit, std::size_t keep) {
   auto start = Clock::now();
   std::size_t m = t.gather_count, rows = edit.rows.size();
@@ -41,8 +46,6 @@ EditUpdate compute_edit_update_dense(const TransportRows& t, const EditData& edi
   EditUpdate out;
   out.view_rows = edit.rows;
   std::vector<CulledRow> culled(rows);
-  CullOptions cull;
-  cull.keep = keep;
   Progress progress("edit matrix update", rows);
   struct Worker {  // per thread: M-sized buffers, reused by every chunk (each row overwrites what it reads)
     RowCompressor compressor;
@@ -81,6 +84,8 @@ EditUpdate compute_edit_update_dense(const TransportRows& t, const EditData& edi
         }
       }
       const double* channels[3] = {oo.data(), oo.data() + m, oo.data() + 2 * m};
+      CullOptions cull;
+      cull.keep = edit_row_keep(keep, t_row.count, edit.o.offset[r + 1] - edit.o.offset[r]);
       compressor.compress(channels, cull, culled[r]);
       progress.advance();
     }
@@ -378,7 +383,9 @@ EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std
       std::size_t row = i - t.row_begin;
       SparseRow t_row{t.index.data() + t.row_offset[row], t.value.data() + 3 * t.row_offset[row],
                       t.row_offset[row + 1] - t.row_offset[row]};
-      worker.row(t_row, sparse(edit.d, r), sparse(edit.o, r), edit.wavelet, keep, culled[r]);
+      SparseRow o_row = sparse(edit.o, r);
+      worker.row(t_row, sparse(edit.d, r), o_row, edit.wavelet, edit_row_keep(keep, t_row.count, o_row.count),
+                 culled[r]);
     }
   });
   out.e = assemble_culled_rows(culled, m, t.haar_size);

@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "edit/edit_file.h"
@@ -27,6 +28,13 @@ struct EditUpdate {
 // its own coefficients. Cost per row O(K_T log K_D + (K_D + S) log M), S the straddling coefficients, instead of
 // O(m). Culling keeps the `keep` coefficients of largest combined RGB energy, ties to the lower index (DESIGN §5).
 EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std::size_t keep);
+
+// `keep` for an E row as many coefficients as the row's T and O hold together (relight's default). Where D is
+// constant over the row (a scale), E = D·T + O then loses nothing T and O hold; where D varies, E is culled to the
+// budget of the rows it was formed from, never coarser than the transport it edits.
+inline constexpr std::size_t kEditKeepInputs = std::numeric_limits<std::size_t>::max();
+// The coefficients one E row is culled to (0 = every nonzero): `keep`, or t_count + o_count for kEditKeepInputs.
+std::size_t edit_row_keep(std::size_t keep, std::size_t t_count, std::size_t o_count);
 
 // The same update formed in the sample domain: T, D and O rebuilt to m values per channel, combined and
 // transformed again. The reference the sparse one is tested and benchmarked against; equal to it up to double

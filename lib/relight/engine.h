@@ -27,7 +27,7 @@ struct RelightOptions {
   int bounces = kConverged;
   int gather_samples = 16;        // shadow rays to area lights per gather sample for B(g)
   int view_samples = 16;          // shadow rays to area lights per view sample for the direct layer
-  std::size_t edit_keep = 256;    // coefficients per E row (0 = every nonzero)
+  std::size_t edit_keep = kEditKeepInputs;  // coefficients per E row (0 = every nonzero; default: T's + O's)
   std::size_t bounce_keep = 256;  // coefficients per F row (0 = every nonzero)
   bool compact = false;           // products over CompactRows (half the bytes; M ≤ 65536) instead of float rows
   std::uint64_t seed = 1;

@@ -85,8 +85,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1 << 16))
       ->capture_default_str();
   app.add_option("--edit-keep", options.edit_keep,
-                 "wavelet coefficients kept per edit row E = D∘T + O (0 = every nonzero)")
-      ->capture_default_str();
+                 "wavelet coefficients kept per edit row E = D∘T + O: inputs (as many as the row's T and O hold "
+                 "together, so a scale loses nothing), N, or 0 (every nonzero)")
+      ->transform(CLI::Transformer(std::map<std::string, std::size_t>{{"inputs", kEditKeepInputs}}, CLI::ignore_case)
+                      .description(""))
+      ->type_name("inputs|UINT")
+      ->default_str("inputs");
   app.add_option("--bounce-keep", options.bounce_keep,
                  "wavelet coefficients kept per row of the gather-to-gather transfer (0 = every nonzero)")
       ->capture_default_str();
@@ -213,7 +217,8 @@ int main(int argc, char** argv) {
       summary["edit"] = {{"file", edit_path},
                          {"kind", in.edit->wavelet ? "cedit" : "edit"},
                          {"rows", u->view_rows.size()},
-                         {"keep", options.edit_keep},
+                         {"keep", options.edit_keep == kEditKeepInputs ? nlohmann::json("inputs")
+                                                                        : nlohmann::json(options.edit_keep)},
                          {"coefficients_per_row", e_per_row},
                          {"mean_row_error", mean_error(u->e.row_error)},
                          {"matrix_update_seconds", u->seconds},
