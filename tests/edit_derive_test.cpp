@@ -72,6 +72,22 @@ TEST(EditDerive, TinyTransportedLightIsAnOffsetOverTheLight) {
   EXPECT_NEAR(tiny.o.x * p.b.x, adjust_hsv(p.t * p.b, 120, 1, 1).x, 1e-12);
 }
 
+TEST(EditDerive, AScaleBeyondTheBoundMovesToTheOffset) {
+  // Nearly pure red light turned by 60° is yellow: green's target is 1000× its source, S_g = 1000. Stored as the
+  // bounded S_g = kMaxLightingScale and the rest as O_g, the pair's T' = S∘T + O is the same: (S∘T + O)∘B = tex2.
+  PairSource p;
+  p.t = {0.5, 0.5, 0.5};
+  p.b = {1.0, 1e-3, 1e-3};
+  DerivedPair d = derive_scale_offset(hsv(60), p, row_thresholds());
+  glm::dvec3 tex2 = adjust_hsv(p.t * p.b, 60, 1, 1);
+  ASSERT_GT(tex2.y / (p.t.y * p.b.y), 100.0);
+  EXPECT_EQ(d.s.y, kMaxLightingScale);
+  EXPECT_GT(d.o.y, 0.0);
+  expect_near((d.s * p.t + d.o) * p.b, tex2, 1e-12, "T'∘B");
+  EXPECT_EQ(d.o.x, 0.0);  // red is within the bound: a scale alone
+  EXPECT_EQ(d.unrepresentable, 0);
+}
+
 TEST(EditDerive, BlackSourceChannelIsLeftUndoneAndReported) {
   // B_r = 0: no per-channel scale or offset of this pair can make red light. The red channel stays the identity and
   // the change it asked for is reported as lost.

@@ -59,14 +59,20 @@ DerivedPair derive_scale_offset(const Operation& op, const PairSource& pair, con
     }
     return out;
   }
-  // Paper §5.2: tex1 = T∘B, tex2 = op(tex1); S = tex2/tex1 where tex1 is not tiny, else S = 0 and O = tex2/B where
-  // B is not tiny, else unrepresentable.
+  // Paper §5.2: tex1 = T∘B, tex2 = op(tex1); S = tex2/tex1 where tex1 is not tiny (beyond ±kMaxLightingScale the
+  // excess as an offset), else S = 0 and O = tex2/B where B is not tiny, else unrepresentable.
   glm::dvec3 tex1 = pair.t * pair.b, tex2 = light_target(op, tex1, eps.tex_ref);
   for (int c = 0; c < 3; ++c) {
     double change = std::abs(tex2[c] - tex1[c]);
     out.requested[c] = change;
     if (std::abs(tex1[c]) > eps.tex_eps) {
       out.s[c] = tex2[c] / tex1[c];
+      if (std::abs(out.s[c]) > kMaxLightingScale && pair.b[c] > eps.b_eps) {
+        // The same T' = S∘T + O at this pair: the scale beyond the bound as the offset (S − S_b)∘T = (tex2 − S_b∘tex1)/B.
+        double bounded = std::clamp(out.s[c], -kMaxLightingScale, kMaxLightingScale);
+        out.o[c] = (tex2[c] - bounded * tex1[c]) / pair.b[c];
+        out.s[c] = bounded;
+      }
     } else if (pair.b[c] > eps.b_eps) {
       out.s[c] = 0.0;
       out.o[c] = tex2[c] / pair.b[c];

@@ -38,9 +38,17 @@ struct DerivedPair {
   int unrepresentable = 0;    // channels left undone (a black source channel)
 };
 
+// The largest |S| a lighting-dependent operation stores in a channel. S = tex2/tex1 holds for the light at the gather
+// sample it was derived with; a final renderer applies S to the light leaving its own path vertex y near that sample,
+// so where a channel's target comes mostly from other channels (tex2 ≫ tex1, a hue turned onto a nearly black
+// channel) S would multiply the difference between the two lights by that ratio. The excess goes to the offset
+// instead, which the renderer takes at the gather sample itself: the same T' for every B.
+inline constexpr double kMaxLightingScale = 16.0;
+
 // Transport-level operations: S = T'/T where |T| > t_eps, else S = 0 and O = T' where T' differs from T.
 // Lighting-dependent operations (hsv, gamma): tex1 = T∘B, tex2 = op(tex1); S = tex2/tex1 where |tex1| > tex_eps,
-// else S = 0 and O = tex2/B where B > b_eps, else (a black source channel) the channel is left undone and counted.
+// bounded to ±kMaxLightingScale with O = (tex2 − S∘tex1)/B carrying the rest (S∘T + O = (tex2/tex1)∘T), else
+// S = 0 and O = tex2/B where B > b_eps, else (a black source channel) the channel is left undone and counted.
 // Never NaN or Inf for finite inputs. Vector operations are not per pair: they return the identity.
 DerivedPair derive_scale_offset(const Operation& op, const PairSource& pair, const DeriveThresholds& eps);
 
