@@ -137,11 +137,12 @@ TEST(EditUpdateKeep, TheDefaultKeepsAScaleWhole) {
   const std::size_t m = 512;
   Case c = make_case(m, true, 11);
   const double d = 0.9;  // S = 1.9 on every real column: coefficient 0 of a constant is d·√M
+  const float c0 = float(d * std::sqrt(double(m)));
   EditData scale = c.edit;
   scale.d = {};
   scale.o = {};
   for (std::size_t r = 0; r < scale.rows.size(); ++r) {
-    scale.d.append_row({0}, {float(d * std::sqrt(double(m))), float(d * std::sqrt(double(m))), float(d * std::sqrt(double(m)))});
+    scale.d.append_row({0}, {c0, c0, c0});
     scale.o.append_row({}, {});
   }
   EditUpdate whole = compute_edit_update(c.t, scale, kEditKeepInputs), fixed = compute_edit_update(c.t, scale, 8);
@@ -152,8 +153,8 @@ TEST(EditUpdateKeep, TheDefaultKeepsAScaleWhole) {
     for (std::size_t k = 0; k < t_count; ++k) {
       EXPECT_EQ(whole.e.index[whole.e.row_offset[r] + k], c.t.index[c.t.row_offset[t_row] + k]);
       for (std::size_t ch = 0; ch < 3; ++ch)
-        EXPECT_NEAR(whole.e.value[3 * (whole.e.row_offset[r] + k) + ch], d * c.t.value[3 * (c.t.row_offset[t_row] + k) + ch],
-                    1e-6);
+        EXPECT_NEAR(whole.e.value[3 * (whole.e.row_offset[r] + k) + ch],
+                    d * c.t.value[3 * (c.t.row_offset[t_row] + k) + ch], 1e-6);
     }
     for (std::size_t ch = 0; ch < 3; ++ch) EXPECT_LE(whole.e.row_error[3 * r + ch], 1e-6f);
     some_culled = some_culled || (t_count > 8 && fixed.e.row_error[3 * r] > 0.0f);

@@ -68,7 +68,8 @@ DerivedPair derive_scale_offset(const Operation& op, const PairSource& pair, con
     if (std::abs(tex1[c]) > eps.tex_eps) {
       out.s[c] = tex2[c] / tex1[c];
       if (std::abs(out.s[c]) > kMaxLightingScale && pair.b[c] > eps.b_eps) {
-        // The same T' = S∘T + O at this pair: the scale beyond the bound as the offset (S − S_b)∘T = (tex2 − S_b∘tex1)/B.
+        // The same T' = S∘T + O at this pair: the scale beyond the bound S_b as the offset
+        // (S − S_b)∘T = (tex2 − S_b∘tex1)/B.
         double bounded = std::clamp(out.s[c], -kMaxLightingScale, kMaxLightingScale);
         out.o[c] = (tex2[c] - bounded * tex1[c]) / pair.b[c];
         out.s[c] = bounded;
