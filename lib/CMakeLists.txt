@@ -26,8 +26,8 @@ target_link_options(icheat PRIVATE -Wl,--no-undefined)
 target_compile_options(icheat PRIVATE -fopenmp-simd -fno-math-errno -fno-trapping-math)
 # XXH3 built per instruction set, chosen at run time (core/hash_xxh3_impl.h says why).
 set_source_files_properties(core/hash_xxh3_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
-# GCC 12's own avx512fintrin.h trips -Wmaybe-uninitialized (its _mm512_undefined idiom), not this code.
-set_source_files_properties(core/hash_xxh3_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-Wno-maybe-uninitialized")
+# GCC 12's own avx512fintrin.h trips -Wmaybe-uninitialized and -Wuninitialized (its _mm512_undefined idiom), not this code.
+set_source_files_properties(core/hash_xxh3_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-Wno-maybe-uninitialized;-Wno-uninitialized")
 
 file(GLOB ICHEAT_IMAGE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/image/*.cpp)
 add_library(icheat_image SHARED ${ICHEAT_IMAGE_SOURCES})

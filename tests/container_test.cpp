@@ -214,6 +214,31 @@ TEST(Hash, EveryInstructionSetBuildEqualsLibxxhash) {
   EXPECT_EQ(icheat::hash_bytes(bytes.data(), bytes.size()), XXH3_64bits(bytes.data(), bytes.size()));
 }
 
+// The parallel path (blocks' sums on all cores, folded in order) is XXH3-64 bit for bit: around every boundary it
+// has (a block, a 32-block task, a window of 32 tasks, the last partial block and stripe), unaligned, and through
+// hash_bytes above kParallelHashBytes; a flipped byte anywhere changes it.
+TEST(Hash, ParallelPartsEqualLibxxhash) {
+  std::mt19937_64 rng(11);
+  std::vector<unsigned char> bytes((std::size_t{34} << 20) + 8192);
+  for (auto& b : bytes) b = static_cast<unsigned char>(rng());
+  std::vector<std::size_t> sizes = {241, 1023, 1024, 1025, 1088, 2047, 2048, 2049};
+  for (std::size_t base : {std::size_t{1} << 20, std::size_t{32} << 20, icheat::kParallelHashBytes})
+    for (std::size_t delta : {0, 1, 63, 64, 65, 1023, 1024, 1025})
+      for (std::size_t n : {base - std::min(base, delta), base + delta}) sizes.push_back(n);
+  for (std::size_t size : sizes)
+    for (std::size_t start : {0u, 1u})
+      ASSERT_EQ(icheat::detail::xxh3_parallel(bytes.data() + start, size), XXH3_64bits(bytes.data() + start, size))
+          << "size " << size << " start " << start;
+  std::size_t big = bytes.size() - 1;
+  std::uint64_t whole = icheat::hash_bytes(bytes.data(), big);
+  EXPECT_EQ(whole, XXH3_64bits(bytes.data(), big));
+  for (std::size_t at : {std::size_t{0}, std::size_t{5} << 20, big / 2 + 3, big - 1}) {
+    bytes[at] ^= 0x10;
+    EXPECT_NE(icheat::hash_bytes(bytes.data(), big), whole) << "byte " << at;
+    bytes[at] ^= 0x10;
+  }
+}
+
 // check_made_from: a matching content hash passes; another is refused naming the key, both values and the input;
 // a header that records none is refused only where the record is required.
 TEST(Container, MadeFromChecksNameTheKeyBothHashesAndTheInput) {

@@ -3,11 +3,14 @@
 
 #include <xxhash.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <iterator>
 #include <fstream>
 #include <vector>
 
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace icheat {
 
@@ -23,10 +26,39 @@ Xxh3 widest_xxh3() {
   if (__builtin_cpu_supports("avx2")) return detail::xxh3_avx2;
   return library_xxh3;
 }
+bool has_avx2() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2");
+}
 }  // namespace
+
+std::uint64_t detail::xxh3_parallel(const void* data, std::size_t size) {
+  static const Xxh3Parts parts = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") ? xxh3_parts_avx512() : xxh3_parts_avx2();
+  }();
+  const auto* bytes = static_cast<const std::byte*>(data);
+  std::uint64_t acc[kXxh3Lanes];
+  std::copy(std::begin(parts.initial_acc), std::end(parts.initial_acc), acc);
+  // Windows of blocks: their sums on all cores (1 MiB per task, each task touching its own pages of a fresh
+  // mapping), then folded in order on this thread. A window's sums are 1/16 of its bytes.
+  constexpr std::size_t kTaskBlocks = 1024, kWindowBlocks = 32 * kTaskBlocks;
+  std::size_t blocks = (size - 1) / kXxh3BlockBytes;
+  std::vector<std::uint64_t> sums(std::min(blocks, kWindowBlocks) * kXxh3Lanes);
+  for (std::size_t first = 0; first < blocks; first += kWindowBlocks) {
+    std::size_t count = std::min(kWindowBlocks, blocks - first);
+    parallel_chunks(count, kTaskBlocks, [&](std::size_t b0, std::size_t b1) {
+      parts.block_sums(bytes + (first + b0) * kXxh3BlockBytes, b1 - b0, sums.data() + b0 * kXxh3Lanes);
+    });
+    parts.fold(acc, sums.data(), count);
+  }
+  return parts.finish(acc, bytes, size);
+}
 
 std::uint64_t hash_bytes(const void* data, std::size_t size, std::uint64_t seed) {
   static const Xxh3 xxh3 = widest_xxh3();
+  static const bool parallel = has_avx2();
+  if (parallel && seed == 0 && size >= kParallelHashBytes) return detail::xxh3_parallel(data, size);
   return xxh3(data, size, seed);
 }
 

@@ -31,6 +31,13 @@ std::uint64_t align_up(std::uint64_t x) { return (x + kSectionAlignment - 1) / k
 
 using namespace container_layout;
 
+// Linux 5.14's MADV_POPULATE_READ, for C libraries whose headers predate it (an older kernel refuses it).
+#ifdef MADV_POPULATE_READ
+constexpr int kMadvisePopulateRead = MADV_POPULATE_READ;
+#else
+constexpr int kMadvisePopulateRead = 22;
+#endif
+
 }  // namespace
 
 bool is_container_name(std::string_view name) {
@@ -205,11 +212,16 @@ Container Container::open(const std::string& path, std::string_view expected_kin
   }
   c.size_ = static_cast<std::uint64_t>(st.st_size);
   if (c.size_ > 0) {
-    // Populated at once: every byte is read by the verification below, and the kernel maps
-    // the pages in bulk faster than a fault per page.
-    void* map = ::mmap(nullptr, c.size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    void* map = ::mmap(nullptr, c.size_, PROT_READ, MAP_PRIVATE, fd, 0);
     ::close(fd);
     if (map == MAP_FAILED) throw RuntimeError(path, "cannot map file into memory");
+    // Advice only, so failures are ignored. Huge pages: where the page cache holds the file in 2 MiB folios they
+    // are mapped whole, and what is read from disk now is read into such folios, so a first touch costs one fault
+    // per 2 MiB instead of one per 4 KiB (on a virtual machine that shadows page tables, most of a load).
+    // Populated at once: every byte is read by the verification below, and the kernel maps the pages in bulk
+    // faster than a fault per page.
+    ::madvise(map, c.size_, MADV_HUGEPAGE);
+    ::madvise(map, c.size_, kMadvisePopulateRead);
     std::uint64_t size = c.size_;
     c.storage_ = std::make_shared<Storage>();
     c.storage_->file = std::shared_ptr<void>(map, [size](void* p) { ::munmap(p, size); });
