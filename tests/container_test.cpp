@@ -2,8 +2,10 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <filesystem>
 #include <random>
 #include <vector>
+#include <unistd.h>
 #include <xxhash.h>
 
 #include "core/error.h"
@@ -237,6 +239,41 @@ TEST(Hash, ParallelPartsEqualLibxxhash) {
     EXPECT_NE(icheat::hash_bytes(bytes.data(), big), whole) << "byte " << at;
     bytes[at] ^= 0x10;
   }
+}
+
+// A file whose section is hashed in parallel (mapped, advised for huge pages) reads back as written: the same section
+// bytes, the same content hash as the in-memory image; a damaged byte near its end is refused naming the file.
+TEST(Container, LargeFileReadsBackAndADamagedOneIsRefused) {
+  std::vector<std::uint64_t> values(3 * kParallelHashBytes / 8 + 12345);
+  std::mt19937_64 rng(3);
+  for (auto& v : values) v = rng();
+  ContainerWriter w("transport", {{"rows", 1}});
+  w.add_borrowed("words", std::span<const std::uint64_t>(values));
+  auto path = (std::filesystem::temp_directory_path() / ("icheat_large_" + std::to_string(::getpid()))).string();
+  w.write(path);
+  {
+    Container c = Container::open(path, "transport");
+    EXPECT_EQ(c.content_hash(), Container::from_bytes(w.serialize(), "mem").content_hash());
+    auto words = c.view<std::uint64_t>("words");
+    ASSERT_EQ(words.size(), values.size());
+    EXPECT_EQ(std::memcmp(words.data(), values.data(), values.size() * 8), 0);
+  }
+  {
+    std::FILE* f = std::fopen(path.c_str(), "r+b");
+    ASSERT_NE(f, nullptr);
+    std::fseek(f, -4096, SEEK_END);
+    int byte = std::fgetc(f);
+    std::fseek(f, -4096, SEEK_END);
+    std::fputc(byte ^ 1, f);
+    std::fclose(f);
+  }
+  try {
+    Container::open(path, "transport");
+    ADD_FAILURE() << "a damaged file was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.describe().find(path + ": section 'words': checksum mismatch"), std::string::npos) << e.describe();
+  }
+  std::filesystem::remove(path);
 }
 
 // check_made_from: a matching content hash passes; another is refused naming the key, both values and the input;
