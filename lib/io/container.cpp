@@ -217,7 +217,7 @@ Container Container::open(const std::string& path, std::string_view expected_kin
     if (map == MAP_FAILED) throw RuntimeError(path, "cannot map file into memory");
     // Advice only, so failures are ignored. Huge pages: where the page cache holds the file in 2 MiB folios they
     // are mapped whole, and what is read from disk now is read into such folios, so a first touch costs one fault
-    // per 2 MiB instead of one per 4 KiB (on a virtual machine that shadows page tables, most of a load).
+    // per 2 MiB instead of one per 4 KiB (costly on virtual machines that shadow page tables).
     // Populated at once: every byte is read by the verification below, and the kernel maps the pages in bulk
     // faster than a fault per page.
     ::madvise(map, c.size_, MADV_HUGEPAGE);
