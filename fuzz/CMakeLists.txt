@@ -12,6 +12,7 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 
 find_package(nlohmann_json REQUIRED)
 find_package(Imath REQUIRED)
+find_package(TBB REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
@@ -24,7 +25,8 @@ target_include_directories(container_fuzzer PRIVATE ${lib})
 # As in lib/CMakeLists.txt: XXH3 per instruction set, chosen at run time.
 set_source_files_properties(${lib}/core/hash_xxh3_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
 set_source_files_properties(${lib}/core/hash_xxh3_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
-target_link_libraries(container_fuzzer PRIVATE nlohmann_json::nlohmann_json Imath::Imath PkgConfig::XXHASH PkgConfig::ZSTD)
+# TBB: core/hash.cpp hashes inputs of 4 MiB or more on all cores (core/parallel.h).
+target_link_libraries(container_fuzzer PRIVATE nlohmann_json::nlohmann_json Imath::Imath TBB::tbb PkgConfig::XXHASH PkgConfig::ZSTD)
 # Any undefined behaviour is a crash, not a log line, so the fuzzer keeps a reproducer.
 set(sanitize -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
 target_compile_options(container_fuzzer PRIVATE ${sanitize} -g -O1 -fno-omit-frame-pointer)
