@@ -1,6 +1,7 @@
 // XXH3-64 throughput of every build this machine can run, on one thread: Debian's libxxhash (its SSE2 build and its
 // run-time dispatch, XXH3_64bits_withSeed_dispatch from xxh_x86dispatch.h), the project's own builds per instruction
-// set (core/hash_xxh3_*.cpp) and hash_bytes, which picks one of them at run time. The buffer is 1 GiB (from memory)
+// set (core/hash_xxh3_*.cpp) and hash_bytes, which picks one of them at run time, and which takes its parallel path
+// (detail::xxh3_parallel, all cores, seed 0) for the 1 GiB buffer; that path is timed alone too. The buffer is 1 GiB (from memory)
 // and 256 KiB (from cache, hashed until 1 GiB has passed). Rounds interleave the builds, so a busy neighbour slows
 // all of them alike; the figure is the median of 5 rounds. Every build must give the same value, else exit 1.
 #include <xxh_x86dispatch.h>
@@ -34,6 +35,10 @@ std::uint64_t library_dispatch(const void* data, std::size_t size, std::uint64_t
 std::uint64_t project_choice(const void* data, std::size_t size, std::uint64_t seed) {
   return icheat::hash_bytes(data, size, seed);
 }
+// The parallel path has no seed: seeded calls (the checks below, the cached column) go to libxxhash.
+std::uint64_t project_parallel(const void* data, std::size_t size, std::uint64_t seed) {
+  return seed == 0 && size > 240 ? icheat::detail::xxh3_parallel(data, size) : library_plain(data, size, seed);
+}
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -52,6 +57,7 @@ int main() {
       {"in-tree avx2", icheat::detail::xxh3_avx2, avx2},
       {"in-tree avx512", icheat::detail::xxh3_avx512, avx512},
       {"hash_bytes (run-time choice)", project_choice, true},
+      {"xxh3_parallel (all cores)", project_parallel, avx2},
   };
 
   const std::size_t total = std::size_t{1} << 30;
@@ -65,16 +71,19 @@ int main() {
   int failures = 0;
   for (std::size_t size : {std::size_t{0}, std::size_t{1}, std::size_t{17}, std::size_t{129}, std::size_t{241},
                            std::size_t{1000}, std::size_t{65537}, total}) {
-    std::uint64_t want = library_plain(buffer.data(), size, 7);
-    for (const auto& b : builds)
-      if (b.runs && b.hash(buffer.data(), size, 7) != want) {
-        std::printf("MISMATCH: %s differs from libxxhash at %zu bytes\n", b.name, size);
-        ++failures;
-      }
+    for (std::uint64_t seed : {std::uint64_t{7}, std::uint64_t{0}}) {
+      std::uint64_t want = library_plain(buffer.data(), size, seed);
+      for (const auto& b : builds)
+        if (b.runs && b.hash(buffer.data(), size, seed) != want) {
+          std::printf("MISMATCH: %s differs from libxxhash at %zu bytes, seed %llu\n", b.name, size,
+                      static_cast<unsigned long long>(seed));
+          ++failures;
+        }
+    }
   }
 
   const std::size_t small = std::size_t{256} << 10;
-  std::printf("%-42s %14s %14s\n", "GB/s, median of 5 (1 thread)", "1 GiB buffer", "256 KiB buffer");
+  std::printf("%-42s %14s %14s\n", "GB/s, median of 5", "1 GiB buffer", "256 KiB buffer");
   std::vector<std::vector<double>> large(builds.size()), cached(builds.size());
   volatile std::uint64_t sink = 0;
   for (int round = -1; round < 5; ++round)  // round -1 warms pages, caches and clocks
