@@ -2,8 +2,10 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <filesystem>
 #include <random>
 #include <vector>
+#include <unistd.h>
 #include <xxhash.h>
 
 #include "core/error.h"
@@ -212,6 +214,66 @@ TEST(Hash, EveryInstructionSetBuildEqualsLibxxhash) {
           ASSERT_EQ(build(bytes.data() + start, size, seed), expected) << "size " << size << " start " << start;
         }
   EXPECT_EQ(icheat::hash_bytes(bytes.data(), bytes.size()), XXH3_64bits(bytes.data(), bytes.size()));
+}
+
+// The parallel path (blocks' sums on all cores, folded in order) is XXH3-64 bit for bit: around every boundary it
+// has (a block, a 32-block task, a window of 32 tasks, the last partial block and stripe), unaligned, and through
+// hash_bytes above kParallelHashBytes; a flipped byte anywhere changes it.
+TEST(Hash, ParallelPartsEqualLibxxhash) {
+  std::mt19937_64 rng(11);
+  std::vector<unsigned char> bytes((std::size_t{34} << 20) + 8192);
+  for (auto& b : bytes) b = static_cast<unsigned char>(rng());
+  std::vector<std::size_t> sizes = {241, 1023, 1024, 1025, 1088, 2047, 2048, 2049};
+  for (std::size_t base : {std::size_t{1} << 20, std::size_t{32} << 20, icheat::kParallelHashBytes})
+    for (std::size_t delta : {0, 1, 63, 64, 65, 1023, 1024, 1025})
+      for (std::size_t n : {base - std::min(base, delta), base + delta}) sizes.push_back(n);
+  for (std::size_t size : sizes)
+    for (std::size_t start : {0u, 1u})
+      ASSERT_EQ(icheat::detail::xxh3_parallel(bytes.data() + start, size), XXH3_64bits(bytes.data() + start, size))
+          << "size " << size << " start " << start;
+  std::size_t big = bytes.size() - 1;
+  std::uint64_t whole = icheat::hash_bytes(bytes.data(), big);
+  EXPECT_EQ(whole, XXH3_64bits(bytes.data(), big));
+  for (std::size_t at : {std::size_t{0}, std::size_t{5} << 20, big / 2 + 3, big - 1}) {
+    bytes[at] ^= 0x10;
+    EXPECT_NE(icheat::hash_bytes(bytes.data(), big), whole) << "byte " << at;
+    bytes[at] ^= 0x10;
+  }
+}
+
+// A file whose section is hashed in parallel (mapped, advised for huge pages) reads back as written: the same section
+// bytes, the same content hash as the in-memory image; a damaged byte near its end is refused naming the file.
+TEST(Container, LargeFileReadsBackAndADamagedOneIsRefused) {
+  std::vector<std::uint64_t> values(3 * kParallelHashBytes / 8 + 12345);
+  std::mt19937_64 rng(3);
+  for (auto& v : values) v = rng();
+  ContainerWriter w("transport", {{"rows", 1}});
+  w.add_borrowed("words", std::span<const std::uint64_t>(values));
+  auto path = (std::filesystem::temp_directory_path() / ("icheat_large_" + std::to_string(::getpid()))).string();
+  w.write(path);
+  {
+    Container c = Container::open(path, "transport");
+    EXPECT_EQ(c.content_hash(), Container::from_bytes(w.serialize(), "mem").content_hash());
+    auto words = c.view<std::uint64_t>("words");
+    ASSERT_EQ(words.size(), values.size());
+    EXPECT_EQ(std::memcmp(words.data(), values.data(), values.size() * 8), 0);
+  }
+  {
+    std::FILE* f = std::fopen(path.c_str(), "r+b");
+    ASSERT_NE(f, nullptr);
+    std::fseek(f, -4096, SEEK_END);
+    int byte = std::fgetc(f);
+    std::fseek(f, -4096, SEEK_END);
+    std::fputc(byte ^ 1, f);
+    std::fclose(f);
+  }
+  try {
+    Container::open(path, "transport");
+    ADD_FAILURE() << "a damaged file was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.describe().find(path + ": section 'words': checksum mismatch"), std::string::npos) << e.describe();
+  }
+  std::filesystem::remove(path);
 }
 
 // check_made_from: a matching content hash passes; another is refused naming the key, both values and the input;
