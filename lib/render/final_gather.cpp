@@ -143,6 +143,7 @@ class FinalGatherer {
     std::vector<GatherRay> ray(std::size_t(M * N));
     std::vector<float> tan_theta(std::size_t(M * N));
     double inverse_distance = 0;
+    int hits = 0;
     for (int j = 0; j < M; ++j)
       for (int k = 0; k < N; ++k) {
         float u1 = (float(j) + rng.next_float()) / float(M);
@@ -152,9 +153,15 @@ class FinalGatherer {
         GatherRay& g = ray[std::size_t(j * N + k)];
         g = trace(x, dir, receiver, rng);
         tan_theta[std::size_t(j * N + k)] = s / std::max(c, 1e-3f);
-        if (std::isfinite(g.distance)) inverse_distance += 1.0 / std::max(double(g.distance), 1e-9);
+        if (std::isfinite(g.distance)) {
+          inverse_distance += 1.0 / std::max(double(g.distance), 1e-9);
+          ++hits;
+        }
       }
-    harmonic = inverse_distance > 0 ? float(double(M * N) / inverse_distance) : kInf;
+    // Over the rays that hit: a miss is not a far surface but an opening, where the irradiance
+    // changes as fast as the nearest hits' distances allow (counting misses as infinitely far
+    // would widen exactly the records beside an opening).
+    harmonic = inverse_distance > 0 ? float(double(hits) / inverse_distance) : kInf;
     IrradianceRecord r;
     r.position = x.surface.position;
     r.normal = x.n;
@@ -279,6 +286,20 @@ class FinalGatherer {
     return std::clamp(o_.fg.accuracy * harmonic, lo, std::max(lo, hi));
   }
 
+  // A record at x, seen through pixel (px, py) where a pixel spans `footprint`.
+  IrradianceRecord record(const ShadingPoint& x, const EditReceiver& receiver, const EditSignature& sig,
+                          float footprint, int px, int py, Rng& rng) const {
+    float harmonic = 0;
+    IrradianceRecord r = gather(x, receiver, rng, harmonic);
+    r.footprint = footprint;
+    r.radius = record_radius(harmonic, footprint);
+    limit_gradients(r);
+    r.px = px;
+    r.py = py;
+    r.signature = sig;
+    return r;
+  }
+
  private:
   const SceneFrame& frame_;
   const RenderOptions& o_;
@@ -366,14 +387,7 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
           EditSignature sig = fg.signature(receiver);
           if (cache.lookup(x.surface.position, x.n, float(cd.px) + 0.5f, float(cd.py) + 0.5f, sig).weight > 0) continue;
           Rng rng(o.seed, kRecordStream + std::uint64_t(cd.py) * std::uint64_t(width) + std::uint64_t(cd.px));
-          float harmonic = 0;
-          cd.record = fg.gather(x, receiver, rng, harmonic);
-          cd.record.footprint = pixel_footprint(camera, height, hit->t);
-          cd.record.radius = fg.record_radius(harmonic, cd.record.footprint);
-          FinalGatherer::limit_gradients(cd.record);
-          cd.record.px = cd.px;
-          cd.record.py = cd.py;
-          cd.record.signature = sig;
+          cd.record = fg.record(x, receiver, sig, pixel_footprint(camera, height, hit->t), cd.px, cd.py, rng);
           cd.make = true;
         }
       });
@@ -399,6 +413,9 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
   Progress progress("final gathering", std::uint64_t(height));
   parallel_chunks(n, std::size_t(width), [&](std::size_t begin, std::size_t end) {
     std::vector<glm::vec3> emitter_u;
+    // Records gathered in this row (one task, its pixels in order, so deterministic) for
+    // sub-pixel samples no cached record covers; the row's later samples interpolate them.
+    std::vector<IrradianceRecord> row_records;
     for (std::size_t pix = begin; pix < end; ++pix) {
       int px = int(pix % std::size_t(width)), py = int(pix / std::size_t(width));
       Rng rng(o.seed, pix);
@@ -426,12 +443,13 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
           EditSignature sig = fg.signature(receiver);
           CacheLookup c = cache.lookup(x.surface.position, x.n, sx, sy, sig);
           if (c.weight <= 0) c = cache.lookup(x.surface.position, x.n, sx, sy, sig, 2.0f);
+          if (c.weight <= 0) c = IrradianceCache::interpolate(row_records, x.surface.position, x.n, sig);
           if (c.weight <= 0) {
-            // No record covers this sub-pixel point even at twice the radii: a gather of its own, not stored.
-            float harmonic = 0;
-            IrradianceRecord own = fg.gather(x, receiver, rng, harmonic);
-            c.e = own.e;
-            c.e_edit = own.e_edit;
+            // No record covers this sub-pixel point even at twice the radii: a gather of its own,
+            // kept for the rest of the row only.
+            row_records.push_back(fg.record(x, receiver, sig, pixel_footprint(camera, height, hit->t), px, py, rng));
+            c.e = row_records.back().e;
+            c.e_edit = row_records.back().e_edit;
             ++fallbacks;
           }
           glm::vec3 w = fg.irradiance_weight(x, false);

@@ -39,23 +39,23 @@ void IrradianceCache::cells_of(const IrradianceRecord& r, int& x0, int& y0, int&
   y1 = std::clamp(int(std::floor((float(r.py) + reach) / kCell)), 0, rows_ - 1);
 }
 
-CacheLookup IrradianceCache::lookup(glm::vec3 x, glm::vec3 n, float px, float py, const EditSignature& s,
-                                    float relax) const {
-  CacheLookup out;
-  int cx = std::clamp(int(px) / kCell, 0, cols_ - 1), cy = std::clamp(int(py) / kCell, 0, rows_ - 1);
-  glm::dvec3 e(0.0), e_edit(0.0);
+namespace {
+
+// Σ w_i E_i(x) and Σ w_i over valid records, as lookup and interpolate share.
+struct Interpolation {
+  glm::dvec3 e{0.0}, e_edit{0.0};
   double total = 0.0;
-  for (std::uint32_t i : grid_[std::size_t(cy) * std::size_t(cols_) + std::size_t(cx)]) {
-    const IrradianceRecord& r = records_[i];
+
+  void add(const IrradianceRecord& r, glm::vec3 x, glm::vec3 n, const EditSignature& s, float relax) {
     float cosn = glm::dot(n, r.normal);
-    if (cosn <= 0.0f) continue;
+    if (cosn <= 0.0f) return;
     glm::vec3 d = x - r.position;
     float dist = glm::length(d);
     float w = 1.0f - std::max(dist / (relax * r.radius), std::sqrt(std::max(0.0f, 1.0f - cosn)) / kNormalTolerance);
-    if (w <= 0.0f) continue;
+    if (w <= 0.0f) return;
     // A record in front of x (Ward): its hemisphere sees what x's does not.
-    if (glm::dot(d, 0.5f * (n + r.normal)) < -0.05f * r.radius) continue;
-    if (!s.compatible(r.signature)) continue;
+    if (glm::dot(d, 0.5f * (n + r.normal)) < -0.05f * r.radius) return;
+    if (!s.compatible(r.signature)) return;
     glm::vec3 rot = glm::cross(r.normal, n);
     glm::vec3 ei, ee;
     for (int c = 0; c < 3; ++c) {
@@ -67,12 +67,33 @@ CacheLookup IrradianceCache::lookup(glm::vec3 x, glm::vec3 n, float px, float py
     e_edit += glm::dvec3(ee) * double(w);
     total += w;
   }
-  if (total > 0) {
-    out.e = glm::vec3(e / total);
-    out.e_edit = glm::vec3(e_edit / total);
-    out.weight = float(total);
+
+  CacheLookup result() const {
+    CacheLookup out;
+    if (total > 0) {
+      out.e = glm::vec3(e / total);
+      out.e_edit = glm::vec3(e_edit / total);
+      out.weight = float(total);
+    }
+    return out;
   }
-  return out;
+};
+
+}  // namespace
+
+CacheLookup IrradianceCache::lookup(glm::vec3 x, glm::vec3 n, float px, float py, const EditSignature& s,
+                                    float relax) const {
+  int cx = std::clamp(int(px) / kCell, 0, cols_ - 1), cy = std::clamp(int(py) / kCell, 0, rows_ - 1);
+  Interpolation sum;
+  for (std::uint32_t i : grid_[std::size_t(cy) * std::size_t(cols_) + std::size_t(cx)]) sum.add(records_[i], x, n, s, relax);
+  return sum.result();
+}
+
+CacheLookup IrradianceCache::interpolate(const std::vector<IrradianceRecord>& records, glm::vec3 x, glm::vec3 n,
+                                         const EditSignature& s) {
+  Interpolation sum;
+  for (const IrradianceRecord& r : records) sum.add(r, x, n, s, 1.0f);
+  return sum.result();
 }
 
 void IrradianceCache::add(IrradianceRecord r) {

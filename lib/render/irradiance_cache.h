@@ -46,6 +46,10 @@ class IrradianceCache {
   // w_i = 1 − max(d/(relax·R_i), √(1 − n·n_i)/√(1 − cos 20°)), records in front of x rejected.
   // relax > 1 widens the radii (a sub-pixel sample between records), at most 2.
   CacheLookup lookup(glm::vec3 x, glm::vec3 n, float px, float py, const EditSignature& s, float relax = 1.0f) const;
+  // The same interpolation over `records` alone (no grid, no neighbour clamping): for a few
+  // records kept beside the cache.
+  static CacheLookup interpolate(const std::vector<IrradianceRecord>& records, glm::vec3 x, glm::vec3 n,
+                                 const EditSignature& s);
   // Adds a record after clamping its radius against its neighbours' (R_i ≤ R_j + ‖x_i − x_j‖
   // both ways, Tabellion and Lamorlette): deterministic in the order of the calls.
   void add(IrradianceRecord r);
