@@ -145,11 +145,11 @@ TEST(FinalGather, ZeroBouncesIsDirectLightOnly) {
 
 // Renderer independence for final gathering: the edit effect ΔL of fg against the path
 // tracer's on the cornell fig2b spec, both from render-final with the same edit file: per
-// channel means within 3% of mean |ΔL|, relative RMSE of ΔL at most 0.25.
-// Disabled: fg's one-bounce indirect light on cornell is biased high (the uniform-light
-// weights and the cache), and ΔL follows it beyond 3% in the green and blue means whatever the
-// pixel random stream; the RMSE bound holds (README, "Final gathering").
-TEST(FinalGather, DISABLED_EditEffectMatchesThePathTracerOnFig2b) {
+// channel means within 3% of mean |ΔL|, relative RMSE of ΔL at most 0.25. At 64x48 a few
+// hundred records carry the whole effect on the cone and the box, so their noise alone moves
+// the means by ±3% at the default 256 rays: 1024 rays per record here, and enough path
+// samples that the reference's own noise is ±1% (README, "Final gathering").
+TEST(FinalGather, EditEffectMatchesThePathTracerOnFig2b) {
   test::TempDir dir;
   std::string cornell = test::scene_file("cornell");
   std::string spec = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json";
@@ -164,13 +164,13 @@ TEST(FinalGather, DISABLED_EditEffectMatchesThePathTracerOnFig2b) {
                                        "--quiet"})),
             "");
   ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
-  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--spp", "256", "--max-bounces", "1", "--gather",
+  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--spp", "1024", "--max-bounces", "1", "--gather",
                                          dir / "shot.gather", "--edit", dir / "k.cedit", "-o", dir / "path.exr",
                                          "--quiet"},
                         std::chrono::seconds(300))),
             "");
-  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--integrator", "fg", "--spp", "4", "--max-bounces",
-                                         "1", "--gather", dir / "shot.gather", "--edit", dir / "k.cedit", "-o",
+  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--integrator", "fg", "--spp", "16", "--fg-rays",
+                                         "1024", "--max-bounces", "1", "--gather", dir / "shot.gather", "--edit", dir / "k.cedit", "-o",
                                          dir / "fg.exr", "--quiet"},
                         std::chrono::seconds(300))),
             "");

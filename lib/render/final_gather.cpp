@@ -27,6 +27,8 @@ constexpr std::uint64_t kRecordStream = std::uint64_t(1) << 41;
 constexpr std::uint64_t kGatherRadianceStream = std::uint64_t(5) << 40;
 // The coarsest record lattice, pixels; finer lattices halve it down to every pixel.
 constexpr int kTopSpacing = 16;
+// Rows per task of the pixel pass: the records its uncovered samples gather are shared within it.
+constexpr int kTileRows = 4;
 
 bool finite3(glm::vec3 v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
@@ -411,10 +413,10 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
   int emission_samples = std::max(1, o.fg.emission_samples);
   std::atomic<std::uint64_t> nonfinite{0}, fallback{0};
   Progress progress("final gathering", std::uint64_t(height));
-  parallel_chunks(n, std::size_t(width), [&](std::size_t begin, std::size_t end) {
+  parallel_chunks(n, std::size_t(width) * std::size_t(kTileRows), [&](std::size_t begin, std::size_t end) {
     std::vector<glm::vec3> emitter_u;
-    // Records gathered in this row (one task, its pixels in order, so deterministic) for
-    // sub-pixel samples no cached record covers; the row's later samples interpolate them.
+    // Records gathered in this band of rows (one task, its pixels in order, so deterministic)
+    // for sub-pixel samples no cached record covers; the band's later samples interpolate them.
     std::vector<IrradianceRecord> row_records;
     for (std::size_t pix = begin; pix < end; ++pix) {
       int px = int(pix % std::size_t(width)), py = int(pix / std::size_t(width));
@@ -446,7 +448,7 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
           if (c.weight <= 0) c = IrradianceCache::interpolate(row_records, x.surface.position, x.n, sig);
           if (c.weight <= 0) {
             // No record covers this sub-pixel point even at twice the radii: a gather of its own,
-            // kept for the rest of the row only.
+            // kept for the rest of the band only.
             row_records.push_back(fg.record(x, receiver, sig, pixel_footprint(camera, height, hit->t), px, py, rng));
             c.e = row_records.back().e;
             c.e_edit = row_records.back().e_edit;
@@ -501,7 +503,7 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
       nonfinite += dropped;
       fallback += fallbacks;
     }
-    progress.advance(1);
+    progress.advance((end - begin) / std::size_t(width));
   });
   progress.finish();
   auto t2 = Clock::now();
