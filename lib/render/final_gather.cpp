@@ -417,7 +417,7 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
     std::vector<glm::vec3> emitter_u;
     // Records gathered in this band of rows (one task, its pixels in order, so deterministic)
     // for sub-pixel samples no cached record covers; the band's later samples interpolate them.
-    std::vector<IrradianceRecord> row_records;
+    std::vector<IrradianceRecord> band_records;
     for (std::size_t pix = begin; pix < end; ++pix) {
       int px = int(pix % std::size_t(width)), py = int(pix / std::size_t(width));
       Rng rng(o.seed, pix);
@@ -445,13 +445,13 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
           EditSignature sig = fg.signature(receiver);
           CacheLookup c = cache.lookup(x.surface.position, x.n, sx, sy, sig);
           if (c.weight <= 0) c = cache.lookup(x.surface.position, x.n, sx, sy, sig, 2.0f);
-          if (c.weight <= 0) c = IrradianceCache::interpolate(row_records, x.surface.position, x.n, sig);
+          if (c.weight <= 0) c = IrradianceCache::interpolate(band_records, x.surface.position, x.n, sig);
           if (c.weight <= 0) {
             // No record covers this sub-pixel point even at twice the radii: a gather of its own,
             // kept for the rest of the band only.
-            row_records.push_back(fg.record(x, receiver, sig, pixel_footprint(camera, height, hit->t), px, py, rng));
-            c.e = row_records.back().e;
-            c.e_edit = row_records.back().e_edit;
+            band_records.push_back(fg.record(x, receiver, sig, pixel_footprint(camera, height, hit->t), px, py, rng));
+            c.e = band_records.back().e;
+            c.e_edit = band_records.back().e_edit;
             ++fallbacks;
           }
           glm::vec3 w = fg.irradiance_weight(x, false);
