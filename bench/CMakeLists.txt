@@ -26,3 +26,6 @@ set_target_properties(ray-limit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BI
 # A transport's load against reading its bytes once (bench/relight.sh), measured in the same run.
 add_executable(transport_load transport_load.cpp)
 target_link_libraries(transport_load PRIVATE icheat)
+# The packed-row product T·W(B) of bench/relight.sh, timed and checked against the double reference.
+add_executable(product_bench product_bench.cpp)
+target_link_libraries(product_bench PRIVATE icheat)

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <set>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
@@ -232,6 +233,53 @@ TEST(Relight, SparseSynthesisAndProductMatchTheWaveletModule) {
   TransportRows wide;
   wide.gather_count = wide.haar_size = 131072;
   EXPECT_THROW(compact_rows(wide), std::invalid_argument);
+}
+
+// The packed product's builds (FMA/F16C and scalar) give the same bytes, and equal the decoded rows' product in
+// double within float rounding, for rows of rank 1, 2 and 3 and of every length around the kernels' blocks.
+TEST(Relight, PackedProductBuildsAgreeAndMatchDecodedRows) {
+  const std::size_t m = 700, M = haar_size(m);
+  Rng rng(11, 3);
+  TransportRows rows;
+  rows.gather_count = m;
+  rows.haar_size = M;
+  const std::size_t lengths[] = {0, 1, 7, 8, 9, 15, 16, 17, 31, 33, 500, M};
+  for (int rank = 1; rank <= 3; ++rank)
+    for (std::size_t count : lengths) {
+      glm::vec3 u0(0.2f, 0.5f, 0.9f), u1(1.0f, 1.0f, 1.0f);
+      std::vector<std::uint32_t> index(M);
+      for (std::size_t k = 0; k < M; ++k) index[k] = std::uint32_t(k);
+      for (std::size_t k = 0; k + 1 < M; ++k) std::swap(index[k], index[k + rng.next_u32() % (M - k)]);
+      index.resize(count);
+      std::sort(index.begin(), index.end());
+      for (std::uint32_t i : index) {
+        float s = rng.next_float() - 0.5f, t = rng.next_float() - 0.5f;
+        glm::vec3 v = rank == 1 ? s * u0
+                      : rank == 2 ? s * u0 + t * u1
+                                  : glm::vec3(s, t, rng.next_float() - 0.5f);
+        rows.index.push_back(i);
+        rows.value.insert(rows.value.end(), {v.x, v.y, v.z});
+      }
+      rows.row_offset.push_back(rows.index.size());
+    }
+  rows.row_error.assign(3 * rows.rows(), 0.0f);
+  rows.row_energy.assign(3 * rows.rows(), 0.0f);
+  PackedRows packed = pack_rows(rows);
+  std::set<int> ranks(packed.rank.begin(), packed.rank.end());
+  EXPECT_EQ(ranks, (std::set<int>{1, 2, 3}));
+  std::vector<glm::vec3> b(m);
+  for (auto& x : b) x = glm::vec3(rng.next_float(), rng.next_float(), rng.next_float());
+  auto w = gather_vector_coefficients(b, M);
+  auto reference = multiply_rows(unpack_rows(packed), w);
+  auto scalar = sparse_product(packed, pack_coefficients(w), PackedKernel::Scalar);
+  ASSERT_EQ(scalar.size(), reference.size());
+  for (std::size_t r = 0; r < reference.size(); ++r)
+    for (int c = 0; c < 3; ++c) ASSERT_NEAR(scalar[r][c], reference[r][c], 1e-5f * (1 + std::abs(reference[r][c]))) << r;
+  for (PackedKernel kernel : {PackedKernel::Auto, PackedKernel::Fma}) {
+    if (!packed_kernel_available(kernel)) continue;
+    auto product = sparse_product(packed, pack_coefficients(w), kernel);
+    for (std::size_t r = 0; r < reference.size(); ++r) ASSERT_EQ(product[r], scalar[r]) << "row " << r;
+  }
 }
 
 TEST(Relight, UneditedEqualsDenseTransportTimesGatherRadiance) {

@@ -1,4 +1,5 @@
-// The sparse products: SIMD streaming over float rows; compact rows with F16C/AVX-512 kernels chosen at run time.
+// The sparse products: SIMD streaming over float rows; compact rows with F16C/AVX-512 kernels and packed rows with an
+// FMA/F16C kernel, chosen at run time.
 #include "relight/products.h"
 
 #include <Imath/half.h>
@@ -230,137 +231,125 @@ std::vector<glm::vec3> sparse_product(const CompactRows& rows, std::span<const P
 
 namespace {
 
-#if defined(__x86_64__) || defined(__i386__)
-// One row of rank R: four interleaved sums per component (coefficients k ≡ j mod 4), combined (a0+a1)+(a2+a3).
+// Every build of the packed product sums alike, so all give the same bytes: per component q of the row's rank
+// eight running sums a_j (RGB), coefficient k of the row fused-multiply-added into a_{k mod 8} in order
+// (a_j ← fma(W(B)_index, s_qk, a_j), one rounding), combined as ((a0+a4) + (a1+a5)) + ((a2+a6) + (a3+a7)), and the
+// row's value Σ_q sum_q ∘ u_q summed over q in order from zero. Eight sums keep eight fused multiply-adds in flight.
+constexpr int kPackedSums = 8;
+// The words a row's product prefetches ahead of the ones it reads: the rows stream from memory once per frame.
+constexpr int kPackedPrefetchWords = 1024;
+
 template <int R>
-__attribute__((target("sse2,f16c"))) glm::vec3 packed_row_f16c(const std::uint16_t* words, std::uint64_t count,
-                                                                const float* basis, const PackedCoefficient* w) {
-  __m128 a[R][4];
-  for (auto& q : a)
-    for (auto& x : q) x = _mm_setzero_ps();
-  std::uint64_t k = 0;
-  constexpr int S = R + 1;
-  for (; k + 4 <= count; k += 4, words += 4 * S)
-    for (int j = 0; j < 4; ++j) {
-      const std::uint16_t* c = words + j * S;
-      __m128 b = _mm_load_ps(w[c[0]].rgb);
-      for (int q = 0; q < R; ++q) a[q][j] = _mm_add_ps(a[q][j], _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(c[1 + q])), b));
-    }
-  for (; k < count; ++k, words += S) {
-    __m128 b = _mm_load_ps(w[words[0]].rgb);
-    for (int q = 0; q < R; ++q) a[q][0] = _mm_add_ps(a[q][0], _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(words[1 + q])), b));
-  }
+glm::vec3 packed_row_value(const float (*sum)[4], const float* basis) {
   glm::vec3 out(0.0f);
-  for (int q = 0; q < R; ++q) {
-    alignas(16) float sum[4];
-    _mm_store_ps(sum, _mm_add_ps(_mm_add_ps(a[q][0], a[q][1]), _mm_add_ps(a[q][2], a[q][3])));
-    out += glm::vec3(sum[0], sum[1], sum[2]) * glm::vec3(basis[3 * q], basis[3 * q + 1], basis[3 * q + 2]);
-  }
+  for (int q = 0; q < R; ++q)
+    out += glm::vec3(sum[q][0], sum[q][1], sum[q][2]) * glm::vec3(basis[3 * q], basis[3 * q + 1], basis[3 * q + 2]);
   return out;
 }
 
-// Rank 1, four coefficients per 16-byte load: the four halves gathered into one vector and converted at once. Eight
-// running sums a_j over the coefficients k ≡ j (mod 8), the tail into a_0, combined as in combine_sums (without the
-// scale); packed_row1_avx512 keeps the same sums in two 512-bit registers, so both give the same bytes.
-inline __m128i packed_halves_of_pairs() {
-  return _mm_setr_epi8(2, 3, 6, 7, 10, 11, 14, 15, -1, -1, -1, -1, -1, -1, -1, -1);
-}
-
-__attribute__((target("ssse3,f16c"))) glm::vec3 packed_row1_ssse3(const std::uint16_t* words, std::uint64_t count,
-                                                                   const float* basis, const PackedCoefficient* w) {
-  __m128 a[8];
-  for (auto& x : a) x = _mm_setzero_ps();
-  const __m128i halves = packed_halves_of_pairs();
-  std::uint64_t k = 0;
-  for (; k + 8 <= count; k += 8, words += 16)
-    for (int g = 0; g < 2; ++g) {
-      const std::uint16_t* q = words + 8 * g;
-      __m128 s = _mm_cvtph_ps(_mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q)), halves));
-      a[4 * g] = _mm_add_ps(a[4 * g], _mm_mul_ps(_mm_shuffle_ps(s, s, 0x00), _mm_load_ps(w[q[0]].rgb)));
-      a[4 * g + 1] = _mm_add_ps(a[4 * g + 1], _mm_mul_ps(_mm_shuffle_ps(s, s, 0x55), _mm_load_ps(w[q[2]].rgb)));
-      a[4 * g + 2] = _mm_add_ps(a[4 * g + 2], _mm_mul_ps(_mm_shuffle_ps(s, s, 0xaa), _mm_load_ps(w[q[4]].rgb)));
-      a[4 * g + 3] = _mm_add_ps(a[4 * g + 3], _mm_mul_ps(_mm_shuffle_ps(s, s, 0xff), _mm_load_ps(w[q[6]].rgb)));
+template <int R>
+glm::vec3 packed_row_scalar(const std::uint16_t* words, std::uint64_t count, const float* basis,
+                            const PackedCoefficient* w) {
+  constexpr int S = R + 1;
+  float a[R][kPackedSums][3] = {};
+  for (std::uint64_t k = 0; k < count; ++k, words += S) {
+    const float* b = w[words[0]].rgb;
+    for (int q = 0; q < R; ++q) {
+      float s = imath_half_to_float(words[1 + q]);
+      float* acc = a[q][k % kPackedSums];
+      for (int c = 0; c < 3; ++c) acc[c] = std::fma(b[c], s, acc[c]);
     }
-  for (; k < count; ++k, words += 2)
-    a[0] = _mm_add_ps(a[0], _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(words[1])), _mm_load_ps(w[words[0]].rgb)));
-  return combine_sums(a, 1.0f) * glm::vec3(basis[0], basis[1], basis[2]);
-}
-
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-__attribute__((target("avx512f,ssse3,f16c"))) inline __m512 packed_terms4(const std::uint16_t* q,
-                                                                          const PackedCoefficient* w) {
-  const __m512i spread = _mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
-  __m128 s = _mm_cvtph_ps(_mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q)), packed_halves_of_pairs()));
-  __m512 b = _mm512_castps128_ps512(_mm_load_ps(w[q[0]].rgb));
-  b = _mm512_insertf32x4(b, _mm_load_ps(w[q[2]].rgb), 1);
-  b = _mm512_insertf32x4(b, _mm_load_ps(w[q[4]].rgb), 2);
-  b = _mm512_insertf32x4(b, _mm_load_ps(w[q[6]].rgb), 3);
-  return _mm512_mul_ps(_mm512_permutexvar_ps(spread, _mm512_castps128_ps512(s)), b);
-}
-
-__attribute__((target("avx512f,ssse3,f16c"))) glm::vec3 packed_row1_avx512(const std::uint16_t* words,
-                                                                           std::uint64_t count, const float* basis,
-                                                                           const PackedCoefficient* w) {
-  __m512 low = _mm512_setzero_ps(), high = _mm512_setzero_ps();
-  std::uint64_t k = 0;
-  for (; k + 8 <= count; k += 8, words += 16) {
-    low = _mm512_add_ps(low, packed_terms4(words, w));
-    high = _mm512_add_ps(high, packed_terms4(words + 8, w));
   }
-  __m128 a[8] = {_mm512_castps512_ps128(low),     _mm512_extractf32x4_ps(low, 1),
-                 _mm512_extractf32x4_ps(low, 2),  _mm512_extractf32x4_ps(low, 3),
-                 _mm512_castps512_ps128(high),    _mm512_extractf32x4_ps(high, 1),
-                 _mm512_extractf32x4_ps(high, 2), _mm512_extractf32x4_ps(high, 3)};
-  for (; k < count; ++k, words += 2)
-    a[0] = _mm_add_ps(a[0], _mm_mul_ps(_mm_set1_ps(_cvtsh_ss(words[1])), _mm_load_ps(w[words[0]].rgb)));
-  return combine_sums(a, 1.0f) * glm::vec3(basis[0], basis[1], basis[2]);
+  float sum[R][4];
+  for (int q = 0; q < R; ++q)
+    for (int c = 0; c < 3; ++c) {
+      const auto& x = a[q];
+      sum[q][c] = ((x[0][c] + x[4][c]) + (x[1][c] + x[5][c])) + ((x[2][c] + x[6][c]) + (x[3][c] + x[7][c]));
+    }
+  return packed_row_value<R>(sum, basis);
 }
 
-__attribute__((target("ssse3,f16c"))) void packed_product_f16c(const PackedRows& rows, const PackedCoefficient* w,
-                                                               std::size_t r0, std::size_t r1, glm::vec3* out,
-                                                               bool avx512) {
+#if defined(__x86_64__) || defined(__i386__)
+template <int R>
+__attribute__((target("sse2,fma"), always_inline)) inline glm::vec3 packed_row_combine(const __m128 (*a)[kPackedSums],
+                                                                                       const float* basis) {
+  float sum[R][4];
+  for (int q = 0; q < R; ++q) {
+    const __m128* x = a[q];
+    __m128 t = _mm_add_ps(_mm_add_ps(_mm_add_ps(x[0], x[4]), _mm_add_ps(x[1], x[5])),
+                          _mm_add_ps(_mm_add_ps(x[2], x[6]), _mm_add_ps(x[3], x[7])));
+    _mm_storeu_ps(sum[q], t);
+  }
+  return packed_row_value<R>(sum, basis);
+}
+
+// One 16-byte W(B) load per coefficient (RGB and the zero pad) and one fused multiply-add per component, with the
+// rows prefetched ahead. The loads bound it, not the conversions, so each half is converted on its own.
+template <int R>
+__attribute__((target("sse2,f16c,fma"))) glm::vec3 packed_row_fma(const std::uint16_t* words, std::uint64_t count,
+                                                                  const float* basis, const PackedCoefficient* w) {
+  constexpr int S = R + 1;
+  __m128 a[R][kPackedSums];
+  for (auto& q : a)
+    for (auto& x : q) x = _mm_setzero_ps();
+  std::uint64_t k = 0;
+  for (; k + kPackedSums <= count; k += kPackedSums, words += kPackedSums * S) {
+    _mm_prefetch(reinterpret_cast<const char*>(words + kPackedPrefetchWords), _MM_HINT_T0);
+    for (int j = 0; j < kPackedSums; ++j) {
+      const std::uint16_t* c = words + j * S;
+      __m128 b = _mm_load_ps(w[c[0]].rgb);
+      for (int q = 0; q < R; ++q) a[q][j] = _mm_fmadd_ps(b, _mm_set1_ps(_cvtsh_ss(c[1 + q])), a[q][j]);
+    }
+  }
+  for (int j = 0; k < count; ++k, ++j, words += S) {
+    __m128 b = _mm_load_ps(w[words[0]].rgb);
+    for (int q = 0; q < R; ++q) a[q][j] = _mm_fmadd_ps(b, _mm_set1_ps(_cvtsh_ss(words[1 + q])), a[q][j]);
+  }
+  return packed_row_combine<R>(a, basis);
+}
+
+bool has_fma() {
+  static const bool yes = __builtin_cpu_supports("fma") && __builtin_cpu_supports("f16c");
+  return yes;
+}
+#endif
+
+template <class Row1, class Row2, class Row3>
+void packed_rows_with(const PackedRows& rows, std::size_t r0, std::size_t r1, glm::vec3* out, Row1 row1, Row2 row2,
+                      Row3 row3) {
   for (std::size_t r = r0; r < r1; ++r) {
     const std::uint16_t* words = rows.words.data() + rows.word_offset[r];
     std::uint64_t count = rows.row_offset[r + 1] - rows.row_offset[r];
     const float* basis = rows.basis.data() + 9 * r;
     switch (rows.rank[r]) {
-      case 1:
-        out[r] = avx512 ? packed_row1_avx512(words, count, basis, w) : packed_row1_ssse3(words, count, basis, w);
-        break;
-      case 2: out[r] = packed_row_f16c<2>(words, count, basis, w); break;
-      default: out[r] = packed_row_f16c<3>(words, count, basis, w); break;
+      case 1: out[r] = row1(words, count, basis); break;
+      case 2: out[r] = row2(words, count, basis); break;
+      default: out[r] = row3(words, count, basis); break;
     }
-  }
-}
-#pragma GCC diagnostic pop
-#endif
-
-void packed_product_scalar(const PackedRows& rows, const PackedCoefficient* w, std::size_t r0, std::size_t r1,
-                           glm::vec3* out) {
-  for (std::size_t r = r0; r < r1; ++r) {
-    int rank = rows.rank[r];
-    const std::uint16_t* words = rows.words.data() + rows.word_offset[r];
-    std::uint64_t count = rows.row_offset[r + 1] - rows.row_offset[r];
-    glm::vec3 sum[3] = {glm::vec3(0.0f), glm::vec3(0.0f), glm::vec3(0.0f)};
-    for (std::uint64_t k = 0; k < count; ++k, words += 1 + rank) {
-      const float* b = w[words[0]].rgb;
-      for (int q = 0; q < rank; ++q) sum[q] += imath_half_to_float(words[1 + q]) * glm::vec3(b[0], b[1], b[2]);
-    }
-    const float* basis = rows.basis.data() + 9 * r;
-    glm::vec3 acc(0.0f);
-    for (int q = 0; q < rank; ++q) acc += sum[q] * glm::vec3(basis[3 * q], basis[3 * q + 1], basis[3 * q + 2]);
-    out[r] = acc;
   }
 }
 
 }  // namespace
 
-std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const PackedCoefficient> w_in) {
+bool packed_kernel_available(PackedKernel kernel) {
+  switch (kernel) {
+    case PackedKernel::Auto:
+    case PackedKernel::Scalar: return true;
+#if defined(__x86_64__) || defined(__i386__)
+    case PackedKernel::Fma: return has_fma();
+#else
+    case PackedKernel::Fma: return false;
+#endif
+  }
+  return false;
+}
+
+std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const PackedCoefficient> w_in,
+                                      PackedKernel kernel) {
   std::vector<glm::vec3> out(rows.rows());
   if (w_in.size() < rows.haar_size || rows.word_offset.size() != rows.rows() + 1)
     throw std::invalid_argument("sparse_product: rows and vector disagree");
+  if (!packed_kernel_available(kernel)) throw std::invalid_argument("sparse_product: that kernel needs another CPU");
   // Padded with zeros to every 16-bit index: the rows' indices are not checked against M on load.
   std::vector<PackedCoefficient> padded;
   std::span<const PackedCoefficient> w = w_in;
@@ -369,15 +358,30 @@ std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const Pa
     std::copy(w_in.begin(), w_in.end(), padded.begin());
     w = padded;
   }
-  bool f16c = has_f16c(), avx512 = has_avx512();
+  if (kernel == PackedKernel::Auto)
+    kernel = packed_kernel_available(PackedKernel::Fma) ? PackedKernel::Fma : PackedKernel::Scalar;
+  const PackedCoefficient* wp = w.data();
   parallel_chunks(rows.rows(), 512, [&](std::size_t r0, std::size_t r1) {
+    auto with = [&](auto kernel_of_rank) {
+      packed_rows_with(
+          rows, r0, r1, out.data(), [&](auto... a) { return kernel_of_rank(std::integral_constant<int, 1>{}, a...); },
+          [&](auto... a) { return kernel_of_rank(std::integral_constant<int, 2>{}, a...); },
+          [&](auto... a) { return kernel_of_rank(std::integral_constant<int, 3>{}, a...); });
+    };
+    switch (kernel) {
 #if defined(__x86_64__) || defined(__i386__)
-    if (f16c) {
-      packed_product_f16c(rows, w.data(), r0, r1, out.data(), avx512);
-      return;
-    }
+      case PackedKernel::Fma:
+        with([&](auto rank, const std::uint16_t* words, std::uint64_t count, const float* basis) {
+          return packed_row_fma<decltype(rank)::value>(words, count, basis, wp);
+        });
+        break;
 #endif
-    packed_product_scalar(rows, w.data(), r0, r1, out.data());
+      default:
+        with([&](auto rank, const std::uint16_t* words, std::uint64_t count, const float* basis) {
+          return packed_row_scalar<decltype(rank)::value>(words, count, basis, wp);
+        });
+        break;
+    }
   });
   return out;
 }

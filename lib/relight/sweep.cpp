@@ -35,8 +35,17 @@ SweepStats run_sweep(Relighter& relighter, std::size_t light, SweepMode mode, in
   for (int f = 0; f < frames; ++f) {
     frame.lights[light] = swept_light(base, centre, mode, f, frames);
     auto start = Clock::now();
+    double cpu_start = process_cpu_seconds();
     RelightImage img = relighter.relight_swept();
     stats.seconds += seconds_since(start);
+    stats.cpu_seconds += process_cpu_seconds() - cpu_start;
+    const RelightTimings& t = img.timings;
+    stats.timings.direct += t.direct;
+    stats.timings.gather += t.gather;
+    stats.timings.bounces += t.bounces;
+    stats.timings.transform += t.transform;
+    stats.timings.product += t.product;
+    stats.timings.edit_product += t.edit_product;
     stats.product_seconds += img.product_seconds();
     stats.coefficients_read += img.coefficients_read;
     stats.bytes_read += img.bytes_read();

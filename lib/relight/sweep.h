@@ -20,6 +20,8 @@ struct SweepStats {
   int frames = 0;
   double seconds = 0.0;          // relight compute of all frames (the per-frame callback excluded)
   double product_seconds = 0.0;  // of which the sparse products
+  double cpu_seconds = 0.0;      // CPU seconds of all threads over the same frames
+  RelightTimings timings;        // the frames' stages, summed
   std::uint64_t coefficients_read = 0;
   double bytes_read = 0.0;
   double frames_per_second() const { return seconds > 0 ? frames / seconds : 0.0; }

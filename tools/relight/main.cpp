@@ -254,6 +254,8 @@ int main(int argc, char** argv) {
                           {"light", frame.lights[swept].name},
                           {"mode", sweep_mode == SweepMode::Rotate ? "rotate" : "scale"},
                           {"seconds", s.seconds},
+                          {"cpu_seconds", s.cpu_seconds},
+                          {"timings", timings_json(s.timings)},
                           {"frames_per_second", s.frames_per_second()},
                           {"write_seconds", write_seconds},
                           {"product", bandwidth_json(s.coefficients_read, s.bytes_read, s.product_seconds)}};
