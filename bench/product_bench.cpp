@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
     bool same = true;
   };
   std::vector<Build> builds;
-  for (auto [name, kernel] : {std::pair{"fma", PackedKernel::Fma}, {"scalar", PackedKernel::Scalar}})
+  for (auto [name, kernel] : {std::pair{"avx512", PackedKernel::Avx512}, {"fma", PackedKernel::Fma}, {"scalar", PackedKernel::Scalar}})
     if (packed_kernel_available(kernel)) builds.push_back({name, kernel, {}, {}, true});
   for (int r = 0; r < repeat; ++r)
     for (auto& b : builds) {
@@ -74,6 +74,19 @@ int main(int argc, char** argv) {
       b.cpu.push_back(process_cpu_seconds() - cpu_start);
       b.same = b.same && std::memcmp(o.data(), out.data(), out.size() * sizeof(glm::vec3)) == 0;
     }
+  // The same rows as compact rows (8 bytes per coefficient, the representation before packed rows), interleaved too.
+  TransportRows decoded = unpack_rows(rows);
+  CompactRows compact = compact_rows(decoded);
+  std::vector<double> compact_times, compact_cpu;
+  sparse_product(compact, w);
+  for (int r = 0; r < repeat; ++r) {
+    double start = now(), cpu_start = process_cpu_seconds();
+    sparse_product(compact, w);
+    compact_times.push_back(now() - start);
+    compact_cpu.push_back(process_cpu_seconds() - cpu_start);
+  }
+  std::sort(compact_times.begin(), compact_times.end());
+  std::sort(compact_cpu.begin(), compact_cpu.end());
   for (auto& b : builds) {
     std::sort(b.times.begin(), b.times.end());
     std::sort(b.cpu.begin(), b.cpu.end());
@@ -81,7 +94,6 @@ int main(int argc, char** argv) {
   const std::vector<double>& times = builds.front().times;
   double seconds = times[times.size() / 2];
   // Error against the decoded rows accumulated in double: max over rows of |Δ| / (|reference| + 1e-6 · mean).
-  TransportRows decoded = unpack_rows(rows);
   auto reference = multiply_rows(decoded, coefficients);
   double mean = 0;
   for (const auto& x : reference) mean += double(std::abs(x.x) + std::abs(x.y) + std::abs(x.z)) / 3.0;
@@ -100,6 +112,8 @@ int main(int argc, char** argv) {
     per_build += std::string(per_build.empty() ? "" : ", ") + "\"" + b.name + "\": {\"seconds\": " +
                  std::to_string(b.times[b.times.size() / 2]) + ", \"cpu_seconds\": " +
                  std::to_string(b.cpu[b.cpu.size() / 2]) + ", \"same_bytes\": " + (b.same ? "true" : "false") + "}";
+  per_build += ", \"compact\": {\"seconds\": " + std::to_string(compact_times[compact_times.size() / 2]) +
+               ", \"cpu_seconds\": " + std::to_string(compact_cpu[compact_cpu.size() / 2]) + "}";
   std::printf("{\"rows\": %zu, \"coefficients\": %llu, \"bytes\": %.0f, \"seconds\": %.6f, \"seconds_min\": %.6f, "
               "\"coefficients_per_second\": %.4g, \"bytes_per_second\": %.4g, \"mean_relative_difference\": %.3g, "
               "\"max_relative_difference\": %.3g, \"builds\": {%s}}\n",

@@ -235,7 +235,7 @@ TEST(Relight, SparseSynthesisAndProductMatchTheWaveletModule) {
   EXPECT_THROW(compact_rows(wide), std::invalid_argument);
 }
 
-// The packed product's builds (FMA/F16C and scalar) give the same bytes, and equal the decoded rows' product in
+// The packed product's builds (AVX-512, FMA/F16C and scalar) give the same bytes, and equal the decoded rows' product in
 // double within float rounding, for rows of rank 1, 2 and 3 and of every length around the kernels' blocks.
 TEST(Relight, PackedProductBuildsAgreeAndMatchDecodedRows) {
   const std::size_t m = 700, M = haar_size(m);
@@ -275,7 +275,7 @@ TEST(Relight, PackedProductBuildsAgreeAndMatchDecodedRows) {
   ASSERT_EQ(scalar.size(), reference.size());
   for (std::size_t r = 0; r < reference.size(); ++r)
     for (int c = 0; c < 3; ++c) ASSERT_NEAR(scalar[r][c], reference[r][c], 1e-5f * (1 + std::abs(reference[r][c]))) << r;
-  for (PackedKernel kernel : {PackedKernel::Auto, PackedKernel::Fma}) {
+  for (PackedKernel kernel : {PackedKernel::Auto, PackedKernel::Avx512, PackedKernel::Fma}) {
     if (!packed_kernel_available(kernel)) continue;
     auto product = sparse_product(packed, pack_coefficients(w), kernel);
     for (std::size_t r = 0; r < reference.size(); ++r) ASSERT_EQ(product[r], scalar[r]) << "row " << r;

@@ -71,6 +71,9 @@ std::uint16_t float_to_half(float f) { return imath_float_to_half(f); }
 float half_to_float(std::uint16_t h) { return imath_half_to_float(h); }
 
 #if defined(__x86_64__) || defined(__i386__)
+// The coefficients the compact products prefetch ahead of the ones they read (the rows stream from memory).
+constexpr std::size_t kCompactPrefetch = 256;
+
 // One 8-byte load and one conversion per coefficient: lanes r, g, b and the index's bits as a half, which the
 // vector's zero pad cancels (a NaN there stays in the ignored lane).
 __attribute__((target("sse2,f16c"), always_inline)) inline __m128 compact_term(const CompactCoefficient* coef,
@@ -98,8 +101,10 @@ __attribute__((target("sse2,f16c"))) void compact_product_f16c(const CompactRows
     std::uint64_t k = rows.row_offset[r], end = rows.row_offset[r + 1];
     __m128 a[8];
     for (auto& x : a) x = _mm_setzero_ps();
-    for (; k + 8 <= end; k += 8)
+    for (; k + 8 <= end; k += 8) {
+      _mm_prefetch(reinterpret_cast<const char*>(coef + k + kCompactPrefetch), _MM_HINT_T0);
       for (int j = 0; j < 8; ++j) a[j] = _mm_add_ps(a[j], compact_term(coef + k + j, w));
+    }
     for (; k < end; ++k) a[0] = _mm_add_ps(a[0], compact_term(coef + k, w));
     out[r] = combine_sums(a, rows.row_scale[r]);
   }
@@ -126,6 +131,7 @@ __attribute__((target("avx512f,f16c"))) void compact_product_avx512(const Compac
     std::uint64_t k = rows.row_offset[r], end = rows.row_offset[r + 1];
     __m512 low = _mm512_setzero_ps(), high = _mm512_setzero_ps();
     for (; k + 8 <= end; k += 8) {
+      _mm_prefetch(reinterpret_cast<const char*>(coef + k + kCompactPrefetch), _MM_HINT_T0);
       low = _mm512_add_ps(low, compact_terms4(coef + k, w));
       high = _mm512_add_ps(high, compact_terms4(coef + k + 4, w));
     }
@@ -308,6 +314,78 @@ __attribute__((target("sse2,f16c,fma"))) glm::vec3 packed_row_fma(const std::uin
   return packed_row_combine<R>(a, basis);
 }
 
+// The same sums four coefficients at a time: 128-bit lane i of a 512-bit register is a_i (coefficients 4g + i of a
+// block of 16, g even) or a_{4+i} (g odd), the halves of 16 coefficients converted at once (for rank 2 and 3 taken
+// out of the interleaved words by one permutation) and spread over the lanes, the W(B) entries inserted lane by lane.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+template <int R>
+__attribute__((target("avx512f,avx512bw,f16c,fma"))) glm::vec3 packed_row_avx512(const std::uint16_t* words,
+                                                                                   std::uint64_t count,
+                                                                                   const float* basis,
+                                                                                   const PackedCoefficient* w) {
+  constexpr int S = R + 1;
+  // Word e of the 32 picked from a block's words p = 0..16·S − 1, held as [words 0..31 | words 16..47] (rank 2) or
+  // [words 0..31 | words 32..63] (rank 3): half q of coefficient i is word S·i + 1 + q; an index ≥ 32 reads the
+  // second register.
+  alignas(64) static constexpr std::uint16_t pick[3][32] = {
+      // rank 2: e < 16 the first half of coefficient e, e ≥ 16 the second of coefficient e − 16 (p ≥ 32 → p + 16)
+      {1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 50, 53, 56, 59, 62, 2, 5, 8, 11, 14, 17, 20, 23, 26, 29, 48, 51, 54, 57, 60, 63},
+      // rank 3: e < 16 the first half of coefficient e, e ≥ 16 the second
+      {1, 5, 9, 13, 17, 21, 25, 29, 33, 37, 41, 45, 49, 53, 57, 61, 2, 6, 10, 14, 18, 22, 26, 30, 34, 38, 42, 46, 50, 54, 58, 62},
+      // rank 3: e < 16 the third half of coefficient e
+      {3, 7, 11, 15, 19, 23, 27, 31, 35, 39, 43, 47, 51, 55, 59, 63, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}};
+  __m512 acc[R][2];
+  for (auto& q : acc) q[0] = q[1] = _mm512_setzero_ps();
+  std::uint64_t k = 0;
+  for (; k + 16 <= count; k += 16, words += 16 * S) {
+    const char* ahead = reinterpret_cast<const char*>(words + kPackedPrefetchWords);
+    _mm_prefetch(ahead, _MM_HINT_T0);
+    if constexpr (R > 1) _mm_prefetch(ahead + 64, _MM_HINT_T0);
+    __m512 sv[R];
+    if constexpr (R == 1) {
+      sv[0] = _mm512_cvtph_ps(_mm512_cvtepi32_epi16(_mm512_srli_epi32(_mm512_loadu_si512(words), 16)));
+    } else {
+      __m512i lo = _mm512_loadu_si512(words), hi = _mm512_loadu_si512(words + (R == 2 ? 16 : 32));
+      __m512i h = _mm512_permutex2var_epi16(lo, _mm512_load_si512(pick[R - 2]), hi);
+      sv[0] = _mm512_cvtph_ps(_mm512_castsi512_si256(h));
+      sv[1] = _mm512_cvtph_ps(_mm512_extracti64x4_epi64(h, 1));
+      if constexpr (R == 3)
+        sv[2] = _mm512_cvtph_ps(_mm512_castsi512_si256(_mm512_permutex2var_epi16(lo, _mm512_load_si512(pick[2]), hi)));
+    }
+    for (int g = 0; g < 4; ++g) {
+      const std::uint16_t* c = words + 4 * g * S;
+      __m512 b = _mm512_castps128_ps512(_mm_load_ps(w[c[0]].rgb));
+      b = _mm512_insertf32x4(b, _mm_load_ps(w[c[S]].rgb), 1);
+      b = _mm512_insertf32x4(b, _mm_load_ps(w[c[2 * S]].rgb), 2);
+      b = _mm512_insertf32x4(b, _mm_load_ps(w[c[3 * S]].rgb), 3);
+      const __m512i spread = _mm512_add_epi32(_mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3),
+                                              _mm512_set1_epi32(4 * g));
+      for (int q = 0; q < R; ++q)
+        acc[q][g & 1] = _mm512_fmadd_ps(b, _mm512_permutexvar_ps(spread, sv[q]), acc[q][g & 1]);
+    }
+  }
+  __m128 a[R][kPackedSums];
+  for (int q = 0; q < R; ++q)
+    for (int i = 0; i < 4; ++i) {
+      a[q][i] = _mm512_extractf32x4_ps(acc[q][0], i);
+      a[q][4 + i] = _mm512_extractf32x4_ps(acc[q][1], i);
+    }
+  for (int j = 0; k < count; ++k, j = (j + 1) % kPackedSums, words += S) {
+    __m128 b = _mm_load_ps(w[words[0]].rgb);
+    for (int q = 0; q < R; ++q) a[q][j] = _mm_fmadd_ps(b, _mm_set1_ps(_cvtsh_ss(words[1 + q])), a[q][j]);
+  }
+  return packed_row_combine<R>(a, basis);
+}
+#pragma GCC diagnostic pop
+
+bool has_avx512_packed() {
+  static const bool yes = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("fma") && __builtin_cpu_supports("f16c");
+  return yes;
+}
+
 bool has_fma() {
   static const bool yes = __builtin_cpu_supports("fma") && __builtin_cpu_supports("f16c");
   return yes;
@@ -337,8 +415,10 @@ bool packed_kernel_available(PackedKernel kernel) {
     case PackedKernel::Scalar: return true;
 #if defined(__x86_64__) || defined(__i386__)
     case PackedKernel::Fma: return has_fma();
+    case PackedKernel::Avx512: return has_avx512_packed();
 #else
-    case PackedKernel::Fma: return false;
+    case PackedKernel::Fma:
+    case PackedKernel::Avx512: return false;
 #endif
   }
   return false;
@@ -359,7 +439,9 @@ std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const Pa
     w = padded;
   }
   if (kernel == PackedKernel::Auto)
-    kernel = packed_kernel_available(PackedKernel::Fma) ? PackedKernel::Fma : PackedKernel::Scalar;
+    kernel = packed_kernel_available(PackedKernel::Avx512) ? PackedKernel::Avx512
+             : packed_kernel_available(PackedKernel::Fma)  ? PackedKernel::Fma
+                                                           : PackedKernel::Scalar;
   const PackedCoefficient* wp = w.data();
   parallel_chunks(rows.rows(), 512, [&](std::size_t r0, std::size_t r1) {
     auto with = [&](auto kernel_of_rank) {
@@ -370,6 +452,11 @@ std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const Pa
     };
     switch (kernel) {
 #if defined(__x86_64__) || defined(__i386__)
+      case PackedKernel::Avx512:
+        with([&](auto rank, const std::uint16_t* words, std::uint64_t count, const float* basis) {
+          return packed_row_avx512<decltype(rank)::value>(words, count, basis, wp);
+        });
+        break;
       case PackedKernel::Fma:
         with([&](auto rank, const std::uint16_t* words, std::uint64_t count, const float* basis) {
           return packed_row_fma<decltype(rank)::value>(words, count, basis, wp);

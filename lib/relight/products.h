@@ -47,10 +47,10 @@ CompactRows compact_rows(const TransportRows& rows);
 std::vector<glm::vec3> sparse_product(const CompactRows& rows, std::span<const PackedCoefficient> w);
 
 // The product over packed rows straight from the transport file (transport/packed_rows.h): per row the `rank`
-// running sums Σ_k s_qk·w_k, then Σ_q u_q ∘ sum_q; 2 + 2·rank bytes streamed per coefficient. Built for FMA with F16C
-// and in scalar code (std::fma), chosen at run time (Auto: FMA where the CPU has it); both sum in the same order with
-// the same fused roundings, so both give the same bytes, for any thread count.
-enum class PackedKernel { Auto, Fma, Scalar };
+// running sums Σ_k s_qk·w_k, then Σ_q u_q ∘ sum_q; 2 + 2·rank bytes streamed per coefficient. Built for AVX-512,
+// for FMA with F16C and in scalar code (std::fma), chosen at run time (Auto: the widest the CPU has); all sum in the
+// same order with the same fused roundings, so all give the same bytes, for any thread count.
+enum class PackedKernel { Auto, Avx512, Fma, Scalar };
 bool packed_kernel_available(PackedKernel kernel);
 // std::invalid_argument for a kernel the CPU lacks.
 std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const PackedCoefficient> w,
