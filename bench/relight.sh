@@ -15,7 +15,9 @@
 # apply-edit and compress-edits in BUILD_DIR; the edit is measured on the first configuration only unless EDIT_ALL=1:
 # apply-edit holds the raw edit in memory, ~11 GB at 320x240 for the room's fig. 1 edit). Inputs are cached in OUT_DIR
 # and reused. A scene without punctual lights (cornell) has no sweep: its frame rate is that of the per-lighting
-# products of one relight (W(B) and T·W(B)), reported as product_fps.
+# products of one relight (the bounces, W(B) and T·W(B)), reported as product_fps. The sweep's CPU seconds per frame
+# and the load average stand beside its frame rate (the machine may be shared), and bench/product_bench times
+# T·W(B) alone for every build of the packed product, in wall and CPU seconds, checked against the double product.
 set -euo pipefail
 build=$1
 out=$2
@@ -39,7 +41,7 @@ csv="$out/relight.csv"
 stream=$("$build/bench/stream_triad")
 echo "STREAM triad: $stream" >&2
 echo "$stream" > "$out/stream.json"
-echo "scene,resolution,gather,keep,format,bytes_per_coefficient_streamed,file_bytes,file_bytes_per_coefficient,read_seconds,relight_transport_load_seconds,load_seconds,load_over_read,product_fps,sweep_fps,bandwidth_gb_s,triad_fraction,indirect_mean_vs_float,row_error_mean,row_error_max,rows_by_rank" > "$out/representations.csv"
+echo "scene,resolution,gather,keep,format,bytes_per_coefficient_streamed,file_bytes,file_bytes_per_coefficient,read_seconds,relight_transport_load_seconds,load_seconds,load_over_read,product_fps,sweep_fps,sweep_cpu_ms_per_frame,load_average,bandwidth_gb_s,triad_fraction,indirect_mean_vs_float,row_error_mean,row_error_max,rows_by_rank" > "$out/representations.csv"
 echo "scene,resolution,gather,keep,format,view_samples,precompute_seconds,coefficients_per_row,relight_ms,sweep_fps,bandwidth_gb_s,stream_fraction,edit_rows,edit_coefficients_per_row,edit_update_seconds,edit_rows_per_second,edit_updates_per_second,edited_sweep_fps,edited_bandwidth_gb_s,sparse_update_seconds,dense_update_seconds,sparse_update_cpu_seconds,dense_update_cpu_seconds,update_distance,serve_seconds,one_shot_seconds,serve_frames" > "$csv"
 serve_frames=${SERVE_FRAMES:-4}
 for config in $configs; do
@@ -66,6 +68,8 @@ for keep in $keeps; do
   echo "load of $transport and $float_transport against reading them" >&2
   load_packed=$("$build/bench/transport_load" "$transport" --repeat 5 --no-decode)
   load_float=$("$build/bench/transport_load" "$float_transport" --repeat 3 --no-decode)
+  echo "T·W(B) over $transport: every build of the packed product against the double product" >&2
+  "$build/bench/product_bench" "$transport" --repeat 5 > "$out/product_${scene}_${res}_${m}_k${keep}.json"
   has_light=$(python3 -c "import json,sys; g=json.load(open(sys.argv[1])); print(1 if any('KHR_lights_punctual' in n.get('extensions', {}) for n in g.get('nodes', [])) else 0)" "$file")
   reps="{}"
   for rep in "packed:$transport" "compact:$float_transport" "float:$float_transport"; do
@@ -91,13 +95,17 @@ for fmt in ("packed", "compact", "float"):
     one, sw = reps[fmt]["one"], reps[fmt]["sweep"]
     load = lp if fmt == "packed" else lf
     t = one["timings"]
-    product_fps = 1 / (t["product"] + t["transform"]) if t["product"] + t["transform"] > 0 else 0
+    per_lighting = t["product"] + t["transform"] + t["bounces"]
+    product_fps = 1 / per_lighting if per_lighting > 0 else 0
     sweep_fps = sw.get("sweep", {}).get("frames_per_second", float("nan"))
+    # CPU seconds of all threads per sweep frame: beside the wall-clock rate on a machine shared with other jobs.
+    cpu_ms = 1e3 * sw["sweep"]["cpu_seconds"] / sw["sweep"]["frames"] if "cpu_seconds" in sw.get("sweep", {}) else float("nan")
+    load_average = open("/proc/loadavg").read().split()[0]
     bw = (sw.get("sweep", {}).get("product") or one["product"])["bytes_per_second"]
     err = one.get("packed_row_error", one.get("compact_row_error", {"mean": 0, "max": 0}))
     print(",".join(str(x) for x in [scene, res, m, keep, fmt, f"{one['coefficient_bytes']:.3f}", load["bytes"],
           f"{load['bytes_per_coefficient']:.3f}", f"{load['read_seconds']:.4f}", f"{one['transport_load_seconds']:.4f}",
-          f"{load['load_seconds']:.4f}", f"{load['load_over_read']:.2f}", f"{product_fps:.1f}", f"{sweep_fps:.2f}",
+          f"{load['load_seconds']:.4f}", f"{load['load_over_read']:.2f}", f"{product_fps:.1f}", f"{sweep_fps:.2f}", f"{cpu_ms:.1f}", load_average,
           f"{bw / 1e9:.2f}", f"{bw / triad:.3f}", f"{one['means']['indirect'] / ref - 1:.3e}", f"{err['mean']:.3e}",
           f"{err['max']:.3e}", json.dumps(one.get("packed_rows_by_rank", "")).replace(",", ";")]))
 PY
@@ -178,15 +186,16 @@ print(",".join(str(x) for x in row))
 PY
 done
 done
-python3 - "$csv" "$out/stream.json" "$out/representations.csv" > "$out/summary.txt" <<'PY'
-import csv, json, sys
+python3 - "$csv" "$out/stream.json" "$out/representations.csv" "$out" > "$out/summary.txt" <<'PY'
+import csv, glob, json, os, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
 triad = json.load(open(sys.argv[2]))["triad_bytes_per_second_2_threads"] / 1e9
 print(f"STREAM triad measured in this run, 2 threads: {triad:.1f} GB/s")
 fps_target = {"320x240": 30, "640x480": 8}
 for r in csv.DictReader(open(sys.argv[3])):
     t = fps_target.get(r["resolution"], 0)
-    fps = r["sweep_fps"] if r["sweep_fps"] != "nan" else r["product_fps"] + " (products only)"
+    fps = (r["sweep_fps"] + f" (CPU {r['sweep_cpu_ms_per_frame']} ms per frame, load average {r['load_average']})"
+           if r["sweep_fps"] != "nan" else r["product_fps"] + " (bounces and products only)")
     print(f"{r['scene']} {r['resolution']} m={r['gather']} keep={r['keep']}, {r['format']} rows: "
           f"{r['bytes_per_coefficient_streamed']} B/coefficient streamed, file {int(r['file_bytes']) / 1e6:.1f} MB = "
           f"{r['file_bytes_per_coefficient']} B/coefficient (target <= 6: packed only); load {r['load_seconds']} s = "
@@ -194,6 +203,13 @@ for r in csv.DictReader(open(sys.argv[3])):
           f"{r['bandwidth_gb_s']} GB/s = {100 * float(r['triad_fraction']):.1f}% of the triad; indirect mean "
           f"{r['indirect_mean_vs_float']} against float rows, row error mean {r['row_error_mean']} max "
           f"{r['row_error_max']}; rows by rank {r['rows_by_rank']}")
+for path in sorted(glob.glob(os.path.join(sys.argv[4], "product_*.json"))):
+    p = json.load(open(path))
+    builds = ", ".join(f"{k} {1e3 * v['seconds']:.1f} ms ({1e3 * v['cpu_seconds']:.1f} CPU ms)"
+                       + ("" if v.get("same_bytes", True) else " NOT the same bytes") for k, v in p["builds"].items())
+    print(f"{os.path.basename(path)[8:-5]}: T·W(B) of {p['coefficients']} coefficients: {builds}; "
+          f"{p['bytes_per_second'] / 1e9:.2f} GB/s = {100 * p['bytes_per_second'] / 1e9 / triad:.1f}% of the triad; "
+          f"against the double product: mean {p['mean_relative_difference']:.2e}, max {p['max_relative_difference']:.2e}")
 target = {"320x240": 30, "640x480": 8}
 update_target = {"320x240": 100, "640x480": 10}
 for r in rows:
