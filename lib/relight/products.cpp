@@ -392,20 +392,11 @@ bool has_fma() {
 }
 #endif
 
-template <class Row1, class Row2, class Row3>
-void packed_rows_with(const PackedRows& rows, std::size_t r0, std::size_t r1, glm::vec3* out, Row1 row1, Row2 row2,
-                      Row3 row3) {
-  for (std::size_t r = r0; r < r1; ++r) {
-    const std::uint16_t* words = rows.words.data() + rows.word_offset[r];
-    std::uint64_t count = rows.row_offset[r + 1] - rows.row_offset[r];
-    const float* basis = rows.basis.data() + 9 * r;
-    switch (rows.rank[r]) {
-      case 1: out[r] = row1(words, count, basis); break;
-      case 2: out[r] = row2(words, count, basis); break;
-      default: out[r] = row3(words, count, basis); break;
-    }
-  }
-}
+// One row's product by rank (1..3), for one build.
+using PackedRowKernel = glm::vec3 (*)(const std::uint16_t*, std::uint64_t, const float*, const PackedCoefficient*);
+struct PackedBuild {
+  PackedRowKernel by_rank[3];
+};
 
 }  // namespace
 
@@ -442,32 +433,16 @@ std::vector<glm::vec3> sparse_product(const PackedRows& rows, std::span<const Pa
     kernel = packed_kernel_available(PackedKernel::Avx512) ? PackedKernel::Avx512
              : packed_kernel_available(PackedKernel::Fma)  ? PackedKernel::Fma
                                                            : PackedKernel::Scalar;
-  const PackedCoefficient* wp = w.data();
-  parallel_chunks(rows.rows(), 512, [&](std::size_t r0, std::size_t r1) {
-    auto with = [&](auto kernel_of_rank) {
-      packed_rows_with(
-          rows, r0, r1, out.data(), [&](auto... a) { return kernel_of_rank(std::integral_constant<int, 1>{}, a...); },
-          [&](auto... a) { return kernel_of_rank(std::integral_constant<int, 2>{}, a...); },
-          [&](auto... a) { return kernel_of_rank(std::integral_constant<int, 3>{}, a...); });
-    };
-    switch (kernel) {
+  PackedBuild build{{packed_row_scalar<1>, packed_row_scalar<2>, packed_row_scalar<3>}};
 #if defined(__x86_64__) || defined(__i386__)
-      case PackedKernel::Avx512:
-        with([&](auto rank, const std::uint16_t* words, std::uint64_t count, const float* basis) {
-          return packed_row_avx512<decltype(rank)::value>(words, count, basis, wp);
-        });
-        break;
-      case PackedKernel::Fma:
-        with([&](auto rank, const std::uint16_t* words, std::uint64_t count, const float* basis) {
-          return packed_row_fma<decltype(rank)::value>(words, count, basis, wp);
-        });
-        break;
+  if (kernel == PackedKernel::Avx512) build = {{packed_row_avx512<1>, packed_row_avx512<2>, packed_row_avx512<3>}};
+  if (kernel == PackedKernel::Fma) build = {{packed_row_fma<1>, packed_row_fma<2>, packed_row_fma<3>}};
 #endif
-      default:
-        with([&](auto rank, const std::uint16_t* words, std::uint64_t count, const float* basis) {
-          return packed_row_scalar<decltype(rank)::value>(words, count, basis, wp);
-        });
-        break;
+  parallel_chunks(rows.rows(), 512, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) {
+      int rank = std::clamp<int>(rows.rank[r], 1, 3);
+      out[r] = build.by_rank[rank - 1](rows.words.data() + rows.word_offset[r], rows.row_offset[r + 1] - rows.row_offset[r],
+                                       rows.basis.data() + 9 * r, w.data());
     }
   });
   return out;
