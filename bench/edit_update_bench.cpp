@@ -58,11 +58,13 @@ int main(int argc, char** argv) {
   }
   std::size_t keep = 256;
   int repeat = 5, threads = 0;
+  bool reference = true;
   for (int i = 5; i + 1 < argc; i += 2) {
     std::string o = argv[i];
     if (o == "--keep") keep = std::stoul(argv[i + 1]);
     else if (o == "--repeat") repeat = std::stoi(argv[i + 1]);
     else if (o == "--threads") threads = std::stoi(argv[i + 1]);
+    else if (o == "--reference") reference = std::string(argv[i + 1]) != "off";
   }
   std::optional<tbb::global_control> limit;
   if (threads > 0) limit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
@@ -74,7 +76,7 @@ int main(int argc, char** argv) {
       double c0 = cpu_seconds();
       sparse = compute_edit_update(in.transport.rows, *in.edit, keep);
       double c1 = cpu_seconds();
-      dense = compute_edit_update_dense(in.transport.rows, *in.edit, keep);
+      if (reference) dense = compute_edit_update_dense(in.transport.rows, *in.edit, keep);
       double c2 = cpu_seconds();
       sparse_s.push_back(sparse.seconds);
       dense_s.push_back(dense.seconds);
@@ -88,7 +90,7 @@ int main(int argc, char** argv) {
                 "\"sparse_updates_per_second_2_cores_cpu\": %.3f, \"dense_updates_per_second_2_cores_cpu\": %.3f, "
                 "\"speedup\": %.3f, \"speedup_cpu\": %.3f, \"relative_l2_distance\": %.3g}\n",
                 sparse.view_rows.size(), keep, s, d, sc, dc, 1.0 / s, 1.0 / d, 2.0 / sc, 2.0 / dc, d / s, dc / sc,
-                distance(sparse.e, dense.e));
+                reference ? distance(sparse.e, dense.e) : 0.0);
   } catch (const Error& e) {
     std::fprintf(stderr, "edit_update_bench: error: %s\n", e.describe().c_str());
     return int(e.code());

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <functional>
 #include <glm/glm.hpp>
 #include <stdexcept>
 
@@ -12,6 +14,7 @@
 #include "core/progress.h"
 #include "core/stopwatch.h"
 #include "relight/haar_synthesis.h"
+#include "transport/packed_rows.h"
 #include "wavelet/haar.h"
 
 namespace icheat {
@@ -24,8 +27,9 @@ void expand_sample_row(const SparseRgbRows& rows, std::size_t r, std::size_t m, 
     for (int c = 0; c < 3; ++c) dense[std::size_t(c) * m + rows.index[k]] = rows.value[3 * k + std::size_t(c)];
 }
 
-// Both updates' precondition: the edit's rows and columns are the transport's.
-void check_edit_fits(const TransportRows& t, const EditData& edit) {
+// Both updates' precondition: the edit's rows and columns are the transport's (TransportRows or PackedRows).
+template <class Rows>
+void check_edit_fits(const Rows& t, const EditData& edit) {
   std::size_t rows = edit.rows.size();
   if (edit.gather_count != t.gather_count || edit.haar_size != t.haar_size || edit.d.rows() != rows ||
       edit.o.rows() != rows)
@@ -100,11 +104,6 @@ struct Steps {
   std::vector<glm::dvec3> value;
 };
 
-struct Event {
-  std::uint32_t at;
-  glm::dvec3 step;
-};
-
 // One sparse RGB row: `count` coefficients (Haar indices, or sample columns) with values value[3k .. 3k+3).
 struct SparseRow {
   const std::uint32_t* index = nullptr;
@@ -113,11 +112,157 @@ struct SparseRow {
   glm::dvec3 at(std::size_t e) const { return {value[3 * e], value[3 * e + 1], value[3 * e + 2]}; }
 };
 
-// Per thread: the row's coefficients accumulate in an M-sized array of which only the touched slots are read and
-// reset, so a row costs what it touches, never O(M).
+// RGB slots over [0, n), zero except where marked: sums land in place, and the marked slots are read back in
+// ascending order (and cleared) by walking a bitmap over the words that were marked. No sort, and a row costs what
+// it touches plus n/64 words at most, never O(n) values.
+class MarkedSlots {
+ public:
+  explicit MarkedSlots(std::size_t n) : value_(n, glm::dvec3(0.0)), bits_((n + 63) / 64, 0) {}
+  void add(std::size_t k, const glm::dvec3& v) {
+    value_[k] += v;
+    std::size_t w = k >> 6;
+    bits_[w] |= std::uint64_t(1) << (k & 63);
+    lo_ = std::min(lo_, w);
+    hi_ = std::max(hi_, w + 1);
+  }
+  bool empty() const { return lo_ >= hi_; }
+  // f(k, sum) for every marked slot in ascending k; all slots are zero and unmarked afterwards.
+  template <class F>
+  void drain(F&& f) {
+    visit([&](std::uint32_t k, glm::dvec3& v) {
+      f(k, v);
+      v = glm::dvec3(0.0);
+    });
+  }
+  // f(k, sum) for every marked slot in ascending k; unmarks them but leaves their sums for take().
+  template <class F>
+  void visit(F&& f) {
+    for (std::size_t w = lo_; w < hi_; ++w) {
+      std::uint64_t b = bits_[w];
+      bits_[w] = 0;
+      while (b) {
+        std::size_t k = (w << 6) + std::size_t(__builtin_ctzll(b));
+        b &= b - 1;
+        f(std::uint32_t(k), value_[k]);
+      }
+    }
+    lo_ = SIZE_MAX;
+    hi_ = 0;
+  }
+  // Slot k's sum, zeroed (after visit()).
+  glm::dvec3 take(std::size_t k) {
+    glm::dvec3 v = value_[k];
+    value_[k] = glm::dvec3(0.0);
+    return v;
+  }
+
+ private:
+  std::vector<glm::dvec3> value_;
+  std::vector<std::uint64_t> bits_;
+  std::size_t lo_ = SIZE_MAX, hi_ = 0;
+};
+
+// The last breakpoint at or before a column, for sorted breakpoints in [0, n]: a bitmap of them and, per 64-column
+// word, the last one before it, made for the words they span (O(breakpoints + span/64)). A lookup is a clamp, two
+// loads and a leading-zero count, with no branch. Positions are reported plus one, 0 for none.
+class LastBreakpoint {
+ public:
+  explicit LastBreakpoint(std::size_t n) : bits_(n / 64 + 1, 0), before_(n / 64 + 1, 0) {}
+  void set(const std::vector<std::uint32_t>& at) {
+    for (std::uint32_t p : at) bits_[p >> 6] |= std::uint64_t(1) << (p & 63);
+    low_ = at.front() >> 6;
+    last_ = at.back();
+    std::uint32_t previous = 0;
+    for (std::size_t w = low_; w <= (last_ >> 6); ++w) {
+      before_[w] = previous;
+      if (bits_[w]) previous = std::uint32_t(w * 64 + 64 - std::size_t(__builtin_clzll(bits_[w])));
+    }
+  }
+  // Back to no breakpoints (before_ is 0 outside the words set() spanned, as lookups left of them need).
+  void clear(const std::vector<std::uint32_t>& at) {
+    for (std::uint32_t p : at) bits_[p >> 6] = 0;
+    std::fill(before_.begin() + std::ptrdiff_t(low_), before_.begin() + std::ptrdiff_t(last_ >> 6) + 1, 0u);
+  }
+  // 1 + the last breakpoint ≤ x, or 0 when there is none.
+  std::uint32_t at_or_before(std::size_t x) const {
+    std::size_t c = std::min<std::size_t>(x, last_), w = c >> 6;
+    std::uint64_t masked = bits_[w] & (~std::uint64_t(0) >> (63 - (c & 63)));
+    std::uint32_t within = std::uint32_t(w * 64 + 64 - std::size_t(__builtin_clzll(masked | 1)));
+    return masked ? within : before_[w];
+  }
+
+ private:
+  std::vector<std::uint64_t> bits_;
+  std::vector<std::uint32_t> before_;
+  std::size_t low_ = 0, last_ = 0;
+};
+
+// The k-th largest of n positive finite values (1 ≤ k < n) and how many are strictly larger. A positive double's
+// bits order as it does, so a histogram over their leading 13 bits (exponent and two mantissa bits) finds the bucket
+// holding the k-th, and one nth_element over that bucket's few values finds it there.
+class KthLargest {
+ public:
+  struct Result {
+    double value;
+    std::size_t above;
+  };
+  Result operator()(const double* v, std::size_t n, std::size_t k) {
+    auto key = [](double x) {
+      std::uint64_t b;
+      std::memcpy(&b, &x, sizeof b);
+      return std::uint32_t(b >> 50);
+    };
+    std::uint32_t lo = UINT32_MAX, hi = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      lo = std::min(lo, key(v[i]));
+      hi = std::max(hi, key(v[i]));
+    }
+    count_.assign(hi - lo + 1, 0);
+    for (std::size_t i = 0; i < n; ++i) ++count_[key(v[i]) - lo];
+    std::size_t above = 0;
+    std::uint32_t bucket = hi - lo;
+    while (above + count_[bucket] < k) above += count_[bucket--];
+    std::size_t held = count_[bucket], j = 0;
+    candidates_.resize(held + 1);
+    for (std::size_t i = 0; i < n; ++i) {
+      candidates_[j] = v[i];
+      j += key(v[i]) - lo == bucket;
+    }
+    std::size_t rank = k - above;  // 1-based within the bucket
+    auto begin = candidates_.begin(), end = begin + std::ptrdiff_t(held);
+    std::nth_element(begin, begin + std::ptrdiff_t(rank - 1), end, std::greater<double>());
+    double value = candidates_[rank - 1];
+    for (auto it = begin; it != end; ++it) above += *it > value;
+    return {value, above};
+  }
+
+ private:
+  std::vector<std::uint32_t> count_;
+  std::vector<double> candidates_;
+};
+
+// A culled row as cull() leaves it in the worker: count coefficients, and per channel the relative error of the cull
+// and the row's energy (TransportRows' row_error and row_energy).
+struct CulledCounts {
+  std::size_t count = 0;
+  std::array<float, 3> error{}, energy{};
+};
+
+// Per thread: the row's coefficients accumulate in M-sized slots of which only the marked ones are read and reset,
+// so a row costs what it touches, never O(M).
 class SparseUpdate {
  public:
-  SparseUpdate(std::size_t m, std::size_t size) : m_(m), size_(size), acc_(size), touched_flag_(size, 0) {
+  SparseUpdate(std::size_t m, std::size_t size)
+      : m_(m),
+        size_(size),
+        acc_(size),
+        steps_(size + 1),
+        breakpoints_(size + 1),
+        value_from_(size + 2, glm::dvec3(0.0)),
+        index_(size),
+        energy_(size),
+        kept_index_(size + 1),
+        kept_value_(3 * (size + 1)) {
     while ((std::size_t(1) << levels_) < size_) ++levels_;
     inv_sqrt_width_.resize(std::size_t(levels_) + 1);
     for (int l = 0; l <= levels_; ++l) inv_sqrt_width_[std::size_t(l)] = 1.0 / std::sqrt(double(size_ >> l));
@@ -125,8 +270,9 @@ class SparseUpdate {
     ones_.value = {glm::dvec3(1.0), glm::dvec3(0.0)};
   }
 
-  // E = D∘T + O for one row, culled into `out`. `wavelet`: D and O are Haar rows; otherwise sample-domain rows.
-  void row(SparseRow t, SparseRow d, SparseRow o, bool wavelet, std::size_t keep, CulledRow& out) {
+  // E = D∘T + O for one row, culled; its coefficients are at kept_index() and kept_value() until the next row.
+  // `wavelet`: D and O are Haar rows; otherwise sample-domain rows.
+  CulledCounts row(SparseRow t, SparseRow d, SparseRow o, bool wavelet, std::size_t keep) {
     if (wavelet) {
       steps_from_haar(d, d_steps_);
       add_product(d_steps_, t);
@@ -137,7 +283,20 @@ class SparseUpdate {
       steps_from_samples(o, o_steps_);
       add_jumps(o_steps_);
     }
-    cull(keep, out);
+    return cull(keep);
+  }
+  const std::uint32_t* kept_index() const { return kept_index_.data(); }
+  const float* kept_value() const { return kept_value_.data(); }
+
+  // A packed row decoded into this thread's scratch (valid until the next call).
+  SparseRow decode(const PackedRows& p, std::size_t r) {
+    std::size_t count = p.row_offset[r + 1] - p.row_offset[r];
+    if (t_index_.size() < count) {
+      t_index_.resize(count);
+      t_value_.resize(3 * count);
+    }
+    decode_packed_row(p, r, t_index_.data(), t_value_.data());
+    return {t_index_.data(), t_value_.data(), count};
   }
 
  private:
@@ -153,69 +312,54 @@ class SparseUpdate {
     return {b, b + w / 2, b + w, inv_sqrt_width_[std::size_t(level)]};
   }
 
-  // The steps of a Haar row's basis functions, at its breakpoints below m.
+  // The steps of a Haar basis function, at its breakpoints below m, summed into steps_.
   void push_steps(std::uint32_t k, const glm::dvec3& v) {
     Support s = support(k);
     glm::dvec3 step = v * s.height;
-    if (s.begin < m_) events_.push_back({std::uint32_t(s.begin), step});
-    if (s.middle < m_ && s.middle < s.end) events_.push_back({std::uint32_t(s.middle), -2.0 * step});
-    if (s.end < m_) events_.push_back({std::uint32_t(s.end), step});
+    if (s.begin < m_) steps_.add(s.begin, step);
+    if (s.middle < m_ && s.middle < s.end) steps_.add(s.middle, -2.0 * step);
+    if (s.end < m_) steps_.add(s.end, step);
   }
 
-  // Sorted events summed into pieces over [0, m): a breakpoint only where the value changes, then 0 from m on.
-  void steps_from_events(Steps& out) {
-    std::sort(events_.begin(), events_.end(), [](const Event& a, const Event& b) { return a.at < b.at; });
+  // steps_ read out into pieces over [0, m): a breakpoint only where the value changes, then 0 from m on.
+  void steps_from_marked(Steps& out) {
     out.at.clear();
     out.value.clear();
     glm::dvec3 run(0.0), previous(0.0);
-    for (std::size_t e = 0; e < events_.size();) {
-      std::uint32_t p = events_[e].at;
-      for (; e < events_.size() && events_[e].at == p; ++e) run += events_[e].step;
+    steps_.drain([&](std::uint32_t p, const glm::dvec3& step) {
+      run += step;
       if (run != previous) {
         out.at.push_back(p);
         out.value.push_back(run);
         previous = run;
       }
-    }
+    });
     if (previous != glm::dvec3(0.0)) {
       out.at.push_back(std::uint32_t(m_));
       out.value.push_back(glm::dvec3(0.0));
     }
-    events_.clear();
   }
 
   void steps_from_haar(SparseRow r, Steps& out) {
-    events_.clear();
     for (std::size_t e = 0; e < r.count; ++e) push_steps(r.index[e], r.at(e));
-    steps_from_events(out);
+    steps_from_marked(out);
   }
 
   void steps_from_samples(SparseRow r, Steps& out) {
-    events_.clear();
     for (std::size_t e = 0; e < r.count; ++e) {
       if (r.index[e] >= m_) throw std::invalid_argument("compute_edit_update: sample column beyond the gather set");
       glm::dvec3 v = r.at(e);
-      events_.push_back({r.index[e], v});
-      events_.push_back({r.index[e] + 1, -v});
+      steps_.add(r.index[e], v);
+      steps_.add(r.index[e] + 1, -v);
     }
-    steps_from_events(out);
-  }
-
-  void add(std::size_t k, const glm::dvec3& v) {
-    if (!touched_flag_[k]) {
-      touched_flag_[k] = 1;
-      touched_.push_back(std::uint32_t(k));
-      acc_[k] = v;
-    } else {
-      acc_[k] += v;
-    }
+    steps_from_marked(out);
   }
 
   // The Haar coefficients of J·H(x − p), H the unit step: the scaling function's J·(M − p)/√M and, on each support
   // [b, b + w) with p strictly inside, J·(b − p)/√w left of the middle and −J·(b + w − p)/√w from it on.
   void add_jump(std::size_t p, const glm::dvec3& jump) {
     if (p >= size_) return;
-    add(0, jump * (double(size_ - p) * inv_sqrt_width_[0]));
+    acc_.add(0, jump * (double(size_ - p) * inv_sqrt_width_[0]));
     if (p == 0) return;
     std::size_t lowest = p & (~p + 1);
     for (int l = 0; l < levels_; ++l) {
@@ -223,7 +367,7 @@ class SparseUpdate {
       if (w <= lowest) break;  // p is a multiple of w here and at every finer level
       std::size_t b = p & ~(w - 1);
       double c = p - b < w / 2 ? -double(p - b) : -double(b + w - p);
-      add((std::size_t(1) << l) + p / w, jump * (c * inv_sqrt_width_[std::size_t(l)]));
+      acc_.add((std::size_t(1) << l) + p / w, jump * (c * inv_sqrt_width_[std::size_t(l)]));
     }
   }
 
@@ -241,36 +385,35 @@ class SparseUpdate {
   // with d piece by piece and transformed from its jumps.
   void add_product(const Steps& d, SparseRow x) {
     if (d.at.empty()) return;
-    std::uint32_t first = d.at.front(), last = d.at.back();
-    events_.clear();
-    // Rows are in ascending index order, so within a level the supports advance left to right and one cursor walks
-    // d's breakpoints; it restarts whenever a support begins left of the previous one (a new level, or any order).
-    std::size_t q = 0, previous_begin = 0;
+    std::uint32_t last = d.at.back();
+    // A support [b, e) straddles a breakpoint of d when the last breakpoint ≤ e − 1 is past b; otherwise d's value on
+    // it is the one that breakpoint starts (0 when there is none).
+    breakpoints_.set(d.at);
+    for (std::size_t q = 0; q < d.at.size(); ++q) value_from_[d.at[q] + 1] = d.value[q];
     for (std::size_t e = 0; e < x.count; ++e) {
       std::uint32_t k = x.index[e];
       Support s = support(k);
-      if (s.begin < previous_begin) q = 0;
-      previous_begin = s.begin;
-      if (s.begin >= last || s.end <= first) continue;  // d is 0 on the whole support
-      while (q < d.at.size() && d.at[q] <= s.begin) ++q;  // d.at[q] is the first breakpoint after begin
-      if (q < d.at.size() && d.at[q] < s.end) {
+      std::uint32_t from = breakpoints_.at_or_before(s.end - 1);
+      if (from > s.begin + 1)
         push_steps(k, x.at(e));
-        continue;
-      }
-      if (q == 0) continue;  // before d's first breakpoint: 0
-      const glm::dvec3& dv = d.value[q - 1];
-      if (dv != glm::dvec3(0.0)) add(k, dv * x.at(e));
+      else
+        acc_.add(k, value_from_[from] * x.at(e));
     }
-    if (events_.empty()) return;
-    std::sort(events_.begin(), events_.end(), [](const Event& a, const Event& b) { return a.at < b.at; });
+    breakpoints_.clear(d.at);
+    if (steps_.empty()) return;
+    x_at_.clear();
+    x_step_.clear();
+    steps_.drain([&](std::uint32_t p, const glm::dvec3& step) {
+      x_at_.push_back(p);
+      x_step_.push_back(step);
+    });
     glm::dvec3 xs(0.0), dv(0.0), g_previous(0.0);
-    std::size_t e = 0;
-    q = 0;
+    std::size_t e = 0, q = 0;
     while (true) {
       std::uint32_t p = last;
-      if (e < events_.size()) p = std::min(p, events_[e].at);
+      if (e < x_at_.size()) p = std::min(p, x_at_[e]);
       if (q < d.at.size()) p = std::min(p, d.at[q]);
-      for (; e < events_.size() && events_[e].at == p; ++e) xs += events_[e].step;
+      if (e < x_at_.size() && x_at_[e] == p) xs += x_step_[e++];
       for (; q < d.at.size() && d.at[q] == p; ++q) dv = d.value[q];
       glm::dvec3 g = dv * xs;
       if (g != g_previous) {
@@ -279,111 +422,184 @@ class SparseUpdate {
       }
       if (p >= last) break;
     }
-    events_.clear();
   }
 
   // The `keep` coefficients of largest combined energy, ties to the lower index, in ascending order (DESIGN §5),
-  // with the report CulledRow describes; every touched slot is reset.
-  void cull(std::size_t keep, CulledRow& out) {
-    entries_.clear();
+  // left in kept_index_ and kept_value_; every slot is reset. The coefficients arrive in index order, so the
+  // selection is a threshold (KthLargest) and one pass in order.
+  CulledCounts cull(std::size_t keep) {
+    std::size_t n = 0;
     std::array<double, 3> total{};
-    for (std::uint32_t k : touched_) {
-      const glm::dvec3& v = acc_[k];
+    acc_.visit([&](std::uint32_t k, glm::dvec3& v) {
       double energy = v.x * v.x + v.y * v.y + v.z * v.z;
       for (int c = 0; c < 3; ++c) total[std::size_t(c)] += v[c] * v[c];
-      if (energy > 0) entries_.push_back({energy, k});
-    }
-    for (double t : total)
-      if (!std::isfinite(t)) {
-        reset();
-        throw RuntimeError("matrix update", "an edited row's energy is not finite");
-      }
-    auto better = [](const Entry& a, const Entry& b) { return a.energy > b.energy || (a.energy == b.energy && a.index < b.index); };
-    std::size_t n = entries_.size();
+      index_[n] = k;
+      energy_[n] = energy;
+      if (energy > 0)
+        ++n;
+      else
+        v = glm::dvec3(0.0);  // (an underflowing energy leaves nothing behind either)
+    });
+    if (!std::isfinite(total[0]) || !std::isfinite(total[1]) || !std::isfinite(total[2]))
+      throw RuntimeError("matrix update", "an edited row's energy is not finite");
+    std::size_t kept = n;
+    // Kept: energy above the keep-th largest, and of those equal to it the lowest indices.
+    double threshold = 0.0;
+    std::size_t ties = n;
     if (keep > 0 && n > keep) {
-      std::nth_element(entries_.begin(), entries_.begin() + std::ptrdiff_t(keep), entries_.end(), better);
-      n = keep;
+      KthLargest::Result kth = kth_largest_(energy_.data(), n, keep);
+      threshold = kth.value;
+      ties = keep - kth.above;
+      kept = keep;
     }
-    std::sort(entries_.begin(), entries_.begin() + std::ptrdiff_t(n),
-              [](const Entry& a, const Entry& b) { return a.index < b.index; });
-    out.index.resize(n);
-    out.value.resize(3 * n);
-    out.total_energy = out.kept_energy = out.relative_error = out.stored_error = {};
-    std::array<double, 3> rounding{};
+    // One pass in index order, without branches: every coefficient is written at the next free slot (one spare at
+    // the end) and the slot advances only when it is kept.
+    std::array<double, 3> kept_energy{}, dropped_sum{};
+    std::uint32_t* index = kept_index_.data();
+    float* value = kept_value_.data();
+    std::size_t j = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      std::uint32_t k = entries_[i].index;
-      out.index[i] = k;
+      glm::dvec3 v = acc_.take(index_[i]);
+      bool tie = energy_[i] == threshold && ties > 0;
+      bool take = energy_[i] > threshold || tie;
+      ties -= tie;
+      index[j] = index_[i];
       for (int c = 0; c < 3; ++c) {
-        double x = acc_[k][c];
-        float stored = float(x);
-        out.value[3 * i + std::size_t(c)] = stored;
-        out.kept_energy[std::size_t(c)] += x * x;
-        rounding[std::size_t(c)] += (x - double(stored)) * (x - double(stored));
+        value[3 * j + std::size_t(c)] = float(v[c]);
+        double e = v[c] * v[c];
+        kept_energy[std::size_t(c)] += take ? e : 0.0;
+        dropped_sum[std::size_t(c)] += take ? 0.0 : e;
       }
+      j += take;
     }
+    CulledCounts out;
+    out.count = kept;
     for (int c = 0; c < 3; ++c) {
       std::size_t ch = std::size_t(c);
       // total − kept is off by the summation error; trusted only far above it, else the dropped ones are summed.
-      double dropped = total[ch] - out.kept_energy[ch];
-      if (!(dropped > 1e-6 * total[ch])) {
-        dropped = 0.0;
-        for (std::size_t i = n; i < entries_.size(); ++i) dropped += acc_[entries_[i].index][c] * acc_[entries_[i].index][c];
-      }
-      out.total_energy[ch] = total[ch];
-      out.relative_error[ch] = total[ch] > 0 ? std::sqrt(std::max(0.0, dropped) / total[ch]) : 0.0;
-      out.stored_error[ch] = total[ch] > 0 ? std::sqrt(std::max(0.0, dropped + rounding[ch]) / total[ch]) : 0.0;
+      double dropped = total[ch] - kept_energy[ch];
+      if (!(dropped > 1e-6 * total[ch])) dropped = dropped_sum[ch];
+      out.error[ch] = float(total[ch] > 0 ? std::sqrt(std::max(0.0, dropped) / total[ch]) : 0.0);
+      out.energy[ch] = float(total[ch]);
     }
-    reset();
+    return out;
   }
 
-  void reset() {
-    for (std::uint32_t k : touched_) touched_flag_[k] = 0;
-    touched_.clear();
-  }
-
-  struct Entry {
-    double energy;
-    std::uint32_t index;
-  };
   std::size_t m_, size_;
   int levels_ = 0;
   std::vector<double> inv_sqrt_width_;
-  std::vector<glm::dvec3> acc_;
-  std::vector<std::uint8_t> touched_flag_;
-  std::vector<std::uint32_t> touched_;
-  std::vector<Event> events_;
-  std::vector<Entry> entries_;
+  MarkedSlots acc_;    // the row's Haar coefficients
+  MarkedSlots steps_;  // steps of a piecewise-constant function at its breakpoints (0 .. m)
+  LastBreakpoint breakpoints_;
+  std::vector<glm::dvec3> value_from_;  // [1 + p]: d's value from its breakpoint p on; [0] stays 0
+  std::vector<std::uint32_t> x_at_;
+  std::vector<glm::dvec3> x_step_;
+  std::vector<std::uint32_t> index_;  // the row's nonzero coefficients in ascending order, and their energies
+  std::vector<double> energy_;
+  std::vector<std::uint32_t> kept_index_;  // the culled row, and one spare slot
+  std::vector<float> kept_value_;
+  KthLargest kth_largest_;
+  std::vector<std::uint32_t> t_index_;
+  std::vector<float> t_value_;
   Steps d_steps_, o_steps_, ones_;
 };
 
-}  // namespace
-
-EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std::size_t keep) {
+// The update over the rows of `t` (TransportRows or PackedRows) that `t_row(worker, row)` yields, row counted from
+// t's first row.
+template <class Rows, class RowOf>
+EditUpdate sparse_update(const Rows& t, const EditData& edit, std::size_t keep, const RowOf& t_row) {
   auto start = Clock::now();
   std::size_t m = t.gather_count, rows = edit.rows.size();
   check_edit_fits(t, edit);
   EditUpdate out;
   out.view_rows = edit.rows;
-  std::vector<CulledRow> culled(rows);
+  // Rows go straight to their place in E: with keep > 0 to slot r·keep (no row holds more), closed up in place
+  // afterwards where a row held fewer; with keep = 0 into blocks of rows, joined in order afterwards.
+  TransportRows& e = out.e;
+  e.gather_count = m;
+  e.haar_size = t.haar_size;
+  e.row_offset.assign(rows + 1, 0);
+  e.row_error.resize(3 * rows);
+  e.row_energy.resize(3 * rows);
+  std::size_t slot = std::min(keep, t.haar_size);
+  constexpr std::size_t kGrain = 16;
+  struct Block {
+    std::vector<std::uint32_t> index;
+    std::vector<float> value;
+  };
+  std::vector<Block> blocks(slot > 0 ? 0 : (rows + kGrain - 1) / kGrain);
+  if (slot > 0) {
+    e.index.resize(rows * slot);
+    e.value.resize(3 * rows * slot);
+  }
   PerThread<SparseUpdate> workers([&] { return SparseUpdate(m, t.haar_size); });
   auto sparse = [](const SparseRgbRows& s, std::size_t r) {
     return SparseRow{s.index.data() + s.offset[r], s.value.data() + 3 * s.offset[r], s.offset[r + 1] - s.offset[r]};
   };
-  parallel_chunks(rows, 16, [&](std::size_t r0, std::size_t r1) {
+  parallel_chunks(rows, kGrain, [&](std::size_t r0, std::size_t r1) {
     SparseUpdate& worker = workers.local();
     for (std::size_t r = r0; r < r1; ++r) {
       std::size_t i = edit.rows[r];
       if (i < t.row_begin || i - t.row_begin >= t.rows())
         throw std::invalid_argument("compute_edit_update: edited row outside the transport rows");
-      std::size_t row = i - t.row_begin;
-      SparseRow t_row{t.index.data() + t.row_offset[row], t.value.data() + 3 * t.row_offset[row],
-                      t.row_offset[row + 1] - t.row_offset[row]};
-      worker.row(t_row, sparse(edit.d, r), sparse(edit.o, r), edit.wavelet, keep, culled[r]);
+      CulledCounts c = worker.row(t_row(worker, i - t.row_begin), sparse(edit.d, r), sparse(edit.o, r), edit.wavelet, keep);
+      std::uint32_t* index;
+      float* value;
+      if (slot > 0) {
+        index = e.index.data() + r * slot;
+        value = e.value.data() + 3 * r * slot;
+      } else {
+        Block& block = blocks[r / kGrain];
+        block.index.resize(block.index.size() + c.count);
+        block.value.resize(block.value.size() + 3 * c.count);
+        index = block.index.data() + block.index.size() - c.count;
+        value = block.value.data() + block.value.size() - 3 * c.count;
+      }
+      std::copy(worker.kept_index(), worker.kept_index() + c.count, index);
+      std::copy(worker.kept_value(), worker.kept_value() + 3 * c.count, value);
+      e.row_offset[r + 1] = c.count;
+      std::copy(c.error.begin(), c.error.end(), e.row_error.begin() + std::ptrdiff_t(3 * r));
+      std::copy(c.energy.begin(), c.energy.end(), e.row_energy.begin() + std::ptrdiff_t(3 * r));
     }
   });
-  out.e = assemble_culled_rows(culled, m, t.haar_size);
+  for (std::size_t r = 0; r < rows; ++r) e.row_offset[r + 1] += e.row_offset[r];
+  std::uint64_t total = e.row_offset[rows];
+  if (slot > 0) {
+    for (std::size_t r = 0; r < rows; ++r) {
+      std::uint64_t to = e.row_offset[r], count = e.row_offset[r + 1] - to;
+      if (to == r * slot) continue;
+      std::memmove(e.index.data() + to, e.index.data() + r * slot, count * sizeof(std::uint32_t));
+      std::memmove(e.value.data() + 3 * to, e.value.data() + 3 * r * slot, 3 * count * sizeof(float));
+    }
+    e.index.resize(total);
+    e.value.resize(3 * total);
+  } else {
+    e.index.resize(total);
+    e.value.resize(3 * total);
+    parallel_chunks(blocks.size(), 1, [&](std::size_t b0, std::size_t b1) {
+      for (std::size_t b = b0; b < b1; ++b) {
+        std::uint64_t to = e.row_offset[b * kGrain];
+        std::copy(blocks[b].index.begin(), blocks[b].index.end(), e.index.begin() + std::ptrdiff_t(to));
+        std::copy(blocks[b].value.begin(), blocks[b].value.end(), e.value.begin() + std::ptrdiff_t(3 * to));
+        blocks[b] = Block{};
+      }
+    });
+  }
   out.seconds = seconds_since(start);
   return out;
+}
+
+}  // namespace
+
+EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std::size_t keep) {
+  return sparse_update(t, edit, keep, [&](SparseUpdate&, std::size_t row) {
+    return SparseRow{t.index.data() + t.row_offset[row], t.value.data() + 3 * t.row_offset[row],
+                     t.row_offset[row + 1] - t.row_offset[row]};
+  });
+}
+
+EditUpdate compute_edit_update(const PackedRows& t, const EditData& edit, std::size_t keep) {
+  return sparse_update(t, edit, keep, [&](SparseUpdate& worker, std::size_t row) { return worker.decode(t, row); });
 }
 
 }  // namespace icheat

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "edit/edit_file.h"
+#include "transport/packed_rows.h"
 #include "transport/transport.h"
 
 namespace icheat {
@@ -27,6 +28,9 @@ struct EditUpdate {
 // its own coefficients. Cost per row O(K_T log K_D + (K_D + S) log M), S the straddling coefficients, instead of
 // O(m). Culling keeps the `keep` coefficients of largest combined RGB energy, ties to the lower index (DESIGN §5).
 EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std::size_t keep);
+// The same over packed rows, each edited row decoded (as unpack_rows decodes it) straight into the thread's scratch:
+// the same E as over the decoded rows, and `seconds` counts the decoding.
+EditUpdate compute_edit_update(const PackedRows& t, const EditData& edit, std::size_t keep);
 
 // The same update formed in the sample domain: T, D and O rebuilt to m values per channel, combined and
 // transformed again. The reference the sparse one is tested and benchmarked against; equal to it up to double

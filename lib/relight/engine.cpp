@@ -67,9 +67,8 @@ std::shared_ptr<const PreparedEdit> Relighter::prepare_edit(const EditData* edit
     if (rows_.index.size() == rows_.coefficients()) {
       prepared->update = compute_edit_update(rows_, *edit, options_.edit_keep);
     } else {
-      // Packed rows only: the edited rows decoded, the others left empty (the update reads no other row).
-      TransportRows edited = unpack_rows(*packed_, edit->rows);
-      prepared->update = compute_edit_update(edited, *edit, options_.edit_keep);
+      // Packed rows only: the update decodes each edited row as it reaches it.
+      prepared->update = compute_edit_update(*packed_, *edit, options_.edit_keep);
     }
   }
   if (prepared->update && (compact_t_ || (packed_ && options_.compact))) prepared->compact = compact_rows(prepared->update->e);

@@ -184,10 +184,7 @@ PackedRows pack_rows(const TransportRows& rows, const PackOptions& options) {
   return out;
 }
 
-namespace {
-
-// std::out_of_range on an index past the basis (the file's checksums hold, but its rows do not).
-void decode_row(const PackedRows& p, std::size_t r, std::uint32_t* index, float* value) {
+void decode_packed_row(const PackedRows& p, std::size_t r, std::uint32_t* index, float* value) {
   int rank = p.rank[r];
   const std::uint16_t* w = p.words.data() + p.word_offset[r];
   const float* basis = p.basis.data() + 9 * r;
@@ -207,6 +204,8 @@ void decode_row(const PackedRows& p, std::size_t r, std::uint32_t* index, float*
     throw std::out_of_range("packed row " + std::to_string(r) + " has coefficient index " + std::to_string(largest) +
                             ", past the basis size " + std::to_string(p.haar_size));
 }
+
+namespace {
 
 TransportRows unpacked_shell(const PackedRows& p) {
   TransportRows out;
@@ -228,7 +227,7 @@ TransportRows unpack_rows(const PackedRows& p) {
   out.value.resize(3 * p.coefficients());
   parallel_chunks(p.rows(), 1024, [&](std::size_t r0, std::size_t r1) {
     for (std::size_t r = r0; r < r1; ++r)
-      decode_row(p, r, out.index.data() + p.row_offset[r], out.value.data() + 3 * p.row_offset[r]);
+      decode_packed_row(p, r, out.index.data() + p.row_offset[r], out.value.data() + 3 * p.row_offset[r]);
   });
   return out;
 }
@@ -248,7 +247,7 @@ TransportRows unpack_rows(const PackedRows& p, std::span<const std::uint32_t> on
   out.value.resize(3 * out.row_offset[n]);
   parallel_chunks(n, 1024, [&](std::size_t r0, std::size_t r1) {
     for (std::size_t r = r0; r < r1; ++r)
-      if (wanted[r]) decode_row(p, r, out.index.data() + out.row_offset[r], out.value.data() + 3 * out.row_offset[r]);
+      if (wanted[r]) decode_packed_row(p, r, out.index.data() + out.row_offset[r], out.value.data() + 3 * out.row_offset[r]);
   });
   return out;
 }

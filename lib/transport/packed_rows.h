@@ -57,5 +57,8 @@ PackedRows pack_rows(const TransportRows& rows, const PackOptions& options = {})
 // std::out_of_range when a decoded row has an index past the basis.
 TransportRows unpack_rows(const PackedRows& rows);
 TransportRows unpack_rows(const PackedRows& rows, std::span<const std::uint32_t> only);
+// Row r (0-based within `rows`) decoded into index[0 .. count) and value[0 .. 3·count), count its coefficients:
+// the values unpack_rows gives it. std::out_of_range when an index is past the basis.
+void decode_packed_row(const PackedRows& rows, std::size_t r, std::uint32_t* index, float* value);
 
 }  // namespace icheat
