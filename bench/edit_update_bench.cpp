@@ -1,7 +1,7 @@
 // The matrix update E = D∘T + O of a shot's edit, sparse (relight's) against the dense sample-domain reference,
-// measured in the same run: updates per second (median of --repeat runs each) and how far apart the two are.
-// Usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K] [--repeat N]
-// [--threads T]. Prints JSON.
+// measured in the same run: updates per second (median of --repeat runs each, wall and CPU) and how far apart the two
+// are. Usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K] [--repeat N] [--threads T]
+// [--reference on|off]. Prints JSON (with the load average, as the machine may be shared).
 #include <time.h>
 #include <tbb/global_control.h>
 
@@ -15,6 +15,7 @@
 #include "core/error.h"
 #include "edit/shot_inputs.h"
 #include "relight/edit_update.h"
+#include "transport/packed_rows.h"
 #include "wavelet/haar.h"
 
 using namespace icheat;
@@ -51,14 +52,26 @@ double distance(const TransportRows& a, const TransportRows& b) {
 
 }  // namespace
 
+// The 1-minute load average, so a reader can tell an idle machine's figures from a shared one's.
+double load_average() {
+  double load = -1.0;
+  if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf", &load) != 1) load = -1.0;
+    std::fclose(f);
+  }
+  return load;
+}
+
 int main(int argc, char** argv) {
   if (argc < 5) {
-    std::fprintf(stderr, "usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K] [--repeat N] [--threads T]\n");
+    std::fprintf(stderr,
+                 "usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K] [--repeat N] "
+                 "[--threads T] [--reference on|off]\n");
     return 2;
   }
   std::size_t keep = 256;
   int repeat = 5, threads = 0;
-  bool reference = true;
+  bool reference = true;  // off: the sparse update alone (for profiling it); no distance is reported
   for (int i = 5; i + 1 < argc; i += 2) {
     std::string o = argv[i];
     if (o == "--keep") keep = std::stoul(argv[i + 1]);
@@ -69,28 +82,40 @@ int main(int argc, char** argv) {
   std::optional<tbb::global_control> limit;
   if (threads > 0) limit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
   try {
-    ShotInputs in = load_shot_inputs(argv[1], argv[2], argv[3], LightUnits::Spec, argv[4]);
+    // Read as relight reads it: a packed file's rows stay packed, and the update decodes the edited ones (that
+    // decoding is timed with it). The dense reference gets the edited rows decoded once, untimed.
+    ShotInputs in = load_shot_inputs(argv[1], argv[2], argv[3], LightUnits::Spec, argv[4], TransportRead::Packed);
+    const PackedRows* packed = in.transport.packed ? &*in.transport.packed : nullptr;
+    TransportRows decoded;
+    if (packed && reference) decoded = unpack_rows(*packed, in.edit->rows);
+    const TransportRows& rows = packed ? decoded : in.transport.rows;
     std::vector<double> sparse_s, dense_s, sparse_cpu, dense_cpu;
     EditUpdate sparse, dense;
     for (int k = 0; k < repeat; ++k) {
       double c0 = cpu_seconds();
-      sparse = compute_edit_update(in.transport.rows, *in.edit, keep);
+      sparse = packed ? compute_edit_update(*packed, *in.edit, keep) : compute_edit_update(in.transport.rows, *in.edit, keep);
       double c1 = cpu_seconds();
-      if (reference) dense = compute_edit_update_dense(in.transport.rows, *in.edit, keep);
+      if (reference) dense = compute_edit_update_dense(rows, *in.edit, keep);
       double c2 = cpu_seconds();
       sparse_s.push_back(sparse.seconds);
       dense_s.push_back(dense.seconds);
       sparse_cpu.push_back(c1 - c0);
       dense_cpu.push_back(c2 - c1);
     }
-    double s = median(sparse_s), d = median(dense_s), sc = median(sparse_cpu), dc = median(dense_cpu);
-    std::printf("{\"rows\": %zu, \"keep\": %zu, \"sparse_seconds\": %.6f, \"dense_seconds\": %.6f, "
-                "\"sparse_cpu_seconds\": %.6f, \"dense_cpu_seconds\": %.6f, "
-                "\"sparse_updates_per_second\": %.3f, \"dense_updates_per_second\": %.3f, "
-                "\"sparse_updates_per_second_2_cores_cpu\": %.3f, \"dense_updates_per_second_2_cores_cpu\": %.3f, "
-                "\"speedup\": %.3f, \"speedup_cpu\": %.3f, \"relative_l2_distance\": %.3g}\n",
-                sparse.view_rows.size(), keep, s, d, sc, dc, 1.0 / s, 1.0 / d, 2.0 / sc, 2.0 / dc, d / s, dc / sc,
-                reference ? distance(sparse.e, dense.e) : 0.0);
+    double s = median(sparse_s), sc = median(sparse_cpu);
+    std::printf("{\"rows\": %zu, \"keep\": %zu, \"row_format\": \"%s\", \"repeat\": %d, \"load_average\": %.2f, "
+                "\"sparse_seconds\": %.6f, \"sparse_cpu_seconds\": %.6f, \"sparse_updates_per_second\": %.3f, "
+                "\"sparse_updates_per_second_2_cores_cpu\": %.3f",
+                sparse.view_rows.size(), keep, packed ? "packed" : "float", repeat, load_average(), s, sc, 1.0 / s,
+                2.0 / sc);
+    if (reference) {
+      double d = median(dense_s), dc = median(dense_cpu);
+      std::printf(", \"dense_seconds\": %.6f, \"dense_cpu_seconds\": %.6f, \"dense_updates_per_second\": %.3f, "
+                  "\"dense_updates_per_second_2_cores_cpu\": %.3f, \"speedup\": %.3f, \"speedup_cpu\": %.3f, "
+                  "\"relative_l2_distance\": %.3g",
+                  d, dc, 1.0 / d, 2.0 / dc, d / s, dc / sc, distance(sparse.e, dense.e));
+    }
+    std::printf("}\n");
   } catch (const Error& e) {
     std::fprintf(stderr, "edit_update_bench: error: %s\n", e.describe().c_str());
     return int(e.code());

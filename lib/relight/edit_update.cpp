@@ -7,6 +7,7 @@
 #include <cstring>
 #include <functional>
 #include <glm/glm.hpp>
+#include <limits>
 #include <stdexcept>
 
 #include "core/error.h"
@@ -117,15 +118,32 @@ struct SparseRow {
 // it touches plus n/64 words at most, never O(n) values.
 class MarkedSlots {
  public:
-  explicit MarkedSlots(std::size_t n) : value_(n, glm::dvec3(0.0)), bits_((n + 63) / 64, 0) {}
+  // `track`: keep the range of marked words, so a read-back walks only those; without it every word is walked and
+  // an add costs two comparisons less (for slots that are marked all over every time).
+  MarkedSlots(std::size_t n, bool track) : value_(n, glm::dvec3(0.0)), bits_((n + 63) / 64, 0), track_(track) {
+    if (!track_) lo_ = 0, hi_ = bits_.size();
+  }
   void add(std::size_t k, const glm::dvec3& v) {
     value_[k] += v;
     std::size_t w = k >> 6;
     bits_[w] |= std::uint64_t(1) << (k & 63);
-    lo_ = std::min(lo_, w);
-    hi_ = std::max(hi_, w + 1);
+    if (track_) {
+      lo_ = std::min(lo_, w);
+      hi_ = std::max(hi_, w + 1);
+    }
   }
-  bool empty() const { return lo_ >= hi_; }
+  bool empty() const { return lo_ >= hi_; }  // (with track only)
+  // add() without tracking, through pointers a hot loop keeps in registers (a store through the class's own members
+  // could alias them, and the compiler would reload them after every add).
+  struct Adder {
+    glm::dvec3* value;
+    std::uint64_t* bits;
+    void add(std::size_t k, const glm::dvec3& v) const {
+      value[k] += v;
+      bits[k >> 6] |= std::uint64_t(1) << (k & 63);
+    }
+  };
+  Adder adder() { return {value_.data(), bits_.data()}; }  // (without track only)
   // f(k, sum) for every marked slot in ascending k; all slots are zero and unmarked afterwards.
   template <class F>
   void drain(F&& f) {
@@ -146,8 +164,7 @@ class MarkedSlots {
         f(std::uint32_t(k), value_[k]);
       }
     }
-    lo_ = SIZE_MAX;
-    hi_ = 0;
+    if (track_) lo_ = SIZE_MAX, hi_ = 0;
   }
   // Slot k's sum, zeroed (after visit()).
   glm::dvec3 take(std::size_t k) {
@@ -159,6 +176,7 @@ class MarkedSlots {
  private:
   std::vector<glm::dvec3> value_;
   std::vector<std::uint64_t> bits_;
+  bool track_;
   std::size_t lo_ = SIZE_MAX, hi_ = 0;
 };
 
@@ -183,13 +201,21 @@ class LastBreakpoint {
     for (std::uint32_t p : at) bits_[p >> 6] = 0;
     std::fill(before_.begin() + std::ptrdiff_t(low_), before_.begin() + std::ptrdiff_t(last_ >> 6) + 1, 0u);
   }
-  // 1 + the last breakpoint ≤ x, or 0 when there is none.
-  std::uint32_t at_or_before(std::size_t x) const {
-    std::size_t c = std::min<std::size_t>(x, last_), w = c >> 6;
-    std::uint64_t masked = bits_[w] & (~std::uint64_t(0) >> (63 - (c & 63)));
-    std::uint32_t within = std::uint32_t(w * 64 + 64 - std::size_t(__builtin_clzll(masked | 1)));
-    return masked ? within : before_[w];
-  }
+  // The lookup, over pointers a hot loop keeps in registers.
+  struct View {
+    const std::uint64_t* bits;
+    const std::uint32_t* before;
+    std::size_t last;
+    // 1 + the last breakpoint ≤ x, or 0 when there is none.
+    std::uint32_t at_or_before(std::size_t x) const {
+      std::size_t c = std::min(x, last), w = c >> 6;
+      std::uint64_t masked = bits[w] & (~std::uint64_t(0) >> (63 - (c & 63)));
+      std::uint32_t within = std::uint32_t(w * 64 + 64 - std::size_t(__builtin_clzll(masked | 1)));
+      std::uint32_t use_within = 0u - std::uint32_t(masked != 0);  // a select, not a branch: masked is unpredictable
+      return (within & use_within) | (before[w] & ~use_within);
+    }
+  };
+  View view() const { return {bits_.data(), before_.data(), last_}; }
 
  private:
   std::vector<std::uint64_t> bits_;
@@ -207,26 +233,38 @@ class KthLargest {
     std::size_t above;
   };
   Result operator()(const double* v, std::size_t n, std::size_t k) {
-    auto key = [](double x) {
-      std::uint64_t b;
-      std::memcpy(&b, &x, sizeof b);
-      return std::uint32_t(b >> 50);
-    };
+    key_.resize(n + 1);
     std::uint32_t lo = UINT32_MAX, hi = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      lo = std::min(lo, key(v[i]));
-      hi = std::max(hi, key(v[i]));
+      std::uint64_t b;
+      std::memcpy(&b, v + i, sizeof b);
+      std::uint32_t key = std::uint32_t(b >> 50);
+      key_[i] = std::uint16_t(key);
+      lo = std::min(lo, key);
+      hi = std::max(hi, key);
     }
-    count_.assign(hi - lo + 1, 0);
-    for (std::size_t i = 0; i < n; ++i) ++count_[key(v[i]) - lo];
+    // Two histograms, even and odd entries: a run of one bucket would chain every increment through memory.
+    std::size_t range = hi - lo + 1;
+    count_.assign(2 * range, 0);
+    std::uint32_t* even = count_.data() - lo;
+    std::uint32_t* odd = even + range;
+    std::size_t i = 0;
+    for (; i + 1 < n; i += 2) {
+      ++even[key_[i]];
+      ++odd[key_[i + 1]];
+    }
+    if (i < n) ++even[key_[i]];
     std::size_t above = 0;
-    std::uint32_t bucket = hi - lo;
-    while (above + count_[bucket] < k) above += count_[bucket--];
-    std::size_t held = count_[bucket], j = 0;
+    std::uint32_t bucket = hi;
+    while (above + even[bucket] + odd[bucket] < k) {
+      above += even[bucket] + odd[bucket];
+      --bucket;
+    }
+    std::size_t held = even[bucket] + odd[bucket], j = 0;
     candidates_.resize(held + 1);
-    for (std::size_t i = 0; i < n; ++i) {
-      candidates_[j] = v[i];
-      j += key(v[i]) - lo == bucket;
+    for (std::size_t e = 0; e < n; ++e) {
+      candidates_[j] = v[e];
+      j += key_[e] == bucket;
     }
     std::size_t rank = k - above;  // 1-based within the bucket
     auto begin = candidates_.begin(), end = begin + std::ptrdiff_t(held);
@@ -237,6 +275,7 @@ class KthLargest {
   }
 
  private:
+  std::vector<std::uint16_t> key_;
   std::vector<std::uint32_t> count_;
   std::vector<double> candidates_;
 };
@@ -255,14 +294,14 @@ class SparseUpdate {
   SparseUpdate(std::size_t m, std::size_t size)
       : m_(m),
         size_(size),
-        acc_(size),
-        steps_(size + 1),
+        acc_(size, false),
+        steps_(size + 1, true),
         breakpoints_(size + 1),
         value_from_(size + 2, glm::dvec3(0.0)),
         index_(size),
         energy_(size),
         kept_index_(size + 1),
-        kept_value_(3 * (size + 1)) {
+        kept_coef_(size + 1) {
     while ((std::size_t(1) << levels_) < size_) ++levels_;
     inv_sqrt_width_.resize(std::size_t(levels_) + 1);
     for (int l = 0; l <= levels_; ++l) inv_sqrt_width_[std::size_t(l)] = 1.0 / std::sqrt(double(size_ >> l));
@@ -270,7 +309,7 @@ class SparseUpdate {
     ones_.value = {glm::dvec3(1.0), glm::dvec3(0.0)};
   }
 
-  // E = D∘T + O for one row, culled; its coefficients are at kept_index() and kept_value() until the next row.
+  // E = D∘T + O for one row, culled; its coefficients are at kept_index() and kept_coef() until the next row.
   // `wavelet`: D and O are Haar rows; otherwise sample-domain rows.
   CulledCounts row(SparseRow t, SparseRow d, SparseRow o, bool wavelet, std::size_t keep) {
     if (wavelet) {
@@ -286,7 +325,7 @@ class SparseUpdate {
     return cull(keep);
   }
   const std::uint32_t* kept_index() const { return kept_index_.data(); }
-  const float* kept_value() const { return kept_value_.data(); }
+  const glm::dvec3* kept_coef() const { return kept_coef_.data(); }
 
   // A packed row decoded into this thread's scratch (valid until the next call).
   SparseRow decode(const PackedRows& p, std::size_t r) {
@@ -358,16 +397,17 @@ class SparseUpdate {
   // The Haar coefficients of J·H(x − p), H the unit step: the scaling function's J·(M − p)/√M and, on each support
   // [b, b + w) with p strictly inside, J·(b − p)/√w left of the middle and −J·(b + w − p)/√w from it on.
   void add_jump(std::size_t p, const glm::dvec3& jump) {
-    if (p >= size_) return;
-    acc_.add(0, jump * (double(size_ - p) * inv_sqrt_width_[0]));
+    const std::size_t size = size_;
+    if (p >= size) return;
+    const double* inv_sqrt_width = inv_sqrt_width_.data();
+    MarkedSlots::Adder acc = acc_.adder();
+    acc.add(0, jump * (double(size - p) * inv_sqrt_width[0]));
     if (p == 0) return;
     std::size_t lowest = p & (~p + 1);
-    for (int l = 0; l < levels_; ++l) {
-      std::size_t w = size_ >> l;
-      if (w <= lowest) break;  // p is a multiple of w here and at every finer level
+    for (std::size_t l = 0, w = size; w > lowest; ++l, w >>= 1) {  // p is a multiple of w at every finer level
       std::size_t b = p & ~(w - 1);
       double c = p - b < w / 2 ? -double(p - b) : -double(b + w - p);
-      acc_.add((std::size_t(1) << l) + p / w, jump * (c * inv_sqrt_width_[std::size_t(l)]));
+      acc.add((std::size_t(1) << l) + p / w, jump * (c * inv_sqrt_width[l]));
     }
   }
 
@@ -390,14 +430,22 @@ class SparseUpdate {
     // it is the one that breakpoint starts (0 when there is none).
     breakpoints_.set(d.at);
     for (std::size_t q = 0; q < d.at.size(); ++q) value_from_[d.at[q] + 1] = d.value[q];
+    const LastBreakpoint::View breakpoints = breakpoints_.view();
+    const glm::dvec3* value_from = value_from_.data();
+    MarkedSlots::Adder acc = acc_.adder();
+    const std::size_t size = size_;
     for (std::size_t e = 0; e < x.count; ++e) {
       std::uint32_t k = x.index[e];
-      Support s = support(k);
-      std::uint32_t from = breakpoints_.at_or_before(s.end - 1);
-      if (from > s.begin + 1)
+      if (k >= size) throw std::invalid_argument("compute_edit_update: coefficient index beyond haar_size(m)");
+      // The support of k (the scaling function's is that of coefficient 1, the whole basis).
+      std::uint32_t kk = std::max(k, 1u);
+      int level = 31 - __builtin_clz(kk);
+      std::size_t w = size >> level, begin = (std::size_t(kk) - (std::size_t(1) << level)) * w;
+      std::uint32_t from = breakpoints.at_or_before(begin + w - 1);
+      if (from > begin + 1)
         push_steps(k, x.at(e));
       else
-        acc_.add(k, value_from_[from] * x.at(e));
+        acc.add(k, value_from[from] * x.at(e));
     }
     breakpoints_.clear(d.at);
     if (steps_.empty()) return;
@@ -425,14 +473,14 @@ class SparseUpdate {
   }
 
   // The `keep` coefficients of largest combined energy, ties to the lower index, in ascending order (DESIGN §5),
-  // left in kept_index_ and kept_value_; every slot is reset. The coefficients arrive in index order, so the
+  // left in kept_index_ and kept_coef_; every slot is reset. The coefficients arrive in index order, so the
   // selection is a threshold (KthLargest) and one pass in order.
   CulledCounts cull(std::size_t keep) {
     std::size_t n = 0;
-    std::array<double, 3> total{};
+    bool finite = true;
     acc_.visit([&](std::uint32_t k, glm::dvec3& v) {
       double energy = v.x * v.x + v.y * v.y + v.z * v.z;
-      for (int c = 0; c < 3; ++c) total[std::size_t(c)] += v[c] * v[c];
+      finite &= energy <= std::numeric_limits<double>::max();  // false for inf and NaN
       index_[n] = k;
       energy_[n] = energy;
       if (energy > 0)
@@ -440,8 +488,7 @@ class SparseUpdate {
       else
         v = glm::dvec3(0.0);  // (an underflowing energy leaves nothing behind either)
     });
-    if (!std::isfinite(total[0]) || !std::isfinite(total[1]) || !std::isfinite(total[2]))
-      throw RuntimeError("matrix update", "an edited row's energy is not finite");
+    if (!finite) throw RuntimeError("matrix update", "an edited row's energy is not finite");
     std::size_t kept = n;
     // Kept: energy above the keep-th largest, and of those equal to it the lowest indices.
     double threshold = 0.0;
@@ -453,34 +500,35 @@ class SparseUpdate {
       kept = keep;
     }
     // One pass in index order, without branches: every coefficient is written at the next free slot (one spare at
-    // the end) and the slot advances only when it is kept.
-    std::array<double, 3> kept_energy{}, dropped_sum{};
-    std::uint32_t* index = kept_index_.data();
-    float* value = kept_value_.data();
+    // the end), the slot advancing only when it is kept, and the dropped energy is summed in two interleaved sums
+    // (even and odd entries) so the additions do not wait on each other.
+    glm::dvec3 dropped_even(0.0), dropped_odd(0.0);
     std::size_t j = 0;
-    for (std::size_t i = 0; i < n; ++i) {
+    auto pass = [&](std::size_t i, glm::dvec3& dropped) {
       glm::dvec3 v = acc_.take(index_[i]);
       bool tie = energy_[i] == threshold && ties > 0;
       bool take = energy_[i] > threshold || tie;
       ties -= tie;
-      index[j] = index_[i];
-      for (int c = 0; c < 3; ++c) {
-        value[3 * j + std::size_t(c)] = float(v[c]);
-        double e = v[c] * v[c];
-        kept_energy[std::size_t(c)] += take ? e : 0.0;
-        dropped_sum[std::size_t(c)] += take ? 0.0 : e;
-      }
+      kept_index_[j] = index_[i];
+      kept_coef_[j] = v;
       j += take;
+      dropped += take ? glm::dvec3(0.0) : v * v;
+    };
+    std::size_t i = 0;
+    for (; i + 1 < n; i += 2) {
+      pass(i, dropped_even);
+      pass(i + 1, dropped_odd);
     }
+    if (i < n) pass(i, dropped_even);
+    glm::dvec3 dropped = dropped_even + dropped_odd, kept_energy(0.0);
+    for (std::size_t q = 0; q < kept; ++q) kept_energy += kept_coef_[q] * kept_coef_[q];
     CulledCounts out;
     out.count = kept;
     for (int c = 0; c < 3; ++c) {
-      std::size_t ch = std::size_t(c);
-      // total − kept is off by the summation error; trusted only far above it, else the dropped ones are summed.
-      double dropped = total[ch] - kept_energy[ch];
-      if (!(dropped > 1e-6 * total[ch])) dropped = dropped_sum[ch];
-      out.error[ch] = float(total[ch] > 0 ? std::sqrt(std::max(0.0, dropped) / total[ch]) : 0.0);
-      out.energy[ch] = float(total[ch]);
+      double total = kept_energy[c] + dropped[c];
+      if (!std::isfinite(total)) throw RuntimeError("matrix update", "an edited row's energy is not finite");
+      out.error[std::size_t(c)] = float(total > 0 ? std::sqrt(dropped[c] / total) : 0.0);
+      out.energy[std::size_t(c)] = float(total);
     }
     return out;
   }
@@ -497,7 +545,7 @@ class SparseUpdate {
   std::vector<std::uint32_t> index_;  // the row's nonzero coefficients in ascending order, and their energies
   std::vector<double> energy_;
   std::vector<std::uint32_t> kept_index_;  // the culled row, and one spare slot
-  std::vector<float> kept_value_;
+  std::vector<glm::dvec3> kept_coef_;
   KthLargest kth_largest_;
   std::vector<std::uint32_t> t_index_;
   std::vector<float> t_value_;
@@ -556,7 +604,9 @@ EditUpdate sparse_update(const Rows& t, const EditData& edit, std::size_t keep, 
         value = block.value.data() + block.value.size() - 3 * c.count;
       }
       std::copy(worker.kept_index(), worker.kept_index() + c.count, index);
-      std::copy(worker.kept_value(), worker.kept_value() + 3 * c.count, value);
+      const glm::dvec3* coef = worker.kept_coef();
+      for (std::size_t q = 0; q < c.count; ++q)
+        for (int ch = 0; ch < 3; ++ch) value[3 * q + std::size_t(ch)] = float(coef[q][ch]);
       e.row_offset[r + 1] = c.count;
       std::copy(c.error.begin(), c.error.end(), e.row_error.begin() + std::ptrdiff_t(3 * r));
       std::copy(c.energy.begin(), c.energy.end(), e.row_energy.begin() + std::ptrdiff_t(3 * r));
