@@ -61,6 +61,7 @@ std::shared_ptr<const PreparedEdit> Relighter::prepare_edit(const EditData* edit
   if (!edit) return nullptr;
   if (edit->view_count != views_.samples.size() || edit->gather_count != gather_.size())
     throw std::invalid_argument("Relighter: the edit does not fit the view set and gather set");
+  auto start = Clock::now();
   auto prepared = std::make_shared<PreparedEdit>();
   prepared->edit = edit;
   if (!edit->rows.empty()) {
@@ -72,6 +73,7 @@ std::shared_ptr<const PreparedEdit> Relighter::prepare_edit(const EditData* edit
     }
   }
   if (prepared->update && (compact_t_ || (packed_ && options_.compact))) prepared->compact = compact_rows(prepared->update->e);
+  prepared->seconds = seconds_since(start);
   return prepared;
 }
 

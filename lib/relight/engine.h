@@ -62,6 +62,7 @@ struct PreparedEdit {
   const EditData* edit = nullptr;
   std::optional<EditUpdate> update;     // empty when the edit has only vectors
   std::optional<CompactRows> compact;   // the update's rows as the products stream them (options.compact)
+  double seconds = 0.0;                 // wall time of the whole preparation: the update and its compact rows
 };
 
 class Relighter {
@@ -88,6 +89,8 @@ class Relighter {
   void use_edit(std::shared_ptr<const PreparedEdit> edit);
 
   const EditUpdate* edit_update() const { return edit_ && edit_->update ? &*edit_->update : nullptr; }
+  // Wall time prepare_edit took for the edit in use (the update, its decoding of packed rows, its compact rows).
+  double edit_prepare_seconds() const { return edit_ ? edit_->seconds : 0.0; }
   // The rows the products read when options.compact (T, then E and F when present); null otherwise.
   const CompactRows* compact_transport() const { return compact_t_ ? &*compact_t_ : nullptr; }
   const CompactRows* compact_edit() const { return edit_ && edit_->compact ? &*edit_->compact : nullptr; }

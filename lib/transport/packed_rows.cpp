@@ -2,6 +2,9 @@
 #include "transport/packed_rows.h"
 
 #include <Imath/half.h>
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
 
 #include <algorithm>
 #include <array>
@@ -184,11 +187,11 @@ PackedRows pack_rows(const TransportRows& rows, const PackOptions& options) {
   return out;
 }
 
-void decode_packed_row(const PackedRows& p, std::size_t r, std::uint32_t* index, float* value) {
-  int rank = p.rank[r];
-  const std::uint16_t* w = p.words.data() + p.word_offset[r];
-  const float* basis = p.basis.data() + 9 * r;
-  std::uint64_t count = p.row_offset[r + 1] - p.row_offset[r];
+namespace {
+
+// One row's words decoded: per coefficient its index, then Σ_q s_q · basis_q with s_q the half values in order.
+void decode_words(const std::uint16_t* w, const float* basis, int rank, std::uint64_t count, std::uint32_t* index,
+                  float* value) {
   for (std::uint64_t k = 0; k < count; ++k) {
     index[k] = *w++;
     float v[3] = {0, 0, 0};
@@ -198,6 +201,43 @@ void decode_packed_row(const PackedRows& p, std::size_t r, std::uint32_t* index,
     }
     for (int c = 0; c < 3; ++c) value[3 * k + std::size_t(c)] = v[c];
   }
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+// The same with the conversion in hardware rather than Imath's 256 KB table (exact both ways, so the same floats),
+// which a row's random halves would otherwise walk through the cache.
+__attribute__((target("f16c"))) void decode_words_f16c(const std::uint16_t* w, const float* basis, int rank,
+                                                       std::uint64_t count, std::uint32_t* index, float* value) {
+  for (std::uint64_t k = 0; k < count; ++k) {
+    index[k] = *w++;
+    float v[3] = {0, 0, 0};
+    for (int q = 0; q < rank; ++q) {
+      float s = _cvtsh_ss(*w++);
+      for (int c = 0; c < 3; ++c) v[c] += s * basis[3 * q + c];
+    }
+    for (int c = 0; c < 3; ++c) value[3 * k + std::size_t(c)] = v[c];
+  }
+}
+
+bool has_f16c() {
+  static const bool yes = __builtin_cpu_supports("f16c");
+  return yes;
+}
+#endif
+
+}  // namespace
+
+void decode_packed_row(const PackedRows& p, std::size_t r, std::uint32_t* index, float* value) {
+  int rank = p.rank[r];
+  const std::uint16_t* w = p.words.data() + p.word_offset[r];
+  const float* basis = p.basis.data() + 9 * r;
+  std::uint64_t count = p.row_offset[r + 1] - p.row_offset[r];
+#if defined(__x86_64__) || defined(__i386__)
+  if (has_f16c())
+    decode_words_f16c(w, basis, rank, count, index, value);
+  else
+#endif
+    decode_words(w, basis, rank, count, index, value);
   std::uint32_t largest = 0;
   for (std::uint64_t k = 0; k < count; ++k) largest = std::max(largest, index[k]);
   if (count && largest >= p.haar_size)

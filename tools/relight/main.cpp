@@ -194,7 +194,7 @@ int main(int argc, char** argv) {
                        " gather samples (" + std::to_string(per_row).substr(0, 6) + " coefficients per row) in " +
                        std::to_string(image.timings.total() * 1e3).substr(0, 6) + " ms";
     // The once-per-input costs beside the per-lighting ones, in one place.
-    summary["timings"]["matrix_update"] = relighter.edit_update() ? relighter.edit_update()->seconds : 0.0;
+    summary["timings"]["matrix_update"] = relighter.edit_prepare_seconds();
     summary["timings"]["gather_transfer"] = relighter.transfer_seconds();
     summary["row_format"] = packed ? "packed" : relighter.compact_transport() ? "compact" : "float";
     summary["coefficient_bytes"] = relighter.coefficient_bytes();
@@ -216,7 +216,8 @@ int main(int argc, char** argv) {
                          {"keep", options.edit_keep},
                          {"coefficients_per_row", e_per_row},
                          {"mean_row_error", mean_error(u->e.row_error)},
-                         {"matrix_update_seconds", u->seconds},
+                         {"matrix_update_seconds", relighter.edit_prepare_seconds()},
+                         {"matrix_update_sparse_seconds", u->seconds},
                          {"matrix_update_rows_per_second", u->rows_per_second()}};
       line += "; matrix update of " + std::to_string(u->view_rows.size()) + " edited rows in " +
               std::to_string(u->seconds).substr(0, 6) + " s (" + std::to_string(u->rows_per_second()).substr(0, 8) +
