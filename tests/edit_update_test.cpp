@@ -7,6 +7,7 @@
 
 #include "core/rng.h"
 #include "relight/edit_update.h"
+#include "transport/packed_rows.h"
 #include "wavelet/haar.h"
 
 using namespace icheat;
@@ -129,3 +130,53 @@ TEST_P(EditUpdateSparse, EqualsTheSampleDomainUpdate) {
 INSTANTIATE_TEST_SUITE_P(Sizes, EditUpdateSparse,
                          ::testing::Combine(::testing::Values(std::size_t(512), std::size_t(300), std::size_t(1)),
                                             ::testing::Bool()));
+
+// Equal energies at the cut: the kept ones are the lowest indices (DESIGN §5), as the dense reference keeps them.
+TEST(EditUpdateCull, TiesAtTheCutGoToTheLowerIndices) {
+  std::size_t m = 256, M = haar_size(m);
+  Case c;
+  c.t.gather_count = m;
+  c.t.haar_size = M;
+  // One row of 40 equal coefficients at scattered indices, and a D that is one constant (the scaling function):
+  // every E coefficient has the same energy.
+  for (std::uint32_t k = 3; k < 3 + 40 * 5; k += 5) {
+    c.t.index.push_back(k);
+    c.t.value.insert(c.t.value.end(), {0.5f, -0.25f, 0.125f});
+  }
+  c.t.row_offset.push_back(c.t.index.size());
+  c.t.row_error.assign(3, 0.0f);
+  c.t.row_energy.assign(3, 1.0f);
+  c.edit.wavelet = true;
+  c.edit.view_count = 1;
+  c.edit.gather_count = m;
+  c.edit.haar_size = M;
+  c.edit.rows = {0};
+  c.edit.d.append_row({0}, {float(std::sqrt(double(M))), float(std::sqrt(double(M))), float(std::sqrt(double(M)))});
+  c.edit.o.append_row({}, {});
+  EditUpdate sparse = compute_edit_update(c.t, c.edit, 7), reference = compute_edit_update_dense(c.t, c.edit, 7);
+  ASSERT_EQ(sparse.e.index.size(), 7u);
+  for (std::size_t q = 0; q < 7; ++q) EXPECT_EQ(sparse.e.index[q], c.t.index[q]) << q;
+  EXPECT_EQ(sparse.e.index, reference.e.index);
+  for (std::size_t k = 0; k < sparse.e.value.size(); ++k)
+    EXPECT_NEAR(sparse.e.value[k], reference.e.value[k], 1e-6f * std::abs(reference.e.value[k]));
+  // Kept 7 of 40 equal ones: the error is √(33/40) in every channel.
+  for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(sparse.e.row_error[std::size_t(ch)], std::sqrt(33.0 / 40.0), 1e-6);
+}
+
+// Over packed rows the update decodes each edited row itself: the same E, to the bit, as over the decoded rows, for
+// every cut and with more threads than rows per chunk.
+TEST(EditUpdateCull, PackedRowsGiveTheDecodedRowsUpdate) {
+  Case c = make_case(512, true, 91);
+  PackedRows packed = pack_rows(c.t);
+  TransportRows decoded = unpack_rows(packed);
+  for (std::size_t keep : {std::size_t(0), std::size_t(1), std::size_t(24), std::size_t(100000)}) {
+    EditUpdate a = compute_edit_update(packed, c.edit, keep), b = compute_edit_update(decoded, c.edit, keep);
+    EXPECT_EQ(a.e.row_offset, b.e.row_offset) << keep;
+    EXPECT_EQ(a.e.index, b.e.index) << keep;
+    EXPECT_EQ(a.e.value, b.e.value) << keep;
+    EXPECT_EQ(a.e.row_error, b.e.row_error) << keep;
+    EXPECT_EQ(a.e.row_energy, b.e.row_energy) << keep;
+    for (std::size_t r = 0; r < a.e.rows(); ++r)
+      EXPECT_LE(a.e.row_offset[r + 1] - a.e.row_offset[r], keep ? keep : c.t.haar_size) << keep;
+  }
+}
