@@ -25,8 +25,10 @@ struct EditUpdate {
 // supports begin, split or end. A T coefficient over which D is constant becomes D's value times it, at its own
 // index; the few that straddle a breakpoint of D are multiplied with D piece by piece and the product's jumps
 // transformed exactly (a unit step at p has Haar coefficients only on the log M supports around p). O is added in
-// its own coefficients. Cost per row O(K_T log K_D + (K_D + S) log M), S the straddling coefficients, instead of
-// O(m). Culling keeps the `keep` coefficients of largest combined RGB energy, ties to the lower index (DESIGN §5).
+// its own coefficients. Cost per row O(K_T + K_D + (K_D + S) log M + M/64), S the straddling coefficients, instead
+// of O(m): no sort (sums are marked in a bitmap and read back in index order) and no allocation per row. Culling
+// keeps the `keep` coefficients of largest combined RGB energy, ties to the lower index (DESIGN §5). Rows run in
+// parallel in fixed chunks, so E is the same for any thread count.
 EditUpdate compute_edit_update(const TransportRows& t, const EditData& edit, std::size_t keep);
 // The same over packed rows, each edited row decoded (as unpack_rows decodes it) straight into the thread's scratch:
 // the same E as over the decoded rows, and `seconds` counts the decoding.
