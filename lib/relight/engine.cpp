@@ -61,18 +61,19 @@ std::shared_ptr<const PreparedEdit> Relighter::prepare_edit(const EditData* edit
   if (!edit) return nullptr;
   if (edit->view_count != views_.samples.size() || edit->gather_count != gather_.size())
     throw std::invalid_argument("Relighter: the edit does not fit the view set and gather set");
+  auto start = Clock::now();
   auto prepared = std::make_shared<PreparedEdit>();
   prepared->edit = edit;
   if (!edit->rows.empty()) {
     if (rows_.index.size() == rows_.coefficients()) {
       prepared->update = compute_edit_update(rows_, *edit, options_.edit_keep);
     } else {
-      // Packed rows only: the edited rows decoded, the others left empty (the update reads no other row).
-      TransportRows edited = unpack_rows(*packed_, edit->rows);
-      prepared->update = compute_edit_update(edited, *edit, options_.edit_keep);
+      // Packed rows only: the update decodes each edited row as it reaches it.
+      prepared->update = compute_edit_update(*packed_, *edit, options_.edit_keep);
     }
   }
   if (prepared->update && (compact_t_ || (packed_ && options_.compact))) prepared->compact = compact_rows(prepared->update->e);
+  prepared->seconds = seconds_since(start);
   return prepared;
 }
 
