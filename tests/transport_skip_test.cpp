@@ -83,6 +83,63 @@ TEST_P(SkippedRows, RelitIndirectMeetsTheBoundsAgainstEveryRowComputed) {
 
 INSTANTIATE_TEST_SUITE_P(BundledScenes, SkippedRows, ::testing::Values("cornell", "room"));
 
+TEST(SkippedRows, PackedStraightFromCulledRowsArePackRowsOfTheFloatRows) {
+  // Packing the culled rows as they lie gives the bytes of packing the assembled float rows, for skipped rows, for a
+  // shard of them, and for every row computed (E = 0); the rows beside the packed ones keep their offsets, errors,
+  // energies, sources and statistics, without coefficients.
+  test::Shot s;
+  test::load_shot(s, test::scene_file("room"), 1024, 40, 30);
+  TransportOptions options;
+  options.keep = 64;
+  PackOptions pack;
+  for (double e : {kDefaultSkipError, 0.0})
+    for (std::size_t begin : {std::size_t(0), std::size_t(333)}) {
+      SCOPED_TRACE("E " + std::to_string(e) + ", first row " + std::to_string(begin));
+      TransportOptions o = options;
+      o.row_begin = begin;
+      o.row_end = begin ? 901 : o.row_end;
+      SkipOptions skip;
+      skip.error = e;
+      SkipStats float_stats, packed_stats;
+      TransportRows rows = compute_transport_skipping(*s.frame, s.views, s.gather, o, skip, float_stats);
+      SkippedTransport t = compute_transport_skipping(*s.frame, s.views, s.gather, o, skip, packed_stats, pack);
+      ASSERT_TRUE(t.packed.has_value());
+      if (e > 0) {
+        EXPECT_GT(packed_stats.interpolated, 0u);
+      }
+      EXPECT_EQ(packed_stats.interpolated, float_stats.interpolated);
+      EXPECT_EQ(packed_stats.clusters.pairs_decided, float_stats.clusters.pairs_decided);
+      PackedRows reference = pack_rows(rows, pack);
+      const PackedRows& p = *t.packed;
+      EXPECT_EQ(p.gather_count, reference.gather_count);
+      EXPECT_EQ(p.haar_size, reference.haar_size);
+      EXPECT_EQ(p.row_begin, reference.row_begin);
+      EXPECT_TRUE(p.row_offset == reference.row_offset);
+      EXPECT_TRUE(p.words == reference.words);
+      EXPECT_TRUE(p.rank == reference.rank);
+      EXPECT_TRUE(p.basis == reference.basis);
+      EXPECT_TRUE(p.encode_error == reference.encode_error);
+      EXPECT_TRUE(p.row_error == reference.row_error);
+      EXPECT_TRUE(p.row_energy == reference.row_energy);
+      EXPECT_TRUE(p.row_source == reference.row_source);
+      EXPECT_EQ(p.word_offset, reference.word_offset);
+      EXPECT_EQ(t.rows.row_begin, rows.row_begin);
+      EXPECT_EQ(t.rows.row_offset, rows.row_offset);
+      EXPECT_EQ(t.rows.row_error, rows.row_error);
+      EXPECT_EQ(t.rows.row_energy, rows.row_energy);
+      EXPECT_EQ(t.rows.row_source, rows.row_source);
+      EXPECT_EQ(t.rows.stats.pairs, rows.stats.pairs);
+      EXPECT_EQ(t.rows.stats.rays, rows.stats.rays);
+      EXPECT_TRUE(t.rows.index.empty() && t.rows.value.empty());
+      // Without packing, the float rows themselves.
+      SkipStats plain_stats;
+      SkippedTransport plain = compute_transport_skipping(*s.frame, s.views, s.gather, o, skip, plain_stats, std::nullopt);
+      EXPECT_FALSE(plain.packed.has_value());
+      EXPECT_EQ(plain.rows.index, rows.index);
+      EXPECT_EQ(plain.rows.value, rows.value);
+    }
+}
+
 TEST(SkippedRowsTool, SkipErrorZeroIsTheTransportWithoutSkipping) {
   // The row sections of --skip-error 0 are compute_transport's, and the file carries nothing of skipping: no
   // row_source section, no skip fields, no --skip-error in its command line (so it is the file of a run before the

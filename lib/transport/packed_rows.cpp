@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -142,45 +143,62 @@ bool PackedRows::derive_word_offsets() {
   return word_offset[n] == words.size();
 }
 
-PackedRows pack_rows(const TransportRows& rows, const PackOptions& options) {
-  if (rows.haar_size > kPackedMaxHaarSize)
-    throw std::invalid_argument("pack_rows: a basis of " + std::to_string(rows.haar_size) +
-                                " does not fit 16-bit indices");
-  std::size_t n = rows.rows();
+PackedRows pack_rows(std::size_t haar_size, std::size_t n, const std::function<RowCoefficients(std::size_t)>& row,
+                     const std::function<void(std::size_t)>& release, const PackOptions& options) {
+  if (haar_size > kPackedMaxHaarSize)
+    throw std::invalid_argument("pack_rows: a basis of " + std::to_string(haar_size) + " does not fit 16-bit indices");
+  // Each row is packed on its own, then copied to its place in the words once every row's size is known: no pass
+  // over all coefficients runs on one thread.
   std::vector<PackedRow> packed(n);
+  std::vector<std::uint64_t> row_offset(n + 1, 0), word_offset(n + 1, 0);
   parallel_chunks(n, 256, [&](std::size_t r0, std::size_t r1) {
     for (std::size_t r = r0; r < r1; ++r) {
-      std::uint64_t first = rows.row_offset[r], count = rows.row_offset[r + 1] - first;
-      pack_row(rows.index.data() + first, rows.value.data() + 3 * first, count, options.tolerance, packed[r]);
+      RowCoefficients c = row(r);
+      pack_row(c.index, c.value, c.count, options.tolerance, packed[r]);
+      row_offset[r + 1] = c.count;
+      if (release) release(r);
+    }
+  });
+  for (std::size_t r = 0; r < n; ++r) {
+    word_offset[r + 1] = word_offset[r] + packed[r].words.size();
+    row_offset[r + 1] += row_offset[r];
+  }
+  // Left uninitialised until each row's copy writes it (zeroing first would fault every page in on one thread).
+  std::shared_ptr<std::uint16_t[]> words(new std::uint16_t[word_offset[n]]);
+  std::vector<std::uint8_t> rank(n);
+  std::vector<float> basis(9 * n), error(3 * n);
+  parallel_chunks(n, 256, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) {
+      PackedRow& p = packed[r];
+      rank[r] = std::uint8_t(p.rank);
+      std::copy(p.basis.begin(), p.basis.end(), basis.begin() + std::ptrdiff_t(9 * r));
+      std::copy(p.error.begin(), p.error.end(), error.begin() + std::ptrdiff_t(3 * r));
+      std::copy(p.words.begin(), p.words.end(), words.get() + word_offset[r]);
+      p = PackedRow{};
     }
   });
   PackedRows out;
-  out.gather_count = rows.gather_count;
-  out.haar_size = rows.haar_size;
-  out.row_begin = rows.row_begin;
-  out.row_offset = rows.row_offset;
-  std::vector<std::uint8_t> rank(n);
-  std::vector<float> basis(9 * n), error(3 * n);
-  std::uint64_t total = 0;
-  for (const auto& p : packed) total += p.words.size();
-  std::vector<std::uint16_t> words;
-  words.reserve(total);
-  for (std::size_t r = 0; r < n; ++r) {
-    PackedRow& p = packed[r];
-    rank[r] = std::uint8_t(p.rank);
-    std::copy(p.basis.begin(), p.basis.end(), basis.begin() + std::ptrdiff_t(9 * r));
-    std::copy(p.error.begin(), p.error.end(), error.begin() + std::ptrdiff_t(3 * r));
-    words.insert(words.end(), p.words.begin(), p.words.end());
-    p = PackedRow{};
-  }
-  out.words = std::move(words);
+  out.haar_size = haar_size;
+  out.row_offset = std::move(row_offset);
+  const std::uint16_t* first = words.get();
+  out.words = SharedArray<std::uint16_t>::borrow({first, word_offset[n]}, std::shared_ptr<const void>(std::move(words), first));
   out.rank = std::move(rank);
   out.basis = std::move(basis);
   out.encode_error = std::move(error);
+  if (!out.derive_word_offsets()) throw std::logic_error("pack_rows: words and ranks disagree");
+  return out;
+}
+
+PackedRows pack_rows(const TransportRows& rows, const PackOptions& options) {
+  PackedRows out = pack_rows(rows.haar_size, rows.rows(), [&](std::size_t r) {
+    std::uint64_t first = rows.row_offset[r];
+    return RowCoefficients{rows.index.data() + first, rows.value.data() + 3 * first, rows.row_offset[r + 1] - first};
+  }, {}, options);
+  out.gather_count = rows.gather_count;
+  out.row_begin = rows.row_begin;
   out.row_error = rows.row_error;
   out.row_energy = rows.row_energy;
   out.row_source = rows.row_source;
-  if (!out.derive_word_offsets()) throw std::logic_error("pack_rows: words and ranks disagree");
   return out;
 }
 

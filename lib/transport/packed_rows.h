@@ -12,6 +12,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <vector>
 
@@ -53,6 +54,20 @@ struct PackOptions {
 
 // std::invalid_argument when haar_size exceeds kPackedMaxHaarSize. The same bytes for any thread count.
 PackedRows pack_rows(const TransportRows& rows, const PackOptions& options = {});
+
+// One row's kept coefficients: `count` ascending indices and their interleaved RGB values.
+struct RowCoefficients {
+  const std::uint32_t* index = nullptr;
+  const float* value = nullptr;
+  std::size_t count = 0;
+};
+// Rows 0..rows as row(r) gives them, packed as pack_rows packs the same rows (the same bytes, for any thread count),
+// in parallel from the first row to the stored words: row(r) is called once per row, from any thread and in any
+// order, and release(r) (when given) right after row r is packed, so a caller holding its rows in separate blocks
+// can free each as it goes. Fills haar_size, row_offset, words, rank, basis and encode_error; gather_count,
+// row_begin, row_error, row_energy and row_source are the caller's. std::invalid_argument as pack_rows.
+PackedRows pack_rows(std::size_t haar_size, std::size_t rows, const std::function<RowCoefficients(std::size_t)>& row,
+                     const std::function<void(std::size_t)>& release = {}, const PackOptions& options = {});
 // Float rows back from the packed ones (every row; or, with `only`, just those rows, the others left empty);
 // std::out_of_range when a decoded row has an index past the basis.
 TransportRows unpack_rows(const PackedRows& rows);

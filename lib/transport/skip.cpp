@@ -192,11 +192,29 @@ bool interpolate_row(const CulledRow* const* rows, int count, double budget, std
   return true;
 }
 
-}  // namespace
+// The culled rows of a skipping run before they are stored: rows[i] for every row of the shard [begin, end) (the
+// others empty), and per row of the view set where it came from.
+struct CulledTransport {
+  std::size_t begin = 0, end = 0, gather_count = 0, haar_size = 0;
+  std::vector<CulledRow> rows;
+  std::vector<std::uint8_t> source;
+  TransportStats stats;
+  // The rows' common fields: sizes, the shard, its row sources and the statistics (pairs as compute_transport
+  // counts them: the pairs the rows stand for).
+  TransportRows shell() const {
+    TransportRows out;
+    out.gather_count = gather_count;
+    out.haar_size = haar_size;
+    out.row_begin = begin;
+    out.row_source.assign(source.begin() + std::ptrdiff_t(begin), source.begin() + std::ptrdiff_t(end));
+    out.stats = stats;
+    out.stats.pairs = std::uint64_t(end - begin) * gather_count;
+    return out;
+  }
+};
 
-TransportRows compute_transport_skipping(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
+CulledTransport compute_culled_transport(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
                                          const TransportOptions& o, const SkipOptions& skip, SkipStats& stats) {
-  if (skip.error <= 0.0 || skip.levels <= 0) return compute_transport(frame, views, g, o);
   std::size_t n = views.samples.size();
   std::size_t begin = std::min(o.row_begin, n), end = std::min(o.row_end, n);
   if (begin > end) throw UsageError("--rows: the first row is past the last");
@@ -271,13 +289,26 @@ TransportRows compute_transport_skipping(const SceneFrame& frame, const ViewSet&
   // Rows outside the shard were only neighbours: free them before the output is assembled.
   for (std::size_t i = 0; i < n; ++i)
     if (i < begin || i >= end) rows[i] = CulledRow{};
+  CulledTransport out;
+  out.begin = begin, out.end = end, out.gather_count = m, out.haar_size = haar;
+  out.rows = std::move(rows);
+  out.source = std::move(source);
+  out.stats = traced;
+  return out;
+}
+
+}  // namespace
+
+TransportRows compute_transport_skipping(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
+                                         const TransportOptions& o, const SkipOptions& skip, SkipStats& stats) {
+  if (skip.error <= 0.0 || skip.levels <= 0) return compute_transport(frame, views, g, o);
+  CulledTransport culled = compute_culled_transport(frame, views, g, o, skip, stats);
+  std::size_t begin = culled.begin, end = culled.end;
+  std::vector<CulledRow>& rows = culled.rows;
   // Assembled as assemble_culled_rows does, each row released as it joins. The rows are many small blocks that
   // malloc keeps for reuse; handing their pages back as they go keeps the peak near one copy of the coefficients
   // (without it, room 320x240 × 16384 peaked 0.7 GiB, 43%, above computing every row).
-  TransportRows out;
-  out.gather_count = m;
-  out.haar_size = haar;
-  out.row_begin = begin;
+  TransportRows out = culled.shell();
   std::size_t total = 0;
   for (std::size_t i = begin; i < end; ++i) total += rows[i].index.size();
   out.row_offset.reserve(end - begin + 1);
@@ -289,9 +320,48 @@ TransportRows compute_transport_skipping(const SceneFrame& frame, const ViewSet&
   }
   rows = {};
   malloc_trim(0);
-  out.row_source.assign(source.begin() + std::ptrdiff_t(begin), source.begin() + std::ptrdiff_t(end));
-  out.stats = traced;
-  out.stats.pairs = std::uint64_t(end - begin) * m;  // pairs the rows stand for, as compute_transport counts them
+  return out;
+}
+
+SkippedTransport compute_transport_skipping(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
+                                            const TransportOptions& o, const SkipOptions& skip, SkipStats& stats,
+                                            const std::optional<PackOptions>& pack) {
+  SkippedTransport out;
+  if (!pack || haar_size(g.size()) > kPackedMaxHaarSize) {
+    out.rows = compute_transport_skipping(frame, views, g, o, skip, stats);
+    return out;
+  }
+  if (skip.error <= 0.0 || skip.levels <= 0) {
+    out.rows = compute_transport(frame, views, g, o);
+    out.packed = pack_rows(out.rows, *pack);
+    out.rows.index = {}, out.rows.value = {};
+    return out;
+  }
+  CulledTransport culled = compute_culled_transport(frame, views, g, o, skip, stats);
+  std::size_t begin = culled.begin, rows = culled.end - culled.begin;
+  out.rows = culled.shell();
+  out.rows.row_error.resize(3 * rows);
+  out.rows.row_energy.resize(3 * rows);
+  for (std::size_t r = 0; r < rows; ++r) {
+    const CulledRow& c = culled.rows[begin + r];
+    for (std::size_t ch = 0; ch < 3; ++ch) {
+      out.rows.row_error[3 * r + ch] = float(c.relative_error[ch]);
+      out.rows.row_energy[3 * r + ch] = float(c.total_energy[ch]);
+    }
+  }
+  // Straight from the culled rows, each freed once packed (the coefficients are still held about once).
+  PackedRows packed = pack_rows(culled.haar_size, rows, [&](std::size_t r) {
+    const CulledRow& c = culled.rows[begin + r];
+    return RowCoefficients{c.index.data(), c.value.data(), c.index.size()};
+  }, [&](std::size_t r) { culled.rows[begin + r] = CulledRow{}; }, *pack);
+  culled.rows = {};
+  packed.gather_count = out.rows.gather_count;
+  packed.row_begin = out.rows.row_begin;
+  packed.row_error = std::vector<float>(out.rows.row_error);
+  packed.row_energy = std::vector<float>(out.rows.row_energy);
+  packed.row_source = std::vector<std::uint8_t>(out.rows.row_source);
+  out.rows.row_offset.assign(packed.row_offset.begin(), packed.row_offset.end());
+  out.packed = std::move(packed);
   return out;
 }
 

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 
 #include "transport/cluster_visibility.h"
 #include "transport/transport.h"
@@ -56,5 +57,18 @@ struct SkipStats {
 // the lattice neighbours it needs outside its range as well. With options.error = 0 it is compute_transport.
 TransportRows compute_transport_skipping(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
                                          const TransportOptions& options, const SkipOptions& skip, SkipStats& stats);
+
+// The same rows, packed (transport/packed_rows.h) when `pack` is given and M fits 16-bit indices: `packed` holds the
+// bytes pack_rows gives for the rows above, and `rows` everything but the coefficients (row_offset, row_error,
+// row_energy, row_source and stats; index and value empty), as read_transport_file's TransportRead::Packed leaves
+// them. Skipped rows are packed straight from their culled rows, in parallel, each freed once packed: they are
+// never assembled as float rows. Otherwise `rows` holds the float rows and `packed` is empty.
+struct SkippedTransport {
+  TransportRows rows;
+  std::optional<PackedRows> packed;
+};
+SkippedTransport compute_transport_skipping(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
+                                            const TransportOptions& options, const SkipOptions& skip, SkipStats& stats,
+                                            const std::optional<PackOptions>& pack);
 
 }  // namespace icheat

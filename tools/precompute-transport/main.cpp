@@ -167,7 +167,10 @@ int main(int argc, char** argv) {
     Camera camera = resolve_camera(asset, frame, shot);
     ViewSet views = trace_view_samples(frame, camera, shot.width(), shot.height());
     SkipStats skipped;
-    TransportRows rows = compute_transport_skipping(frame, views, gather, options, skip, skipped);
+    SkippedTransport computed =
+        compute_transport_skipping(frame, views, gather, options, skip, skipped,
+                                   encoding == RowEncoding::Packed ? std::optional<PackOptions>(pack) : std::nullopt);
+    const TransportRows& rows = computed.rows;
     nlohmann::json header = provenance(tool, asset);
     header[content_hash_key("gather")] = content_hash_hex(gather_file);
     // Without --rows and -o, so shards and a single run share one header (merge is exact).
@@ -196,20 +199,25 @@ int main(int argc, char** argv) {
     }
     if (encoding == RowEncoding::Packed && rows.haar_size > kPackedMaxHaarSize)
       tool.info("a basis of " + std::to_string(rows.haar_size) + " exceeds packed rows' 16-bit indices: float rows");
-    write_transport_file(output, views, rows, header, encoding, pack);
+    if (computed.packed) {
+      header["row_tolerance"] = pack.tolerance;
+      write_transport_file(output, views, *computed.packed, header);
+    } else {
+      write_transport_file(output, views, rows, header, RowEncoding::Float);
+    }
     double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     double pairs = double(rows.stats.pairs);
     double mean_error = 0;
     for (float e : rows.row_error) mean_error += e;
     mean_error /= std::max<std::size_t>(1, rows.row_error.size());
     tool.info("wrote " + output + ": " + std::to_string(rows.rows()) + " rows x " + std::to_string(gather.size()) +
-              " gather samples, " + std::to_string(rows.index.size()) + " coefficients, " +
+              " gather samples, " + std::to_string(rows.coefficients()) + " coefficients, " +
               std::to_string(rows.stats.rays) + " rays (" + std::to_string(100.0 * double(rows.stats.rays) / std::max(pairs, 1.0)).substr(0, 5) +
               "% of pairs), " + std::to_string(skipped.interpolated) + " rows interpolated, mean row error " + std::to_string(mean_error) + ", " + std::to_string(seconds).substr(0, 6) + " s");
     tool.emit_json({{"output", output},
                     {"rows", rows.rows()},
                     {"gather_count", gather.size()},
-                    {"coefficients", rows.index.size()},
+                    {"coefficients", rows.coefficients()},
                     {"pairs", rows.stats.pairs},
                     {"rays", rows.stats.rays},
                     {"visible", rows.stats.visible},
