@@ -1,6 +1,6 @@
 // The matrix update E = D∘T + O of a shot's edit, sparse (relight's) against the dense sample-domain reference,
 // measured in the same run: updates per second (median of --repeat runs each, wall and CPU) and how far apart the two
-// are. Usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K] [--repeat N] [--threads T]
+// are. Usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K|inputs] [--repeat N] [--threads T]
 // [--reference on|off]. Prints JSON (with the load average, as the machine may be shared).
 #include <time.h>
 #include <tbb/global_control.h>
@@ -65,16 +65,16 @@ double load_average() {
 int main(int argc, char** argv) {
   if (argc < 5) {
     std::fprintf(stderr,
-                 "usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K] [--repeat N] "
+                 "usage: edit_update_bench SCENE SHOT.gather FRAME.transport EDIT.cedit [--keep K|inputs] [--repeat N] "
                  "[--threads T] [--reference on|off]\n");
     return 2;
   }
-  std::size_t keep = 256;
+  std::size_t keep = kEditKeepInputs;  // relight's default --edit-keep
   int repeat = 5, threads = 0;
   bool reference = true;  // off: the sparse update alone (for profiling it); no distance is reported
   for (int i = 5; i + 1 < argc; i += 2) {
     std::string o = argv[i];
-    if (o == "--keep") keep = std::stoul(argv[i + 1]);
+    if (o == "--keep") keep = std::string(argv[i + 1]) == "inputs" ? kEditKeepInputs : std::stoul(argv[i + 1]);
     else if (o == "--repeat") repeat = std::stoi(argv[i + 1]);
     else if (o == "--threads") threads = std::stoi(argv[i + 1]);
     else if (o == "--reference") reference = std::string(argv[i + 1]) != "off";
@@ -103,10 +103,11 @@ int main(int argc, char** argv) {
       dense_cpu.push_back(c2 - c1);
     }
     double s = median(sparse_s), sc = median(sparse_cpu);
-    std::printf("{\"rows\": %zu, \"keep\": %zu, \"row_format\": \"%s\", \"repeat\": %d, \"load_average\": %.2f, "
+    std::string keep_text = keep == kEditKeepInputs ? "\"inputs\"" : std::to_string(keep);
+    std::printf("{\"rows\": %zu, \"keep\": %s, \"row_format\": \"%s\", \"repeat\": %d, \"load_average\": %.2f, "
                 "\"sparse_seconds\": %.6f, \"sparse_cpu_seconds\": %.6f, \"sparse_updates_per_second\": %.3f, "
                 "\"sparse_updates_per_second_2_cores_cpu\": %.3f",
-                sparse.view_rows.size(), keep, packed ? "packed" : "float", repeat, load_average(), s, sc, 1.0 / s,
+                sparse.view_rows.size(), keep_text.c_str(), packed ? "packed" : "float", repeat, load_average(), s, sc, 1.0 / s,
                 2.0 / sc);
     if (reference) {
       double d = median(dense_s), dc = median(dense_cpu);

@@ -566,43 +566,51 @@ EditUpdate sparse_update(const Rows& t, const EditData& edit, std::size_t keep, 
   check_edit_fits(t, edit);
   EditUpdate out;
   out.view_rows = edit.rows;
-  // Rows go straight to their place in E: with a fixed keep > 0 to slot r·keep (no row holds more), closed up in
-  // place afterwards where a row held fewer; otherwise into blocks of rows, joined in order afterwards.
+  // Rows go straight to their place in E. With a keep > 0 (fixed, or T's + O's count per row) each row has a
+  // reserved run as long as the most it can hold, closed up in place afterwards where it held fewer; with keep = 0
+  // (every nonzero, no bound) rows go into blocks of rows, joined in order afterwards.
   TransportRows& e = out.e;
   e.gather_count = m;
   e.haar_size = t.haar_size;
   e.row_offset.assign(rows + 1, 0);
   e.row_error.resize(3 * rows);
   e.row_energy.resize(3 * rows);
-  // A per-row keep (kEditKeepInputs) varies from row to row, so those rows go to blocks too.
-  std::size_t slot = keep == kEditKeepInputs ? 0 : std::min(keep, t.haar_size);
+  auto sparse = [](const SparseRgbRows& s, std::size_t r) {
+    return SparseRow{s.index.data() + s.offset[r], s.value.data() + 3 * s.offset[r], s.offset[r + 1] - s.offset[r]};
+  };
+  auto t_row_index = [&](std::size_t r) {
+    std::size_t i = edit.rows[r];
+    if (i < t.row_begin || i - t.row_begin >= t.rows())
+      throw std::invalid_argument("compute_edit_update: edited row outside the transport rows");
+    return i - t.row_begin;
+  };
+  const bool reserved = keep > 0;
+  std::vector<std::uint64_t> reserved_at(reserved ? rows + 1 : 0, 0);
+  if (reserved) {
+    for (std::size_t r = 0; r < rows; ++r) {
+      std::size_t row = t_row_index(r), t_count = t.row_offset[row + 1] - t.row_offset[row];
+      reserved_at[r + 1] = reserved_at[r] + std::min(edit_row_keep(keep, t_count, sparse(edit.o, r).count), t.haar_size);
+    }
+    e.index.resize(reserved_at[rows]);
+    e.value.resize(3 * reserved_at[rows]);
+  }
   constexpr std::size_t kGrain = 16;
   struct Block {
     std::vector<std::uint32_t> index;
     std::vector<float> value;
   };
-  std::vector<Block> blocks(slot > 0 ? 0 : (rows + kGrain - 1) / kGrain);
-  if (slot > 0) {
-    e.index.resize(rows * slot);
-    e.value.resize(3 * rows * slot);
-  }
+  std::vector<Block> blocks(reserved ? 0 : (rows + kGrain - 1) / kGrain);
   PerThread<SparseUpdate> workers([&] { return SparseUpdate(m, t.haar_size); });
-  auto sparse = [](const SparseRgbRows& s, std::size_t r) {
-    return SparseRow{s.index.data() + s.offset[r], s.value.data() + 3 * s.offset[r], s.offset[r + 1] - s.offset[r]};
-  };
   parallel_chunks(rows, kGrain, [&](std::size_t r0, std::size_t r1) {
     SparseUpdate& worker = workers.local();
     for (std::size_t r = r0; r < r1; ++r) {
-      std::size_t i = edit.rows[r];
-      if (i < t.row_begin || i - t.row_begin >= t.rows())
-        throw std::invalid_argument("compute_edit_update: edited row outside the transport rows");
-      SparseRow o_row = sparse(edit.o, r), tr = t_row(worker, i - t.row_begin);
+      SparseRow o_row = sparse(edit.o, r), tr = t_row(worker, t_row_index(r));
       CulledCounts c = worker.row(tr, sparse(edit.d, r), o_row, edit.wavelet, edit_row_keep(keep, tr.count, o_row.count));
       std::uint32_t* index;
       float* value;
-      if (slot > 0) {
-        index = e.index.data() + r * slot;
-        value = e.value.data() + 3 * r * slot;
+      if (reserved) {
+        index = e.index.data() + reserved_at[r];
+        value = e.value.data() + 3 * reserved_at[r];
       } else {
         Block& block = blocks[r / kGrain];
         block.index.resize(block.index.size() + c.count);
@@ -621,12 +629,12 @@ EditUpdate sparse_update(const Rows& t, const EditData& edit, std::size_t keep, 
   });
   for (std::size_t r = 0; r < rows; ++r) e.row_offset[r + 1] += e.row_offset[r];
   std::uint64_t total = e.row_offset[rows];
-  if (slot > 0) {
+  if (reserved) {
     for (std::size_t r = 0; r < rows; ++r) {
-      std::uint64_t to = e.row_offset[r], count = e.row_offset[r + 1] - to;
-      if (to == r * slot) continue;
-      std::memmove(e.index.data() + to, e.index.data() + r * slot, count * sizeof(std::uint32_t));
-      std::memmove(e.value.data() + 3 * to, e.value.data() + 3 * r * slot, 3 * count * sizeof(float));
+      std::uint64_t to = e.row_offset[r], from = reserved_at[r], count = e.row_offset[r + 1] - to;
+      if (to == from) continue;
+      std::memmove(e.index.data() + to, e.index.data() + from, count * sizeof(std::uint32_t));
+      std::memmove(e.value.data() + 3 * to, e.value.data() + 3 * from, 3 * count * sizeof(float));
     }
     e.index.resize(total);
     e.value.resize(3 * total);
