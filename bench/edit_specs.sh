@@ -5,6 +5,7 @@
 # Usage: bench/edit_specs.sh BUILD_DIR OUT_DIR (from the repository root); RES, GATHER, KEEP (transport), EDIT_KEEP
 # override the shot defaults. Writes OUT_DIR/edit_specs.csv.
 set -euo pipefail
+. "$(dirname "$0")/shot_inputs.sh"
 build=$1
 out=$2
 mkdir -p "$out"
@@ -17,8 +18,7 @@ echo "scene,spec,res,gather,edit_keep,edited_rows,raw_bytes,cedit_bytes,coeffici
 for scene in cornell room stairs; do
   file=scenes/$scene/$scene.gltf
   tag="${scene}_${res}_${gather}"
-  [ -f "$out/$tag.gather" ] || "$build/precompute-transport" --make-gather "$file" --gather "$gather" -o "$out/$tag.gather" --quiet
-  [ -f "$out/$tag.transport" ] || "$build/precompute-transport" "$file" "$out/$tag.gather" --res "$res" --keep "$keep" -o "$out/$tag.transport" --quiet
+  shot_inputs "$build" "$file" "$gather" "$res" "$keep" "$out/$tag"
   for spec in scenes/$scene/edits/*.json; do
     name=$(basename "$spec" .json)
     base="$out/${tag}_$name"

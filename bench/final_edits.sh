@@ -12,6 +12,7 @@
 # SCENES (default "cornell room stairs") override.
 # Writes OUT_DIR/final_edits.csv and OUT_DIR/overhead.csv.
 set -euo pipefail
+. "$(dirname "$0")/shot_inputs.sh"
 build=$1
 out=$2
 mkdir -p "$out"
@@ -30,8 +31,7 @@ echo "scene,spec,res,gather,spp,relight_bounces,mean_diff_r,mean_diff_g,mean_dif
 for scene in ${SCENES:-cornell room stairs}; do
   file=scenes/$scene/$scene.gltf
   tag="${scene}_${res}_${gather}"
-  [ -f "$out/$tag.gather" ] || "$build/precompute-transport" --make-gather "$file" --gather "$gather" -o "$out/$tag.gather" --quiet
-  [ -f "$out/$tag.transport" ] || "$build/precompute-transport" "$file" "$out/$tag.gather" --res "$res" --keep "$keep" -o "$out/$tag.transport" --quiet
+  shot_inputs "$build" "$file" "$gather" "$res" "$keep" "$out/$tag"
   for spec in scenes/$scene/edits/*.json; do
     name=$(basename "$spec" .json)
     base="$out/${tag}_$name"
