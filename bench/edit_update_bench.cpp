@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/hash.h"
 #include "edit/shot_inputs.h"
 #include "relight/edit_update.h"
 #include "transport/packed_rows.h"
@@ -48,6 +49,17 @@ double distance(const TransportRows& a, const TransportRows& b) {
       for (std::size_t k = 0; k < M; ++k) diff += (ca[k] - cb[k]) * (ca[k] - cb[k]), norm += cb[k] * cb[k];
     }
   return norm > 0 ? std::sqrt(diff / norm) : 0.0;
+}
+
+// A hash of everything an update's E holds (offsets, indices, values, per-row error and energy), so two builds'
+// updates can be compared byte for byte.
+std::uint64_t e_hash(const TransportRows& e) {
+  auto bytes = [](const auto& v, std::uint64_t seed) { return hash_bytes(v.data(), v.size() * sizeof(v[0]), seed); };
+  std::uint64_t h = bytes(e.row_offset, 0);
+  h = bytes(e.index, h);
+  h = bytes(e.value, h);
+  h = bytes(e.row_error, h);
+  return bytes(e.row_energy, h);
 }
 
 }  // namespace
@@ -106,9 +118,9 @@ int main(int argc, char** argv) {
     std::string keep_text = keep == kEditKeepInputs ? "\"inputs\"" : std::to_string(keep);
     std::printf("{\"rows\": %zu, \"keep\": %s, \"row_format\": \"%s\", \"repeat\": %d, \"load_average\": %.2f, "
                 "\"sparse_seconds\": %.6f, \"sparse_cpu_seconds\": %.6f, \"sparse_updates_per_second\": %.3f, "
-                "\"sparse_updates_per_second_2_cores_cpu\": %.3f",
+                "\"sparse_updates_per_second_2_cores_cpu\": %.3f, \"e_coefficients\": %llu, \"e_hash\": \"%s\"",
                 sparse.view_rows.size(), keep_text.c_str(), packed ? "packed" : "float", repeat, load_average(), s, sc, 1.0 / s,
-                2.0 / sc);
+                2.0 / sc, (unsigned long long)sparse.e.coefficients(), hex64(e_hash(sparse.e)).c_str());
     if (reference) {
       double d = median(dense_s), dc = median(dense_cpu);
       std::printf(", \"dense_seconds\": %.6f, \"dense_cpu_seconds\": %.6f, \"dense_updates_per_second\": %.3f, "

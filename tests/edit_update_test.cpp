@@ -202,14 +202,51 @@ TEST(EditUpdateCull, TiesAtTheCutGoToTheLowerIndices) {
   c.edit.rows = {0};
   c.edit.d.append_row({0}, {float(std::sqrt(double(M))), float(std::sqrt(double(M))), float(std::sqrt(double(M)))});
   c.edit.o.append_row({}, {});
-  EditUpdate sparse = compute_edit_update(c.t, c.edit, 7), reference = compute_edit_update_dense(c.t, c.edit, 7);
-  ASSERT_EQ(sparse.e.index.size(), 7u);
-  for (std::size_t q = 0; q < 7; ++q) EXPECT_EQ(sparse.e.index[q], c.t.index[q]) << q;
-  EXPECT_EQ(sparse.e.index, reference.e.index);
-  for (std::size_t k = 0; k < sparse.e.value.size(); ++k)
-    EXPECT_NEAR(sparse.e.value[k], reference.e.value[k], 1e-6f * std::abs(reference.e.value[k]));
-  // Kept 7 of 40 equal ones: the error is √(33/40) in every channel.
-  for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(sparse.e.row_error[std::size_t(ch)], std::sqrt(33.0 / 40.0), 1e-6);
+  // A cut that keeps few (the k-th largest found from the top) and one that drops few (found from the bottom).
+  for (std::size_t keep : {std::size_t(7), std::size_t(37)}) {
+    EditUpdate sparse = compute_edit_update(c.t, c.edit, keep), reference = compute_edit_update_dense(c.t, c.edit, keep);
+    ASSERT_EQ(sparse.e.index.size(), keep);
+    for (std::size_t q = 0; q < keep; ++q) EXPECT_EQ(sparse.e.index[q], c.t.index[q]) << q;
+    EXPECT_EQ(sparse.e.index, reference.e.index);
+    for (std::size_t k = 0; k < sparse.e.value.size(); ++k)
+      EXPECT_NEAR(sparse.e.value[k], reference.e.value[k], 1e-6f * std::abs(reference.e.value[k]));
+    // Kept `keep` of 40 equal ones: the error is √((40 − keep)/40) in every channel.
+    for (int ch = 0; ch < 3; ++ch)
+      EXPECT_NEAR(sparse.e.row_error[std::size_t(ch)], std::sqrt(double(40 - keep) / 40.0), 1e-6) << keep;
+  }
+}
+
+// Every cut, from dropping one coefficient of a row to keeping one, keeps the uncut row's coefficients of largest
+// energy (the k-th largest is found from whichever end of the row's energies is nearer), unchanged.
+TEST(EditUpdateCull, EveryCutKeepsTheLargest) {
+  Case c = make_case(512, true, 5);
+  EditUpdate full = compute_edit_update(c.t, c.edit, 0);
+  for (std::size_t keep = 1; keep <= 200; keep += 3) {
+    EditUpdate cut = compute_edit_update(c.t, c.edit, keep);
+    ASSERT_EQ(cut.e.rows(), full.e.rows());
+    for (std::size_t r = 0; r < full.e.rows(); ++r) {
+      std::vector<std::pair<double, std::uint32_t>> ranked;  // (−energy, index): largest first, ties to lower index
+      for (std::uint64_t k = full.e.row_offset[r]; k < full.e.row_offset[r + 1]; ++k) {
+        double energy = 0.0;
+        for (int ch = 0; ch < 3; ++ch) energy += double(full.e.value[3 * k + std::size_t(ch)]) * full.e.value[3 * k + std::size_t(ch)];
+        ranked.push_back({-energy, full.e.index[k]});
+      }
+      std::sort(ranked.begin(), ranked.end());
+      std::vector<std::uint32_t> expected;
+      for (std::size_t q = 0; q < std::min(keep, ranked.size()); ++q) expected.push_back(ranked[q].second);
+      std::sort(expected.begin(), expected.end());
+      std::vector<std::uint32_t> got(cut.e.index.begin() + std::ptrdiff_t(cut.e.row_offset[r]),
+                                     cut.e.index.begin() + std::ptrdiff_t(cut.e.row_offset[r + 1]));
+      ASSERT_EQ(got, expected) << "keep " << keep << " row " << r;
+      for (std::size_t q = 0; q < got.size(); ++q) {
+        auto at = std::lower_bound(full.e.index.begin() + std::ptrdiff_t(full.e.row_offset[r]),
+                                   full.e.index.begin() + std::ptrdiff_t(full.e.row_offset[r + 1]), got[q]);
+        std::size_t k = std::size_t(at - full.e.index.begin());
+        for (int ch = 0; ch < 3; ++ch)
+          EXPECT_EQ(cut.e.value[3 * (cut.e.row_offset[r] + q) + std::size_t(ch)], full.e.value[3 * k + std::size_t(ch)]);
+      }
+    }
+  }
 }
 
 // Over packed rows the update decodes each edited row itself: the same E, to the bit, as over the decoded rows, for

@@ -9,6 +9,9 @@
 #include <glm/glm.hpp>
 #include <limits>
 #include <stdexcept>
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
+#include <utility>
 
 #include "core/error.h"
 #include "core/parallel.h"
@@ -259,11 +262,23 @@ class KthLargest {
       ++odd[key_[i + 1]];
     }
     if (i < n) ++even[key_[i]];
+    // The bucket holding the k-th largest: above + held ≥ k > above, above counting the larger buckets. Found from
+    // whichever end is nearer: from below it is the bucket where the count below it first exceeds n − k.
     std::size_t above = 0;
     std::uint32_t bucket = hi;
-    while (above + even[bucket] + odd[bucket] < k) {
-      above += even[bucket] + odd[bucket];
-      --bucket;
+    if (n - k < k) {
+      std::size_t below = 0;
+      bucket = lo;
+      while (below + even[bucket] + odd[bucket] <= n - k) {
+        below += even[bucket] + odd[bucket];
+        ++bucket;
+      }
+      above = n - below - (even[bucket] + odd[bucket]);
+    } else {
+      while (above + even[bucket] + odd[bucket] < k) {
+        above += even[bucket] + odd[bucket];
+        --bucket;
+      }
     }
     std::size_t held = even[bucket] + odd[bucket], j = 0;
     candidates_.resize(held + 1);
@@ -305,8 +320,7 @@ class SparseUpdate {
         value_from_(size + 2, glm::dvec3(0.0)),
         index_(size),
         energy_(size),
-        kept_index_(size + 1),
-        kept_coef_(size + 1) {
+        coef_(size) {
     while ((std::size_t(1) << levels_) < size_) ++levels_;
     inv_sqrt_width_.resize(std::size_t(levels_) + 1);
     for (int l = 0; l <= levels_; ++l) inv_sqrt_width_[std::size_t(l)] = 1.0 / std::sqrt(double(size_ >> l));
@@ -314,9 +328,10 @@ class SparseUpdate {
     ones_.value = {glm::dvec3(1.0), glm::dvec3(0.0)};
   }
 
-  // E = D∘T + O for one row, culled; its coefficients are at kept_index() and kept_coef() until the next row.
+  // E = D∘T + O for one row, culled, written where `place` says (see cull()).
   // `wavelet`: D and O are Haar rows; otherwise sample-domain rows.
-  CulledCounts row(SparseRow t, SparseRow d, SparseRow o, bool wavelet, std::size_t keep) {
+  template <class Place>
+  CulledCounts row(SparseRow t, SparseRow d, SparseRow o, bool wavelet, std::size_t keep, const Place& place) {
     if (wavelet) {
       steps_from_haar(d, d_steps_);
       add_product(d_steps_, t);
@@ -327,10 +342,8 @@ class SparseUpdate {
       steps_from_samples(o, o_steps_);
       add_jumps(o_steps_);
     }
-    return cull(keep);
+    return cull(keep, place);
   }
-  const std::uint32_t* kept_index() const { return kept_index_.data(); }
-  const glm::dvec3* kept_coef() const { return kept_coef_.data(); }
 
   // A packed row decoded into this thread's scratch (valid until the next call).
   SparseRow decode(const PackedRows& p, std::size_t r) {
@@ -410,8 +423,11 @@ class SparseUpdate {
     if (p == 0) return;
     std::size_t lowest = p & (~p + 1);
     for (std::size_t l = 0, w = size; w > lowest; ++l, w >>= 1) {  // p is a multiple of w at every finer level
-      std::size_t b = p & ~(w - 1);
-      double c = p - b < w / 2 ? -double(p - b) : -double(b + w - p);
+      // p's distance to the nearer end of its support [b, b + w), selected with a mask: which end is nearer is
+      // unpredictable, and a branch on it is mispredicted every other time.
+      std::size_t from_begin = p & (w - 1), from_end = w - from_begin;
+      std::size_t left = std::size_t(0) - std::size_t(from_begin < from_end);
+      double c = -double((from_begin & left) | (from_end & ~left));
       acc.add((std::size_t(1) << l) + p / w, jump * (c * inv_sqrt_width[l]));
     }
   }
@@ -478,20 +494,21 @@ class SparseUpdate {
   }
 
   // The `keep` coefficients of largest combined energy, ties to the lower index, in ascending order (DESIGN §5),
-  // left in kept_index_ and kept_coef_; every slot is reset. The coefficients arrive in index order, so the
-  // selection is a threshold (KthLargest) and one pass in order.
-  CulledCounts cull(std::size_t keep) {
+  // written as floats where `place(count)` says (an index and an RGB value array of `count` entries, asked once the
+  // count is known); every slot is reset. The coefficients arrive in index order, so the selection is a threshold
+  // (the keep-th largest energy) and one pass in order that writes the kept ones straight to their place.
+  template <class Place>
+  CulledCounts cull(std::size_t keep, const Place& place) {
     std::size_t n = 0;
     bool finite = true;
-    acc_.visit([&](std::uint32_t k, glm::dvec3& v) {
+    glm::dvec3* coef = coef_.data();
+    acc_.drain([&](std::uint32_t k, const glm::dvec3& v) {
       double energy = v.x * v.x + v.y * v.y + v.z * v.z;
       finite &= energy <= std::numeric_limits<double>::max();  // false for inf and NaN
       index_[n] = k;
       energy_[n] = energy;
-      if (energy > 0)
-        ++n;
-      else
-        v = glm::dvec3(0.0);  // (an underflowing energy leaves nothing behind either)
+      coef[n] = v;
+      n += energy > 0;  // (an underflowing energy leaves nothing behind either)
     });
     if (!finite) throw RuntimeError("matrix update", "an edited row's energy is not finite");
     std::size_t kept = n;
@@ -504,29 +521,27 @@ class SparseUpdate {
       ties = keep - kth.above;
       kept = keep;
     }
-    // One pass in index order, without branches: every coefficient is written at the next free slot (one spare at
-    // the end), the slot advancing only when it is kept, and the dropped energy is summed in two interleaved sums
-    // (even and odd entries) so the additions do not wait on each other.
-    glm::dvec3 dropped_even(0.0), dropped_odd(0.0);
+    auto [out_index, out_value] = place(kept);
+    // One pass in index order: the kept coefficients written, the dropped energy summed in two sums (even and odd
+    // entries) so the additions do not wait on each other; the kept energy is summed in index order.
+    glm::dvec3 dropped_sums[2] = {glm::dvec3(0.0), glm::dvec3(0.0)}, kept_energy(0.0);
+    const double* energy = energy_.data();
+    const std::uint32_t* index = index_.data();
     std::size_t j = 0;
-    auto pass = [&](std::size_t i, glm::dvec3& dropped) {
-      glm::dvec3 v = acc_.take(index_[i]);
-      bool tie = energy_[i] == threshold && ties > 0;
-      bool take = energy_[i] > threshold || tie;
+    for (std::size_t i = 0; i < n; ++i) {
+      const glm::dvec3 v = coef[i];
+      bool tie = energy[i] == threshold && ties > 0;
       ties -= tie;
-      kept_index_[j] = index_[i];
-      kept_coef_[j] = v;
-      j += take;
-      dropped += take ? glm::dvec3(0.0) : v * v;
-    };
-    std::size_t i = 0;
-    for (; i + 1 < n; i += 2) {
-      pass(i, dropped_even);
-      pass(i + 1, dropped_odd);
+      if (energy[i] > threshold || tie) {
+        out_index[j] = index[i];
+        for (int c = 0; c < 3; ++c) out_value[3 * j + std::size_t(c)] = float(v[c]);
+        kept_energy += v * v;
+        ++j;
+      } else {
+        dropped_sums[i & 1] += v * v;
+      }
     }
-    if (i < n) pass(i, dropped_even);
-    glm::dvec3 dropped = dropped_even + dropped_odd, kept_energy(0.0);
-    for (std::size_t q = 0; q < kept; ++q) kept_energy += kept_coef_[q] * kept_coef_[q];
+    glm::dvec3 dropped = dropped_sums[0] + dropped_sums[1];
     CulledCounts out;
     out.count = kept;
     for (int c = 0; c < 3; ++c) {
@@ -549,8 +564,7 @@ class SparseUpdate {
   std::vector<glm::dvec3> x_step_;
   std::vector<std::uint32_t> index_;  // the row's nonzero coefficients in ascending order, and their energies
   std::vector<double> energy_;
-  std::vector<std::uint32_t> kept_index_;  // the culled row, and one spare slot
-  std::vector<glm::dvec3> kept_coef_;
+  std::vector<glm::dvec3> coef_;      // and their sums
   KthLargest kth_largest_;
   std::vector<std::uint32_t> t_index_;
   std::vector<float> t_value_;
@@ -566,9 +580,10 @@ EditUpdate sparse_update(const Rows& t, const EditData& edit, std::size_t keep, 
   check_edit_fits(t, edit);
   EditUpdate out;
   out.view_rows = edit.rows;
-  // Rows go straight to their place in E. With a keep > 0 (fixed, or T's + O's count per row) each row has a
-  // reserved run as long as the most it can hold, closed up in place afterwards where it held fewer; with keep = 0
-  // (every nonzero, no bound) rows go into blocks of rows, joined in order afterwards.
+  // Rows are formed in parallel, a chunk of rows at a time into a buffer of its own, and appended to E in row order
+  // by one thread at a time while the others go on forming rows (a pipeline): no pass over E before or after. With a
+  // keep > 0 (fixed, or T's + O's count per row) E's arrays are reserved for the most the rows can hold, so appending
+  // never moves them and their memory is first touched as rows land.
   TransportRows& e = out.e;
   e.gather_count = m;
   e.haar_size = t.haar_size;
@@ -584,72 +599,69 @@ EditUpdate sparse_update(const Rows& t, const EditData& edit, std::size_t keep, 
       throw std::invalid_argument("compute_edit_update: edited row outside the transport rows");
     return i - t.row_begin;
   };
-  const bool reserved = keep > 0;
-  std::vector<std::uint64_t> reserved_at(reserved ? rows + 1 : 0, 0);
-  if (reserved) {
+  if (keep > 0) {
+    std::uint64_t most = 0;
     for (std::size_t r = 0; r < rows; ++r) {
       std::size_t row = t_row_index(r), t_count = t.row_offset[row + 1] - t.row_offset[row];
-      reserved_at[r + 1] = reserved_at[r] + std::min(edit_row_keep(keep, t_count, sparse(edit.o, r).count), t.haar_size);
+      most += std::min(edit_row_keep(keep, t_count, sparse(edit.o, r).count), t.haar_size);
     }
-    e.index.resize(reserved_at[rows]);
-    e.value.resize(3 * reserved_at[rows]);
+    e.index.reserve(most);
+    e.value.reserve(3 * most);
   }
   constexpr std::size_t kGrain = 16;
-  struct Block {
-    std::vector<std::uint32_t> index;
+  struct Chunk {
+    std::size_t r0 = 0, r1 = 0;
+    std::vector<std::uint32_t> index;  // the chunk's rows one after another (grown, never shrunk: reused)
     std::vector<float> value;
+    std::uint64_t count = 0;           // coefficients held
   };
-  std::vector<Block> blocks(reserved ? 0 : (rows + kGrain - 1) / kGrain);
+  // Chunks enter and leave the pipeline in order and at most `tokens` are in flight, so chunk c can use buffer
+  // c mod tokens: the chunk that used it last has left.
+  const std::size_t tokens = 2 * std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+  std::vector<Chunk> buffers(tokens);
+  std::size_t next = 0;
   PerThread<SparseUpdate> workers([&] { return SparseUpdate(m, t.haar_size); });
-  parallel_chunks(rows, kGrain, [&](std::size_t r0, std::size_t r1) {
-    SparseUpdate& worker = workers.local();
-    for (std::size_t r = r0; r < r1; ++r) {
-      SparseRow o_row = sparse(edit.o, r), tr = t_row(worker, t_row_index(r));
-      CulledCounts c = worker.row(tr, sparse(edit.d, r), o_row, edit.wavelet, edit_row_keep(keep, tr.count, o_row.count));
-      std::uint32_t* index;
-      float* value;
-      if (reserved) {
-        index = e.index.data() + reserved_at[r];
-        value = e.value.data() + 3 * reserved_at[r];
-      } else {
-        Block& block = blocks[r / kGrain];
-        block.index.resize(block.index.size() + c.count);
-        block.value.resize(block.value.size() + 3 * c.count);
-        index = block.index.data() + block.index.size() - c.count;
-        value = block.value.data() + block.value.size() - 3 * c.count;
-      }
-      std::copy(worker.kept_index(), worker.kept_index() + c.count, index);
-      const glm::dvec3* coef = worker.kept_coef();
-      for (std::size_t q = 0; q < c.count; ++q)
-        for (int ch = 0; ch < 3; ++ch) value[3 * q + std::size_t(ch)] = float(coef[q][ch]);
-      e.row_offset[r + 1] = c.count;
-      std::copy(c.error.begin(), c.error.end(), e.row_error.begin() + std::ptrdiff_t(3 * r));
-      std::copy(c.energy.begin(), c.energy.end(), e.row_energy.begin() + std::ptrdiff_t(3 * r));
-    }
-  });
-  for (std::size_t r = 0; r < rows; ++r) e.row_offset[r + 1] += e.row_offset[r];
-  std::uint64_t total = e.row_offset[rows];
-  if (reserved) {
-    for (std::size_t r = 0; r < rows; ++r) {
-      std::uint64_t to = e.row_offset[r], from = reserved_at[r], count = e.row_offset[r + 1] - to;
-      if (to == from) continue;
-      std::memmove(e.index.data() + to, e.index.data() + from, count * sizeof(std::uint32_t));
-      std::memmove(e.value.data() + 3 * to, e.value.data() + 3 * from, 3 * count * sizeof(float));
-    }
-    e.index.resize(total);
-    e.value.resize(3 * total);
-  } else {
-    e.index.resize(total);
-    e.value.resize(3 * total);
-    parallel_chunks(blocks.size(), 1, [&](std::size_t b0, std::size_t b1) {
-      for (std::size_t b = b0; b < b1; ++b) {
-        std::uint64_t to = e.row_offset[b * kGrain];
-        std::copy(blocks[b].index.begin(), blocks[b].index.end(), e.index.begin() + std::ptrdiff_t(to));
-        std::copy(blocks[b].value.begin(), blocks[b].value.end(), e.value.begin() + std::ptrdiff_t(3 * to));
-        blocks[b] = Block{};
-      }
-    });
-  }
+  tbb::parallel_pipeline(
+      tokens,
+      tbb::make_filter<void, Chunk*>(tbb::filter_mode::serial_in_order,
+                                     [&](tbb::flow_control& flow) -> Chunk* {
+                                       if (next >= rows) {
+                                         flow.stop();
+                                         return nullptr;
+                                       }
+                                       Chunk* c = &buffers[(next / kGrain) % tokens];
+                                       c->r0 = next;
+                                       c->r1 = next = std::min(rows, next + kGrain);
+                                       c->count = 0;
+                                       return c;
+                                     }) &
+          tbb::make_filter<Chunk*, Chunk*>(
+              tbb::filter_mode::parallel,
+              [&](Chunk* c) {
+                SparseUpdate& worker = workers.local();
+                for (std::size_t r = c->r0; r < c->r1; ++r) {
+                  SparseRow o_row = sparse(edit.o, r), tr = t_row(worker, t_row_index(r));
+                  auto place = [&](std::size_t count) -> std::pair<std::uint32_t*, float*> {
+                    if (c->index.size() < c->count + count) {
+                      c->index.resize(c->count + count);
+                      c->value.resize(3 * (c->count + count));
+                    }
+                    return {c->index.data() + c->count, c->value.data() + 3 * c->count};
+                  };
+                  CulledCounts counts = worker.row(tr, sparse(edit.d, r), o_row, edit.wavelet,
+                                                   edit_row_keep(keep, tr.count, o_row.count), place);
+                  c->count += counts.count;
+                  e.row_offset[r + 1] = counts.count;
+                  std::copy(counts.error.begin(), counts.error.end(), e.row_error.begin() + std::ptrdiff_t(3 * r));
+                  std::copy(counts.energy.begin(), counts.energy.end(), e.row_energy.begin() + std::ptrdiff_t(3 * r));
+                }
+                return c;
+              }) &
+          tbb::make_filter<Chunk*, void>(tbb::filter_mode::serial_in_order, [&](Chunk* c) {
+            for (std::size_t r = c->r0; r < c->r1; ++r) e.row_offset[r + 1] += e.row_offset[r];
+            e.index.insert(e.index.end(), c->index.begin(), c->index.begin() + std::ptrdiff_t(c->count));
+            e.value.insert(e.value.end(), c->value.begin(), c->value.begin() + std::ptrdiff_t(3 * c->count));
+          }));
   out.seconds = seconds_since(start);
   return out;
 }

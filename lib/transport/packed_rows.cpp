@@ -224,8 +224,29 @@ void decode_words(const std::uint16_t* w, const float* basis, int rank, std::uin
 #if defined(__x86_64__) || defined(__i386__)
 // The same with the conversion in hardware rather than Imath's 256 KB table (exact both ways, so the same floats),
 // which a row's random halves would otherwise walk through the cache.
+// Rank as a constant (1..3), so the inner loops unroll; the same operations in the same order as any rank.
+template <int Rank>
+__attribute__((target("f16c"))) void decode_words_f16c_rank(const std::uint16_t* w, const float* basis,
+                                                            std::uint64_t count, std::uint32_t* index, float* value) {
+  for (std::uint64_t k = 0; k < count; ++k) {
+    index[k] = w[0];
+    float v[3] = {0, 0, 0};
+    for (int q = 0; q < Rank; ++q) {
+      float s = _cvtsh_ss(w[1 + q]);
+      for (int c = 0; c < 3; ++c) v[c] += s * basis[3 * q + c];
+    }
+    w += 1 + Rank;
+    for (int c = 0; c < 3; ++c) value[3 * k + std::size_t(c)] = v[c];
+  }
+}
+
 __attribute__((target("f16c"))) void decode_words_f16c(const std::uint16_t* w, const float* basis, int rank,
                                                        std::uint64_t count, std::uint32_t* index, float* value) {
+  switch (rank) {
+    case 1: return decode_words_f16c_rank<1>(w, basis, count, index, value);
+    case 2: return decode_words_f16c_rank<2>(w, basis, count, index, value);
+    case 3: return decode_words_f16c_rank<3>(w, basis, count, index, value);
+  }
   for (std::uint64_t k = 0; k < count; ++k) {
     index[k] = *w++;
     float v[3] = {0, 0, 0};
