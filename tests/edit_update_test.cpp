@@ -266,3 +266,40 @@ TEST(EditUpdateCull, PackedRowsGiveTheDecodedRowsUpdate) {
       EXPECT_LE(a.e.row_offset[r + 1] - a.e.row_offset[r], keep ? keep : c.t.haar_size) << keep;
   }
 }
+
+// A packed row decodes to the same floats in hardware as by Imath's table, at every rank and for every row length
+// (the vector decoding leaves the last coefficients to the scalar loop).
+TEST(EditUpdateCull, PackedRowsDecodeAlikeEveryWay) {
+  Rng rng(3, 0);
+  TransportRows t;
+  t.gather_count = 512;
+  t.haar_size = 512;
+  std::size_t row = 0;
+  for (int rank = 1; rank <= 3; ++rank)
+    for (std::size_t count = 0; count < 12; ++count, ++row) {
+      for (std::size_t k = 0; k < count; ++k) {
+        t.index.push_back(std::uint32_t(k * 37 % 512));
+        // rank 1: one colour; 2: two; 3: independent channels
+        double a = rng.next_double() * 2 - 1, b = rank >= 2 ? rng.next_double() * 2 - 1 : 0.0, c = rank >= 3 ? rng.next_double() : 0.0;
+        t.value.insert(t.value.end(), {float(a), float(0.5 * a + b), float(0.25 * a - b + c)});
+      }
+      std::sort(t.index.end() - std::ptrdiff_t(count), t.index.end());
+      t.row_offset.push_back(t.index.size());
+      t.row_error.insert(t.row_error.end(), 3, 0.0f);
+      t.row_energy.insert(t.row_energy.end(), 3, 1.0f);
+    }
+  PackedRows packed = pack_rows(t);
+  std::set<int> ranks;
+  for (std::size_t r = 0; r < packed.rows(); ++r) {
+    std::size_t count = packed.row_offset[r + 1] - packed.row_offset[r];
+    ranks.insert(packed.rank[r]);
+    std::vector<std::uint32_t> ia(count), ib(count);
+    std::vector<float> va(3 * count), vb(3 * count);
+    decode_packed_row(packed, r, ia.data(), va.data());
+    decode_packed_row_portable(packed, r, ib.data(), vb.data());
+    EXPECT_EQ(ia, ib) << r;
+    EXPECT_EQ(va, vb) << r;  // bit for bit (operator== on floats: no NaN here)
+  }
+  EXPECT_EQ(ranks.size(), 3u);  // every rank was decoded
+}
+

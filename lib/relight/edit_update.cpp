@@ -231,26 +231,23 @@ class LastBreakpoint {
   std::size_t low_ = 0, last_ = 0;
 };
 
-// The k-th largest of n positive finite values (1 ≤ k < n) and how many are strictly larger. A positive double's
-// bits order as it does, so a histogram over their leading 13 bits (exponent and two mantissa bits) finds the bucket
-// holding the k-th, and one nth_element over that bucket's few values finds it there.
+// The k-th largest of n positive finite values (1 ≤ k < n) and how many are strictly larger, given the least and
+// the largest of them. A positive double's bits order as it does, so a histogram over their leading 13 bits
+// (exponent and two mantissa bits) finds the bucket holding the k-th, and one nth_element over that bucket's few
+// values finds it there.
 class KthLargest {
  public:
   struct Result {
     double value;
     std::size_t above;
   };
-  Result operator()(const double* v, std::size_t n, std::size_t k) {
-    key_.resize(n + 1);
-    std::uint32_t lo = UINT32_MAX, hi = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      std::uint64_t b;
-      std::memcpy(&b, v + i, sizeof b);
-      std::uint32_t key = std::uint32_t(b >> 50);
-      key_[i] = std::uint16_t(key);
-      lo = std::min(lo, key);
-      hi = std::max(hi, key);
-    }
+  static std::uint32_t key(double v) {
+    std::uint64_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return std::uint32_t(b >> 50);
+  }
+  Result operator()(const double* v, std::size_t n, std::size_t k, double least, double largest) {
+    std::uint32_t lo = key(least), hi = key(largest);
     // Two histograms, even and odd entries: a run of one bucket would chain every increment through memory.
     std::size_t range = hi - lo + 1;
     count_.assign(2 * range, 0);
@@ -258,10 +255,10 @@ class KthLargest {
     std::uint32_t* odd = even + range;
     std::size_t i = 0;
     for (; i + 1 < n; i += 2) {
-      ++even[key_[i]];
-      ++odd[key_[i + 1]];
+      ++even[key(v[i])];
+      ++odd[key(v[i + 1])];
     }
-    if (i < n) ++even[key_[i]];
+    if (i < n) ++even[key(v[i])];
     // The bucket holding the k-th largest: above + held ≥ k > above, above counting the larger buckets. Found from
     // whichever end is nearer: from below it is the bucket where the count below it first exceeds n − k.
     std::size_t above = 0;
@@ -284,7 +281,7 @@ class KthLargest {
     candidates_.resize(held + 1);
     for (std::size_t e = 0; e < n; ++e) {
       candidates_[j] = v[e];
-      j += key_[e] == bucket;
+      j += key(v[e]) == bucket;
     }
     std::size_t rank = k - above;  // 1-based within the bucket
     auto begin = candidates_.begin(), end = begin + std::ptrdiff_t(held);
@@ -295,7 +292,6 @@ class KthLargest {
   }
 
  private:
-  std::vector<std::uint16_t> key_;
   std::vector<std::uint32_t> count_;
   std::vector<double> candidates_;
 };
@@ -419,16 +415,18 @@ class SparseUpdate {
     if (p >= size) return;
     const double* inv_sqrt_width = inv_sqrt_width_.data();
     MarkedSlots::Adder acc = acc_.adder();
-    acc.add(0, jump * (double(size - p) * inv_sqrt_width[0]));
+    acc.add(0, jump * (double(std::int64_t(size - p)) * inv_sqrt_width[0]));
     if (p == 0) return;
-    std::size_t lowest = p & (~p + 1);
-    for (std::size_t l = 0, w = size; w > lowest; ++l, w >>= 1) {  // p is a multiple of w at every finer level
+    // The supports of width w = 2^shift > p's lowest set bit hold p strictly inside (p is a multiple of every finer
+    // width). Widths are powers of two, so p / w is a shift; offsets are below 2^63, so they convert as signed.
+    const int lowest = __builtin_ctzll(p);
+    for (int l = 0, shift = levels_; shift > lowest; ++l, --shift) {
       // p's distance to the nearer end of its support [b, b + w), selected with a mask: which end is nearer is
       // unpredictable, and a branch on it is mispredicted every other time.
-      std::size_t from_begin = p & (w - 1), from_end = w - from_begin;
-      std::size_t left = std::size_t(0) - std::size_t(from_begin < from_end);
+      std::int64_t w = std::int64_t(1) << shift, from_begin = std::int64_t(p) & (w - 1), from_end = w - from_begin;
+      std::int64_t left = -std::int64_t(from_begin < from_end);
       double c = -double((from_begin & left) | (from_end & ~left));
-      acc.add((std::size_t(1) << l) + p / w, jump * (c * inv_sqrt_width[l]));
+      acc.add((std::size_t(1) << l) + (p >> shift), jump * (c * inv_sqrt_width[l]));
     }
   }
 
@@ -502,12 +500,15 @@ class SparseUpdate {
     std::size_t n = 0;
     bool finite = true;
     glm::dvec3* coef = coef_.data();
+    double least = std::numeric_limits<double>::infinity(), largest = 0.0;  // of the positive energies
     acc_.drain([&](std::uint32_t k, const glm::dvec3& v) {
       double energy = v.x * v.x + v.y * v.y + v.z * v.z;
       finite &= energy <= std::numeric_limits<double>::max();  // false for inf and NaN
       index_[n] = k;
       energy_[n] = energy;
       coef[n] = v;
+      least = std::min(least, energy > 0 ? energy : least);
+      largest = std::max(largest, energy);
       n += energy > 0;  // (an underflowing energy leaves nothing behind either)
     });
     if (!finite) throw RuntimeError("matrix update", "an edited row's energy is not finite");
@@ -516,7 +517,7 @@ class SparseUpdate {
     double threshold = 0.0;
     std::size_t ties = n;
     if (keep > 0 && n > keep) {
-      KthLargest::Result kth = kth_largest_(energy_.data(), n, keep);
+      KthLargest::Result kth = kth_largest_(energy_.data(), n, keep, least, largest);
       threshold = kth.value;
       ties = keep - kth.above;
       kept = keep;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -224,18 +225,33 @@ void decode_words(const std::uint16_t* w, const float* basis, int rank, std::uin
 #if defined(__x86_64__) || defined(__i386__)
 // The same with the conversion in hardware rather than Imath's 256 KB table (exact both ways, so the same floats),
 // which a row's random halves would otherwise walk through the cache.
-// Rank as a constant (1..3), so the inner loops unroll; the same operations in the same order as any rank.
+// Rank as a constant (1..3), the three channels in one vector: v = 0 + s_0·u_0 (+ s_1·u_1 (+ s_2·u_2)), the same
+// single-precision operations in the same order as the scalar loop per channel, so the same floats. Each coefficient
+// reads four halves and stores four floats (the fourth is the next coefficient's first, written after it), so the
+// last three coefficients take the scalar loop: nothing is read past the row's words or written past its values.
 template <int Rank>
 __attribute__((target("f16c"))) void decode_words_f16c_rank(const std::uint16_t* w, const float* basis,
                                                             std::uint64_t count, std::uint32_t* index, float* value) {
-  for (std::uint64_t k = 0; k < count; ++k) {
+  __m128 u[3];
+  for (int q = 0; q < Rank; ++q) u[q] = _mm_setr_ps(basis[3 * q], basis[3 * q + 1], basis[3 * q + 2], 0.0f);
+  std::uint64_t k = 0;
+  for (; k + 3 < count; ++k, w += 1 + Rank) {
+    index[k] = w[0];
+    std::uint64_t halves;
+    std::memcpy(&halves, w + 1, sizeof halves);
+    __m128 s = _mm_cvtph_ps(_mm_cvtsi64_si128(std::int64_t(halves)));
+    __m128 v = _mm_add_ps(_mm_setzero_ps(), _mm_mul_ps(_mm_shuffle_ps(s, s, 0x00), u[0]));
+    if constexpr (Rank >= 2) v = _mm_add_ps(v, _mm_mul_ps(_mm_shuffle_ps(s, s, 0x55), u[1]));
+    if constexpr (Rank >= 3) v = _mm_add_ps(v, _mm_mul_ps(_mm_shuffle_ps(s, s, 0xaa), u[2]));
+    _mm_storeu_ps(value + 3 * k, v);
+  }
+  for (; k < count; ++k, w += 1 + Rank) {
     index[k] = w[0];
     float v[3] = {0, 0, 0};
     for (int q = 0; q < Rank; ++q) {
       float s = _cvtsh_ss(w[1 + q]);
       for (int c = 0; c < 3; ++c) v[c] += s * basis[3 * q + c];
     }
-    w += 1 + Rank;
     for (int c = 0; c < 3; ++c) value[3 * k + std::size_t(c)] = v[c];
   }
 }
@@ -265,6 +281,11 @@ bool has_f16c() {
 #endif
 
 }  // namespace
+
+void decode_packed_row_portable(const PackedRows& p, std::size_t r, std::uint32_t* index, float* value) {
+  decode_words(p.words.data() + p.word_offset[r], p.basis.data() + 9 * r, p.rank[r],
+               p.row_offset[r + 1] - p.row_offset[r], index, value);
+}
 
 void decode_packed_row(const PackedRows& p, std::size_t r, std::uint32_t* index, float* value) {
   int rank = p.rank[r];

@@ -75,5 +75,8 @@ TransportRows unpack_rows(const PackedRows& rows, std::span<const std::uint32_t>
 // Row r (0-based within `rows`) decoded into index[0 .. count) and value[0 .. 3·count), count its coefficients:
 // the values unpack_rows gives it. std::out_of_range when an index is past the basis.
 void decode_packed_row(const PackedRows& rows, std::size_t r, std::uint32_t* index, float* value);
+// The same decoding by Imath's table, whatever the processor has (decode_packed_row converts halves in hardware
+// where it can): for tests that the two give the same floats.
+void decode_packed_row_portable(const PackedRows& rows, std::size_t r, std::uint32_t* index, float* value);
 
 }  // namespace icheat
