@@ -202,14 +202,51 @@ TEST(EditUpdateCull, TiesAtTheCutGoToTheLowerIndices) {
   c.edit.rows = {0};
   c.edit.d.append_row({0}, {float(std::sqrt(double(M))), float(std::sqrt(double(M))), float(std::sqrt(double(M)))});
   c.edit.o.append_row({}, {});
-  EditUpdate sparse = compute_edit_update(c.t, c.edit, 7), reference = compute_edit_update_dense(c.t, c.edit, 7);
-  ASSERT_EQ(sparse.e.index.size(), 7u);
-  for (std::size_t q = 0; q < 7; ++q) EXPECT_EQ(sparse.e.index[q], c.t.index[q]) << q;
-  EXPECT_EQ(sparse.e.index, reference.e.index);
-  for (std::size_t k = 0; k < sparse.e.value.size(); ++k)
-    EXPECT_NEAR(sparse.e.value[k], reference.e.value[k], 1e-6f * std::abs(reference.e.value[k]));
-  // Kept 7 of 40 equal ones: the error is √(33/40) in every channel.
-  for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(sparse.e.row_error[std::size_t(ch)], std::sqrt(33.0 / 40.0), 1e-6);
+  // A cut that keeps few (the k-th largest found from the top) and one that drops few (found from the bottom).
+  for (std::size_t keep : {std::size_t(7), std::size_t(37)}) {
+    EditUpdate sparse = compute_edit_update(c.t, c.edit, keep), reference = compute_edit_update_dense(c.t, c.edit, keep);
+    ASSERT_EQ(sparse.e.index.size(), keep);
+    for (std::size_t q = 0; q < keep; ++q) EXPECT_EQ(sparse.e.index[q], c.t.index[q]) << q;
+    EXPECT_EQ(sparse.e.index, reference.e.index);
+    for (std::size_t k = 0; k < sparse.e.value.size(); ++k)
+      EXPECT_NEAR(sparse.e.value[k], reference.e.value[k], 1e-6f * std::abs(reference.e.value[k]));
+    // Kept `keep` of 40 equal ones: the error is √((40 − keep)/40) in every channel.
+    for (int ch = 0; ch < 3; ++ch)
+      EXPECT_NEAR(sparse.e.row_error[std::size_t(ch)], std::sqrt(double(40 - keep) / 40.0), 1e-6) << keep;
+  }
+}
+
+// Every cut, from dropping one coefficient of a row to keeping one, keeps the uncut row's coefficients of largest
+// energy (the k-th largest is found from whichever end of the row's energies is nearer), unchanged.
+TEST(EditUpdateCull, EveryCutKeepsTheLargest) {
+  Case c = make_case(512, true, 5);
+  EditUpdate full = compute_edit_update(c.t, c.edit, 0);
+  for (std::size_t keep = 1; keep <= 200; keep += 3) {
+    EditUpdate cut = compute_edit_update(c.t, c.edit, keep);
+    ASSERT_EQ(cut.e.rows(), full.e.rows());
+    for (std::size_t r = 0; r < full.e.rows(); ++r) {
+      std::vector<std::pair<double, std::uint32_t>> ranked;  // (−energy, index): largest first, ties to lower index
+      for (std::uint64_t k = full.e.row_offset[r]; k < full.e.row_offset[r + 1]; ++k) {
+        double energy = 0.0;
+        for (int ch = 0; ch < 3; ++ch) energy += double(full.e.value[3 * k + std::size_t(ch)]) * full.e.value[3 * k + std::size_t(ch)];
+        ranked.push_back({-energy, full.e.index[k]});
+      }
+      std::sort(ranked.begin(), ranked.end());
+      std::vector<std::uint32_t> expected;
+      for (std::size_t q = 0; q < std::min(keep, ranked.size()); ++q) expected.push_back(ranked[q].second);
+      std::sort(expected.begin(), expected.end());
+      std::vector<std::uint32_t> got(cut.e.index.begin() + std::ptrdiff_t(cut.e.row_offset[r]),
+                                     cut.e.index.begin() + std::ptrdiff_t(cut.e.row_offset[r + 1]));
+      ASSERT_EQ(got, expected) << "keep " << keep << " row " << r;
+      for (std::size_t q = 0; q < got.size(); ++q) {
+        auto at = std::lower_bound(full.e.index.begin() + std::ptrdiff_t(full.e.row_offset[r]),
+                                   full.e.index.begin() + std::ptrdiff_t(full.e.row_offset[r + 1]), got[q]);
+        std::size_t k = std::size_t(at - full.e.index.begin());
+        for (int ch = 0; ch < 3; ++ch)
+          EXPECT_EQ(cut.e.value[3 * (cut.e.row_offset[r] + q) + std::size_t(ch)], full.e.value[3 * k + std::size_t(ch)]);
+      }
+    }
+  }
 }
 
 // Over packed rows the update decodes each edited row itself: the same E, to the bit, as over the decoded rows, for
@@ -229,3 +266,40 @@ TEST(EditUpdateCull, PackedRowsGiveTheDecodedRowsUpdate) {
       EXPECT_LE(a.e.row_offset[r + 1] - a.e.row_offset[r], keep ? keep : c.t.haar_size) << keep;
   }
 }
+
+// A packed row decodes to the same floats in hardware as by Imath's table, at every rank and for every row length
+// (the vector decoding leaves the last coefficients to the scalar loop).
+TEST(EditUpdateCull, PackedRowsDecodeAlikeEveryWay) {
+  Rng rng(3, 0);
+  TransportRows t;
+  t.gather_count = 512;
+  t.haar_size = 512;
+  std::size_t row = 0;
+  for (int rank = 1; rank <= 3; ++rank)
+    for (std::size_t count = 0; count < 12; ++count, ++row) {
+      for (std::size_t k = 0; k < count; ++k) {
+        t.index.push_back(std::uint32_t(k * 37 % 512));
+        // rank 1: one colour; 2: two; 3: independent channels
+        double a = rng.next_double() * 2 - 1, b = rank >= 2 ? rng.next_double() * 2 - 1 : 0.0, c = rank >= 3 ? rng.next_double() : 0.0;
+        t.value.insert(t.value.end(), {float(a), float(0.5 * a + b), float(0.25 * a - b + c)});
+      }
+      std::sort(t.index.end() - std::ptrdiff_t(count), t.index.end());
+      t.row_offset.push_back(t.index.size());
+      t.row_error.insert(t.row_error.end(), 3, 0.0f);
+      t.row_energy.insert(t.row_energy.end(), 3, 1.0f);
+    }
+  PackedRows packed = pack_rows(t);
+  std::set<int> ranks;
+  for (std::size_t r = 0; r < packed.rows(); ++r) {
+    std::size_t count = packed.row_offset[r + 1] - packed.row_offset[r];
+    ranks.insert(packed.rank[r]);
+    std::vector<std::uint32_t> ia(count), ib(count);
+    std::vector<float> va(3 * count), vb(3 * count);
+    decode_packed_row(packed, r, ia.data(), va.data());
+    decode_packed_row_portable(packed, r, ib.data(), vb.data());
+    EXPECT_EQ(ia, ib) << r;
+    EXPECT_EQ(va, vb) << r;  // bit for bit (operator== on floats: no NaN here)
+  }
+  EXPECT_EQ(ranks.size(), 3u);  // every rank was decoded
+}
+
