@@ -10,7 +10,7 @@
 #include "core/error.h"
 #include "core/parallel.h"
 #include "relight/haar_synthesis.h"
-#include "render/point_tree.h"
+#include "sampling/point_tree.h"
 
 namespace icheat {
 namespace {
@@ -19,7 +19,6 @@ namespace {
 // than the first compatible sample (a corner) are skipped over.
 constexpr std::size_t kViewFirstCandidates = 8;
 constexpr std::size_t kViewCandidates = 32;
-constexpr std::size_t kGatherCandidates = 8;
 
 }  // namespace
 
@@ -105,11 +104,7 @@ float ViewSampleLocator::spacing(std::uint32_t i) const {
   return std::numeric_limits<float>::infinity();
 }
 
-struct EditField::Trees {
-  PointCloud gather;
-  PointKdTree gather_tree;
-  explicit Trees(const std::vector<glm::vec3>& g) : gather{&g}, gather_tree(3, gather, {16}) {}
-};
+static_assert(GatherColumns::kCompatibleCosine == EditField::kCompatibleCosine);
 
 glm::vec3 EditField::Runs::at(std::uint32_t j) const {
   auto it = std::upper_bound(start.begin(), start.end(), j);
@@ -121,7 +116,7 @@ EditField::EditField(const SceneFrame& frame, const GatherSet& gather, const Edi
   if (edit.views.size() != edit.view_count) throw std::logic_error("EditField needs the edit's view samples");
   if (gather.size() != edit.gather_count) throw std::logic_error("EditField: gather set and edit differ");
   std::size_t n = edit.views.size();
-  trees_ = std::make_unique<Trees>(gather.position);
+  columns_ = std::make_unique<GatherColumns>(gather);
   for (std::size_t i = 0; i < n; ++i) {
     bool edited = (!edit.view_scale.empty() && edit.view_scale[i] != glm::vec3(1.0f)) ||
                   (!edit.view_offset.empty() && edit.view_offset[i] != glm::vec3(0.0f));
@@ -211,16 +206,7 @@ bool EditField::transfers(const EditReceiver& r) const {
   return false;
 }
 
-std::uint32_t EditField::gather_column(glm::vec3 y, glm::vec3 normal) const {
-  std::array<std::uint32_t, kGatherCandidates> index;
-  std::array<float, kGatherCandidates> dist2;
-  float q[3] = {y.x, y.y, y.z};
-  std::size_t found =
-      trees_->gather_tree.knnSearch(q, std::min(kGatherCandidates, gather_.size()), index.data(), dist2.data());
-  for (std::size_t k = 0; k < found; ++k)
-    if (glm::dot(gather_.normal[index[k]], normal) >= kCompatibleCosine) return index[k];
-  return index[0];
-}
+std::uint32_t EditField::gather_column(glm::vec3 y, glm::vec3 normal) const { return columns_->column(y, normal); }
 
 glm::vec3 EditField::transfer_scale(const EditReceiver& r, std::uint32_t j) const {
   glm::vec3 s(1.0f);

@@ -14,6 +14,7 @@
 
 #include "edit/edit_file.h"
 #include "sampling/gather.h"
+#include "sampling/gather_columns.h"
 #include "scene/scene.h"
 
 namespace icheat {
@@ -106,7 +107,6 @@ class EditField {
   static constexpr float kCompatibleCosine = ViewSampleLocator::kCompatibleCosine;
 
  private:
-  struct Trees;
   // D of one edited row in the sample domain as runs of equal values: run k covers columns
   // [start[k], start[k + 1]) (the last to m).
   struct Runs {
@@ -118,7 +118,7 @@ class EditField {
   const GatherSet& gather_;
   ViewSampleLocator views_;  // on the rendered frame
   std::vector<std::uint8_t> node_edited_;  // per node: some sample has an edited row or view vector
-  std::unique_ptr<Trees> trees_;
+  std::unique_ptr<GatherColumns> columns_;
   std::vector<std::int32_t> row_of_view_;  // edited row per view sample, −1 if unedited
   std::vector<Runs> d_;                    // per edited row
   std::vector<glm::vec3> mean_d_;          // per edited row: mean_j D

@@ -8,7 +8,7 @@
 #include "core/math.h"
 #include "core/parallel.h"
 #include "core/rng.h"
-#include "render/point_tree.h"
+#include "sampling/point_tree.h"
 #include "shading/bsdf_sampling.h"
 
 namespace icheat {
