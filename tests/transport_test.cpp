@@ -508,3 +508,72 @@ TEST(TransportFile, PackedRowsRoundTripWithinTheirReportedErrorAndFloatRowsStayE
     EXPECT_NE(std::string(e.what()).find("past the basis"), std::string::npos) << e.what();
   }
 }
+
+namespace {
+
+// Σ over the image of the one-bounce indirect light Σ_j T(i,j)·B(g_j), relative to the path tracer's at
+// --max-bounces 1 (the same light paths: light → g → v).
+double one_bounce_against_path_tracer(const Pipeline& p, const TransportOptions& o, const RenderResult& ref) {
+  TransportRows rows = compute_transport(*p.frame, p.views, p.gather, o);
+  auto b = gather_direct_radiance(*p.frame, p.gather, 64, 3);
+  auto indirect = multiply_rows(rows, gather_vector_coefficients(b, rows.haar_size));
+  double sum_t = 0, sum_ref = 0;
+  for (std::size_t i = 0; i < p.views.samples.size(); ++i) {
+    std::uint32_t pix = p.views.samples[i].pixel;
+    sum_t += indirect[i].x + indirect[i].y + indirect[i].z;
+    sum_ref += ref.indirect[pix].x + ref.indirect[pix].y + ref.indirect[pix].z;
+  }
+  return (sum_t - sum_ref) / sum_ref;
+}
+
+}  // namespace
+
+TEST(NearField, RemovesTheBoundedPairsDeficitOnGlossyReceivers) {
+  // The stairs' glossy steps and statue stand beside other surfaces: pairs closer than r_min, bounded at r_min, give
+  // them less than their light. The near field integrates those surfaces by rays instead.
+  const int w = 40, h = 30;
+  Pipeline p = build(scene_file("stairs"), 4096, w, h);
+  RenderOptions ro;
+  ro.spp = 512;
+  ro.max_bounces = 1;
+  ro.pixel_centre = true;  // the points the view samples are
+  RenderResult ref = render(*p.frame, *p.asset.camera("", 0.0), w, h, ro);
+  TransportOptions o;
+  o.keep = 0;
+  double bounded = one_bounce_against_path_tracer(p, o, ref);
+  o.near_field.radius = 2.0;
+  double near = one_bounce_against_path_tracer(p, o, ref);
+  // Within the one-bounce test's 2% plus the near field's own noise at this size, and under half the bounded deficit.
+  EXPECT_LT(std::abs(near), 0.025) << "near field " << near << ", bounded " << bounded;
+  EXPECT_LT(std::abs(near), 0.5 * std::abs(bounded)) << "near field " << near << ", bounded " << bounded;
+}
+
+TEST(NearField, RowsAreTheSameWhicheverSamplesAreComputedBesideThem) {
+  test::Shot s;
+  test::load_shot(s, scene_file("stairs"), 1024, 16, 12);
+  TransportOptions o;
+  o.keep = 128;
+  o.near_field.radius = 2.0;
+  TransportRows full = compute_transport(*s.frame, s.views, s.gather, o);
+  o.near_field = {};
+  TransportRows off = compute_transport(*s.frame, s.views, s.gather, o);
+  EXPECT_NE(full.value, off.value);  // the near field changed the rows
+  std::vector<std::size_t> odd;
+  for (std::size_t i = 1; i < s.views.samples.size(); i += 2) odd.push_back(i);
+  std::vector<CulledRow> rows(odd.size());
+  TransportStats stats;
+  CullOptions cull;
+  cull.keep = 128;
+  NearField near;
+  near.radius = 2.0;
+  compute_culled_rows(*s.frame, s.views, s.gather, odd, cull, rows, stats, nullptr, {}, near);
+  for (std::size_t k = 0; k < odd.size(); ++k) {
+    std::size_t r = odd[k];
+    std::vector<std::uint32_t> index(full.index.begin() + std::ptrdiff_t(full.row_offset[r]),
+                                     full.index.begin() + std::ptrdiff_t(full.row_offset[r + 1]));
+    std::vector<float> value(full.value.begin() + std::ptrdiff_t(3 * full.row_offset[r]),
+                             full.value.begin() + std::ptrdiff_t(3 * full.row_offset[r + 1]));
+    ASSERT_EQ(rows[k].index, index) << r;
+    ASSERT_EQ(rows[k].value, value) << r;
+  }
+}

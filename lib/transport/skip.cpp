@@ -280,7 +280,7 @@ CulledTransport compute_culled_transport(const SceneFrame& frame, const ViewSet&
     std::vector<CulledRow> computed(compute.size());
     cluster_counts.assign(visibility.clusters ? compute.size() : 0, ClusterCounts{});
     compute_culled_rows(frame, views, g, compute, cull, computed, traced, visibility.clusters ? &visibility : nullptr,
-                        cluster_counts);
+                        cluster_counts, o.near_field);
     for (std::size_t k = 0; k < compute.size(); ++k) rows[compute[k]] = std::move(computed[k]);
     for (std::size_t k = 0; k < cluster_counts.size(); ++k)
       if (compute[k] >= begin && compute[k] < end) stats.clusters += cluster_counts[k];

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <mutex>
 #include <stdexcept>
 
@@ -14,6 +15,9 @@
 #include "core/hash.h"
 #include "core/parallel.h"
 #include "core/progress.h"
+#include "core/rng.h"
+#include "sampling/gather_columns.h"
+#include "shading/bsdf_sampling.h"
 #include "io/container.h"
 #include "transport/packed_rows.h"
 #include "shading/lighting.h"
@@ -114,7 +118,7 @@ struct PairLanes {
 // Branch-free (selects only) so that it vectorises; the clamps of tiny denominators to
 // 1e-30 only matter on lanes that are then masked out.
 template <bool kSpecular>
-inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2, PairLanes& out) {
+inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2, float cut2, PairLanes& out) {
 #pragma omp simd
   for (int a = 0; a < kLanes; ++a) {
     float dx = q.x - L.px[a], dy = q.y - L.py[a], dz = q.z - L.pz[a];
@@ -152,7 +156,7 @@ inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min
       fg = layer(fg, L.f0d[1][a], L.f0m[1][a]);
       fb = layer(fb, L.f0d[2][a], L.f0m[2][a]);
     }
-    bool ok = (r2 > 0.0f) & (cos_i > 0.0f) & (cos_g > 0.0f) & (cos_j > 0.0f) & (L.n_dot_o[a] > 0.0f) &
+    bool ok = (r2 > 0.0f) & (r2 >= cut2) & (cos_i > 0.0f) & (cos_g > 0.0f) & (cos_j > 0.0f) & (L.n_dot_o[a] > 0.0f) &
               ((fr > 0.0f) | (fg > 0.0f) | (fb > 0.0f));
     out.valid[a] = ok ? -1 : 0;
     out.t[0][a] = ok ? fr * geometric : 0.0f;
@@ -166,20 +170,22 @@ inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min
 // operations in the same order, so all clones give identical bytes.
 
 ICHEAT_VECTOR_CLONES void specular_pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2,
-                                              PairLanes& out) {
-  pair_lanes<true>(L, q, r_min2, out);
+                                              float cut2, PairLanes& out) {
+  pair_lanes<true>(L, q, r_min2, cut2, out);
 }
 
 ICHEAT_VECTOR_CLONES void diffuse_pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2,
-                                             PairLanes& out) {
-  pair_lanes<false>(L, q, r_min2, out);
+                                             float cut2, PairLanes& out) {
+  pair_lanes<false>(L, q, r_min2, cut2, out);
 }
 
-inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2, PairLanes& out) {
+// Pairs closer than sqrt(cut2) do not contribute (the near field, integrated by rays instead); the others have 1/r²
+// bounded at r_min.
+inline void pair_lanes(const ReceiverLanes& L, const GatherPoint& q, float r_min2, float cut2, PairLanes& out) {
   if (L.any_specular)
-    specular_pair_lanes(L, q, r_min2, out);
+    specular_pair_lanes(L, q, r_min2, cut2, out);
   else
-    diffuse_pair_lanes(L, q, r_min2, out);
+    diffuse_pair_lanes(L, q, r_min2, cut2, out);
 }
 
 }  // namespace
@@ -189,7 +195,7 @@ bool unoccluded_pair_transport(const ShadingPoint& p, const GatherSet& g, std::s
   ReceiverLanes lanes;
   lanes.set(0, p);
   PairLanes out;
-  pair_lanes(lanes, gather_point(g, j), float(g.r_min * g.r_min), out);
+  pair_lanes(lanes, gather_point(g, j), float(g.r_min * g.r_min), 0.0f, out);
   if (!out.valid[0]) return false;
   t = glm::dvec3(out.t[0][0], out.t[1][0], out.t[2][0]);
   r = out.r[0];
@@ -221,7 +227,7 @@ ShadowPacket16 lane_origins(const ReceiverLanes& lanes, int count, float eps) {
 // those that do not contribute or are occluded: the caller's dense rows need no clearing
 // (zeroing 16 rows of 3·m doubles per tile was 8% of the run).
 template <class Sink>
-void evaluate_lanes(const SceneFrame& frame, const ReceiverLanes& lanes, int count, const GatherSet& g,
+void evaluate_lanes(const SceneFrame& frame, const ReceiverLanes& lanes, int count, const GatherSet& g, float cut2,
                     RowCounters& counters, const Sink& sink) {
   const float eps = 1e-5f * frame.scene_scale;
   const float r_min2 = float(g.r_min * g.r_min);
@@ -229,7 +235,7 @@ void evaluate_lanes(const SceneFrame& frame, const ReceiverLanes& lanes, int cou
   PairLanes pairs;
   for (std::size_t j = 0; j < g.size(); ++j) {
     GatherPoint q = gather_point(g, j);
-    pair_lanes(lanes, q, r_min2, pairs);
+    pair_lanes(lanes, q, r_min2, cut2, pairs);
     float bx = q.x + q.nx * eps, by = q.y + q.ny * eps, bz = q.z + q.nz * eps;
     int any = 0, rays = 0;
     alignas(64) int touching[kLanes];
@@ -301,7 +307,7 @@ inline void pair_segments(const ShadowPacket16& origins, const PairLanes& pairs,
 // Fills s.state: for each lane, the clusters its probes decided, every other sample left to be traced.
 void decide_clusters(const SceneFrame& frame, const ReceiverLanes& lanes, int count, const GatherSet& g,
                      const ClusterVisibility& cv, const ShadowPacket16& origins, float eps, float r_min2,
-                     ClusterScratch& s, RowCounters& counters, ClusterCounts* lane_counts) {
+                     float cut2, ClusterScratch& s, RowCounters& counters, ClusterCounts* lane_counts) {
   const GatherClusters& tree = *cv.clusters;
   std::size_t m = g.size();
   unsigned live = 0;
@@ -337,7 +343,7 @@ void decide_clusters(const SceneFrame& frame, const ReceiverLanes& lanes, int co
       std::size_t size = last - first, probes = std::size_t(cv.probes);
       for (std::size_t k = 0; k < probes; ++k) {
         GatherPoint q = gather_point(g, first + (2 * k + 1) * size / (2 * probes));
-        pair_lanes(lanes, q, r_min2, pairs);
+        pair_lanes(lanes, q, r_min2, cut2, pairs);
         pair_segments(origins, pairs, q, eps, far, packet, seg);
         int rays = 0;
         for (int a = 0; a < kLanes; ++a) rays += seg.ray[a];
@@ -378,12 +384,12 @@ void decide_clusters(const SceneFrame& frame, const ReceiverLanes& lanes, int co
 // instead of a ray, and a gather sample hidden from every lane is not evaluated at all.
 template <class Sink>
 void evaluate_lanes_clustered(const SceneFrame& frame, const ReceiverLanes& lanes, int count, const GatherSet& g,
-                              const ClusterVisibility& cv, ClusterScratch& scratch, RowCounters& counters,
+                              float cut2, const ClusterVisibility& cv, ClusterScratch& scratch, RowCounters& counters,
                               ClusterCounts* lane_counts, const Sink& sink) {
   const float eps = 1e-5f * frame.scene_scale;
   const float r_min2 = float(g.r_min * g.r_min);
   const ShadowPacket16 origins = lane_origins(lanes, count, eps);
-  decide_clusters(frame, lanes, count, g, cv, origins, eps, r_min2, scratch, counters, lane_counts);
+  decide_clusters(frame, lanes, count, g, cv, origins, eps, r_min2, cut2, scratch, counters, lane_counts);
   alignas(16) std::uint8_t all_hidden[kLanes];
   std::memset(all_hidden, kHidden, kLanes);
   ShadowPacket16 packet = origins;
@@ -396,7 +402,7 @@ void evaluate_lanes_clustered(const SceneFrame& frame, const ReceiverLanes& lane
       continue;
     }
     GatherPoint q = gather_point(g, j);
-    pair_lanes(lanes, q, r_min2, pairs);
+    pair_lanes(lanes, q, r_min2, cut2, pairs);
     unsigned trace = 0;
     for (int a = 0; a < kLanes; ++a) trace |= unsigned(state[a] == kTrace) << a;
     pair_segments(origins, pairs, q, eps, trace, packet, seg);
@@ -418,21 +424,76 @@ void evaluate_lanes_clustered(const SceneFrame& frame, const ReceiverLanes& lane
 }
 
 // The same for view samples: their receivers are shaded on the side they are seen from.
-template <class Sink>
-void evaluate_tile(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
-                   RowCounters& counters, const Sink& sink) {
-  ReceiverLanes lanes;
-  for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
-  evaluate_lanes(frame, lanes, count, g, counters, sink);
+}  // namespace
+
+double near_field_radius(const GatherSet& g, const NearField& near) { return near.radius * g.r_min; }
+
+void add_near_field(const SceneFrame& frame, const ShadingPoint& p, std::uint32_t pixel, const GatherSet& g,
+                    const NearField& near, const GatherColumns& columns, double* row) {
+  const int rays = near.rays;
+  double rc = near_field_radius(g, near);
+  if (rc <= 0.0 || rays <= 0 || !(glm::dot(p.n, p.wo) > 0.0f)) return;
+  std::size_t m = g.size();
+  const float rc2 = float(rc * rc);
+  const float eps = 1e-5f * frame.scene_scale;
+  const glm::vec3 x = p.surface.position, origin = x + p.ng * eps;
+  const double weight = 1.0 / double(rays);
+  Rng rng(kNearFieldSeed, pixel);
+  for (int k = 0; k < rays; ++k) {
+    float u_lobe = rng.next_float(), u1 = (float(k) + rng.next_float()) / float(rays), u2 = rng.next_float();
+    BsdfSample s = sample_bsdf(p.bsdf, p.n, p.wo, u_lobe, std::min(u1, 0x1.fffffep-1f), u2);
+    if (!(s.pdf > 0.0f) || glm::dot(s.wi, p.ng) <= 0.0f || glm::dot(s.wi, p.n) <= 0.0f) continue;
+    auto hit = frame.intersect({origin, s.wi}, 0.0f, float(rc) + 2.0f * eps);
+    if (!hit) continue;
+    SurfacePoint y = frame.surface(hit->triangle, hit->b1, hit->b2);
+    glm::vec3 d = y.position - x;
+    if (!(glm::dot(d, d) < rc2)) continue;
+    std::uint32_t j = columns.column(y.position, y.shading_normal);
+    if (!(glm::dot(g.normal[j], s.wi) < 0.0f)) continue;  // B(g_j) leaves the side facing away: T carries none of it
+    glm::dvec3 c = glm::dvec3(s.f) * (double(glm::dot(p.n, s.wi)) / double(s.pdf) * weight);
+    row[j] += c.x;
+    row[m + j] += c.y;
+    row[2 * m + j] += c.z;
+  }
 }
 
-template <class Sink>
-void evaluate_tile_clustered(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
-                             const ClusterVisibility& cv, ClusterScratch& scratch, RowCounters& counters,
-                             ClusterCounts* lane_counts, const Sink& sink) {
+namespace {
+
+// The gather-column locator the near field needs, none when it is off.
+std::unique_ptr<GatherColumns> near_field_columns(const GatherSet& g, const NearField& near) {
+  if (near_field_radius(g, near) <= 0.0 || near.rays <= 0) return nullptr;
+  return std::make_unique<GatherColumns>(g);
+}
+
+// Dense rows of a tile: lane a's channel c at rows[(3a + c)·m + j], every entry written. The far field from the gather
+// samples, then each receiver's near field added (DESIGN §3); with `clusters`, the far field's visibility decided per
+// cluster where it can be.
+void evaluate_tile_rows(const SceneFrame& frame, const ViewSample* const* views, int count, const GatherSet& g,
+                        const NearField& near, const GatherColumns* columns, RowCounters& counters, double* rows,
+                        const ClusterVisibility* clusters = nullptr, ClusterScratch* scratch = nullptr,
+                        ClusterCounts* lane_counts = nullptr) {
+  std::size_t m = g.size();
+  ShadingPoint points[kLanes];
   ReceiverLanes lanes;
-  for (int a = 0; a < count; ++a) lanes.set(a, make_shading_point(frame, views[a]->surface, views[a]->wo));
-  evaluate_lanes_clustered(frame, lanes, count, g, cv, scratch, counters, lane_counts, sink);
+  for (int a = 0; a < count; ++a) {
+    points[a] = make_shading_point(frame, views[a]->surface, views[a]->wo);
+    lanes.set(a, points[a]);
+  }
+  double rc = columns ? near_field_radius(g, near) : 0.0;
+  float cut2 = float(rc * rc);
+  auto sink = [&](int a, std::size_t j, float r, float gr, float b) {
+    double* row = rows + std::size_t(a) * 3 * m;
+    row[j] = r;
+    row[m + j] = gr;
+    row[2 * m + j] = b;
+  };
+  if (clusters)
+    evaluate_lanes_clustered(frame, lanes, count, g, cut2, *clusters, *scratch, counters, lane_counts, sink);
+  else
+    evaluate_lanes(frame, lanes, count, g, cut2, counters, sink);
+  if (rc > 0.0)
+    for (int a = 0; a < count; ++a)
+      add_near_field(frame, points[a], views[a]->pixel, g, near, *columns, rows + std::size_t(a) * 3 * m);
 }
 
 // Groups rows [begin, end) into tiles of up to 4×4 neighbouring pixels, in tile order.
@@ -454,12 +515,16 @@ std::vector<std::vector<std::size_t>> make_tiles(const ViewSet& views, std::size
 
 }  // namespace
 
-std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& g) {
-  std::vector<glm::dvec3> row(g.size(), glm::dvec3(0.0));
+std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& g,
+                                            const NearField& near) {
+  std::size_t m = g.size();
+  std::vector<double> dense(3 * m);
   RowCounters counters;
   const ViewSample* one[1] = {&view};
-  evaluate_tile(frame, one, 1, g, counters,
-                [&](int, std::size_t j, float r, float gr, float b) { row[j] = glm::dvec3(r, gr, b); });
+  std::unique_ptr<GatherColumns> columns = near_field_columns(g, near);
+  evaluate_tile_rows(frame, one, 1, g, near, columns.get(), counters, dense.data());
+  std::vector<glm::dvec3> row(m);
+  for (std::size_t j = 0; j < m; ++j) row[j] = glm::dvec3(dense[j], dense[m + j], dense[2 * m + j]);
   return row;
 }
 
@@ -495,7 +560,7 @@ void gather_transfer_rows(const SceneFrame& frame, const GatherSet& g, std::size
   for (int a = 0; a < count; ++a)
     if (g.albedo[first + std::size_t(a)] != glm::vec3(0.0f)) lanes.set_gather(a, g, first + std::size_t(a));
   RowCounters counters;
-  evaluate_lanes(frame, lanes, count, g, counters, [&](int a, std::size_t l, float t, float, float) {
+  evaluate_lanes(frame, lanes, count, g, 0.0f, counters, [&](int a, std::size_t l, float t, float, float) {
     double* row = rows + std::size_t(a) * 3 * m;
     glm::dvec3 f(0.0);
     if (t != 0.0f) {
@@ -552,6 +617,7 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
       append_culled_row(out, culled[next_row]);
     }
   };
+  std::unique_ptr<GatherColumns> columns = near_field_columns(g, o.near_field);
   Progress progress("transport rows", rows);
   // Per thread, not per tile: the dense rows are 6 MiB at m = 16384, and a fresh allocation per tile is page
   // faults on every touch.
@@ -570,12 +636,7 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
       auto start = Clock::now();
       const ViewSample* members[16];
       for (int a = 0; a < count; ++a) members[a] = &views.samples[tile[std::size_t(a)]];
-      evaluate_tile(frame, members, count, g, counters[t], [&](int a, std::size_t j, float r, float gr, float b) {
-        double* row = dense.data() + std::size_t(a) * 3 * m;
-        row[j] = r;
-        row[m + j] = gr;
-        row[2 * m + j] = b;
-      });
+      evaluate_tile_rows(frame, members, count, g, o.near_field, columns.get(), counters[t], dense.data());
       auto traced = Clock::now();
       for (int a = 0; a < count; ++a) {
         double* row = dense.data() + std::size_t(a) * 3 * m;
@@ -602,7 +663,8 @@ TransportRows compute_transport(const SceneFrame& frame, const ViewSet& views, c
 
 void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const GatherSet& g,
                          std::span<const std::size_t> samples, const CullOptions& cull, std::span<CulledRow> out,
-                         TransportStats& stats, const ClusterVisibility* clusters, std::span<ClusterCounts> counts) {
+                         TransportStats& stats, const ClusterVisibility* clusters, std::span<ClusterCounts> counts,
+                         const NearField& near) {
   if (out.size() != samples.size()) throw std::invalid_argument("compute_culled_rows: one output row per sample");
   if (clusters && counts.size() != samples.size())
     throw std::invalid_argument("compute_culled_rows: one cluster count per sample");
@@ -621,6 +683,7 @@ void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const Ga
   }
   std::sort(keyed.begin(), keyed.end());
   std::size_t tiles = (keyed.size() + kLanes - 1) / kLanes;
+  std::unique_ptr<GatherColumns> columns = near_field_columns(g, near);
   std::vector<RowCounters> counters(tiles);
   std::vector<double> seconds_rows(tiles), seconds_compress(tiles);
   struct Worker {
@@ -637,18 +700,13 @@ void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const Ga
       auto start = Clock::now();
       const ViewSample* members[kLanes];
       for (int a = 0; a < count; ++a) members[a] = &views.samples[samples[keyed[first + std::size_t(a)].second]];
-      auto sink = [&](int a, std::size_t j, float r, float gr, float b) {
-        double* row = worker.dense.data() + std::size_t(a) * 3 * m;
-        row[j] = r;
-        row[m + j] = gr;
-        row[2 * m + j] = b;
-      };
       if (clusters) {
         ClusterCounts lane_counts[kLanes];
-        evaluate_tile_clustered(frame, members, count, g, *clusters, worker.clusters, counters[t], lane_counts, sink);
+        evaluate_tile_rows(frame, members, count, g, near, columns.get(), counters[t], worker.dense.data(), clusters,
+                           &worker.clusters, lane_counts);
         for (int a = 0; a < count; ++a) counts[keyed[first + std::size_t(a)].second] = lane_counts[a];
       } else {
-        evaluate_tile(frame, members, count, g, counters[t], sink);
+        evaluate_tile_rows(frame, members, count, g, near, columns.get(), counters[t], worker.dense.data());
       }
       auto traced = Clock::now();
       for (int a = 0; a < count; ++a) {

@@ -21,12 +21,23 @@ namespace icheat {
 
 class Container;
 
+// The near field (DESIGN §3), off by default: with radius r > 0, the surfaces closer to a receiver than
+// r_c = r·r_min are integrated by `rays` rays sampled from the receiver's BRDF instead of by the gather samples there
+// (whose pairs then do not contribute). A ray whose first hit y lies within r_c adds f_r·cosθ_i/(pdf·N) to
+// T(v, g(y)), g(y) the gather column (GatherColumns, the mapping an edited final render uses), unless g(y)'s
+// reflecting side faces away from the receiver. The rays' random numbers are keyed by the view sample's pixel, so a
+// row does not depend on the rows computed beside it. Off, pairs closer than r_min are bounded at r_min.
+struct NearField {
+  double radius = 0.0;  // r_c in units of r_min; 0 = off
+  int rays = 64;
+};
 struct TransportOptions {
   // 1024 of 16384: at 256 the relit one-bounce image mean drops 3% (cornell) to 12% (room)
   // against keeping all (bench/transport.sh); 1024 keeps it within 0.6% on cornell.
   std::size_t keep = 1024;  // coefficients kept per row; 0 = every nonzero coefficient
   double max_error = -1.0;  // ≥ 0: keep as few as meet this relative L2 error per row instead
   std::size_t row_begin = 0, row_end = std::numeric_limits<std::size_t>::max();  // a shard of rows
+  NearField near_field;
 };
 
 struct TransportStats {
@@ -63,6 +74,13 @@ struct ShadingPoint;
 bool unoccluded_pair_transport(const ShadingPoint& p, const GatherSet& g, std::size_t j, glm::dvec3& t, float& r,
                                glm::vec3& wi);
 
+inline constexpr std::uint64_t kNearFieldSeed = 0x6e6561726669656cull;
+double near_field_radius(const GatherSet& g, const NearField& near);  // r_c in scene units, 0 when off
+class GatherColumns;
+// Adds receiver p's near field to its dense row (channel c at row[c·m + j]).
+void add_near_field(const SceneFrame& frame, const ShadingPoint& p, std::uint32_t pixel, const GatherSet& g,
+                    const NearField& near, const GatherColumns& columns, double* row);
+
 // Appends a culled row to `rows` and releases it (rows may be gigabytes: none is held twice).
 struct CulledRow;
 void append_culled_row(TransportRows& rows, CulledRow& row);
@@ -92,10 +110,11 @@ struct ClusterCounts;
 void compute_culled_rows(const SceneFrame& frame, const ViewSet& views, const GatherSet& gather,
                          std::span<const std::size_t> samples, const CullOptions& cull, std::span<CulledRow> out,
                          TransportStats& stats, const ClusterVisibility* clusters = nullptr,
-                         std::span<ClusterCounts> counts = {});
+                         std::span<ClusterCounts> counts = {}, const NearField& near = {});
 
 // One dense, uncompressed row in the sample domain (tests and references).
-std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& gather);
+std::vector<glm::dvec3> transport_row_dense(const SceneFrame& frame, const ViewSample& view, const GatherSet& gather,
+                                            const NearField& near = {});
 
 // Haar coefficients of a gather vector (per channel, padded to M), for products with rows.
 std::vector<glm::dvec3> gather_vector_coefficients(std::span<const glm::vec3> values, std::size_t haar_size);

@@ -64,6 +64,14 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 100.0))
       ->capture_default_str();
   app.add_option("--keep", options.keep, "wavelet coefficients kept per row (0 = all nonzero)")->capture_default_str();
+  app.add_option("--near-field", options.near_field.radius,
+                 "integrate the surfaces within this many gather spacings r_min of a view sample by rays sampled from "
+                 "its BRDF instead of by the gather samples (0 = off: pairs closer than r_min bounded at r_min)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--near-field-rays", options.near_field.rays, "rays per view sample for --near-field")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--max-error", options.max_error,
                  "keep as few coefficients as meet this relative L2 error per row (instead of --keep)")
       ->check(CLI::Range(0.0, 1.0));
@@ -186,6 +194,10 @@ int main(int argc, char** argv) {
     header["keep"] = options.keep;
     header["max_error"] = options.max_error;
     header["r_min"] = gather.r_min;
+    if (near_field_radius(gather, options.near_field) > 0.0) {
+      header["near_field_radius"] = near_field_radius(gather, options.near_field);
+      header["near_field_rays"] = options.near_field.rays;
+    }
     if (skip.error > 0) {
       header["skip_error"] = skip.error;
       header["skip_lattice"] = 1 << skip.levels;
