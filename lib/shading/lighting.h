@@ -2,6 +2,7 @@
 // (area sampling by power), the next-event estimation every integrator shares.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <glm/glm.hpp>
 
@@ -70,25 +71,50 @@ glm::vec3 direct_lighting_with(const SceneFrame& frame, glm::vec3 x, glm::vec3 n
   }
   if (options.include_emitters && !frame.emitters.empty() && options.emitter_samples > 0) {
     glm::vec3 sum(0.0f);
-    for (int k = 0; k < options.emitter_samples; ++k) {
-      float u_pick, u1, u2;
-      if (options.emitter_u) {
-        u_pick = options.emitter_u[k].x, u1 = options.emitter_u[k].y, u2 = options.emitter_u[k].z;
-      } else {
-        // Stratify the pick across the samples of this call.
-        u_pick = (float(k) + rng.next_float()) / float(options.emitter_samples);
-        u1 = rng.next_float(), u2 = rng.next_float();
+    // Up to 16 samples at a time: their shadow rays share the origin x, so they are traced as one coherent packet.
+    // Each sample's numbers are drawn, and the unoccluded ones summed, in sample order, as one ray at a time would.
+    glm::vec3 contribution[16];
+    bool live[16];
+    for (int k0 = 0; k0 < options.emitter_samples; k0 += 16) {
+      int count = std::min(16, options.emitter_samples - k0);
+      ShadowPacket16 packet;
+      int rays = 0;
+      for (int a = 0; a < count; ++a) {
+        int k = k0 + a;
+        live[a] = false;
+        float u_pick, u1, u2;
+        if (options.emitter_u) {
+          u_pick = options.emitter_u[k].x, u1 = options.emitter_u[k].y, u2 = options.emitter_u[k].z;
+        } else {
+          // Stratify the pick across the samples of this call.
+          u_pick = (float(k) + rng.next_float()) / float(options.emitter_samples);
+          u1 = rng.next_float(), u2 = rng.next_float();
+        }
+        EmitterSample s = sample_emitter(frame, u_pick, u1, u2);
+        glm::vec3 d = s.position - x;
+        float r2 = glm::dot(d, d);
+        if (!(r2 > 0)) continue;
+        glm::vec3 wi = d / std::sqrt(r2);
+        float cos_e = -glm::dot(s.normal, wi);
+        if (glm::dot(ng, wi) <= 0) continue;
+        if (cos_e <= 0 && !frame.emitters[s.emitter].double_sided) continue;
+        live[a] = true;
+        contribution[a] = reflect(wi) * s.radiance * (std::abs(cos_e) / (r2 * s.pdf_area));
+        glm::vec3 origin, direction;
+        float length;
+        // Touching points (no segment) see each other, as SceneFrame::visible has it.
+        if (frame.visibility_segment(x, ng, s.position, s.normal, origin, direction, length)) {
+          if (count == 1) {
+            live[a] = !frame.occluded(origin, direction, 0.0f, length);
+          } else {
+            packet.set(a, origin, direction, length);
+            ++rays;
+          }
+        }
       }
-      EmitterSample s = sample_emitter(frame, u_pick, u1, u2);
-      glm::vec3 d = s.position - x;
-      float r2 = glm::dot(d, d);
-      if (!(r2 > 0)) continue;
-      glm::vec3 wi = d / std::sqrt(r2);
-      float cos_e = -glm::dot(s.normal, wi);
-      if (glm::dot(ng, wi) <= 0) continue;
-      if (cos_e <= 0 && !frame.emitters[s.emitter].double_sided) continue;
-      if (!frame.visible(x, ng, s.position, s.normal)) continue;
-      sum += reflect(wi) * s.radiance * (std::abs(cos_e) / (r2 * s.pdf_area));
+      if (rays) frame.occluded16(packet);
+      for (int a = 0; a < count; ++a)
+        if (live[a] && !packet.occluded[a]) sum += contribution[a];
     }
     total += sum / float(options.emitter_samples);
   }
