@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <set>
 #include <nlohmann/json.hpp>
@@ -661,6 +662,80 @@ TEST(Relight, SweptLightMatchesFullRelightAndOverridesAreChecked) {
   EXPECT_THROW(apply_light_overrides(lights, {parse_light_override("sun:position=0,1,0")}, "room.gltf"), InputError);
   apply_light_overrides(lights, {parse_light_override("fill_light:intensity=0")}, "room.gltf");
   EXPECT_EQ(lights[fill].intensity, 0.0f);
+}
+
+// The emitters' direct light is traced by a Relighter's first frame and kept; a later frame under other punctual
+// lights must give the bytes a fresh Relighter gives under those lights, and the emitters' part must be there.
+TEST(Relight, KeptEmitterLightGivesAFreshRelightersBytesUnderNewLights) {
+  auto p = build(scene_file("stairs"), 512, 16, 12, 64);
+  ASSERT_FALSE(p->frame->emitters.empty());
+  ASSERT_FALSE(p->frame->lights.empty());
+  RelightOptions o;
+  o.bounces = 2;
+  o.gather_samples = 4;
+  o.view_samples = 20;  // more than one packet of shadow rays
+  auto same = [](const std::vector<glm::vec3>& a, const std::vector<glm::vec3>& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(glm::vec3)) == 0;
+  };
+  std::vector<PunctualLight> base = p->frame->lights;
+  Relighter kept(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+  RelightImage first = kept.relight();
+  for (float scale : {0.0f, 3.0f}) {
+    p->frame->lights = base;
+    p->frame->lights[0].intensity *= scale;
+    RelightImage later = kept.relight();
+    Relighter fresh_relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+    RelightImage fresh = fresh_relighter.relight();
+    EXPECT_TRUE(same(later.direct, fresh.direct)) << scale;
+    EXPECT_TRUE(same(later.gather_radiance, fresh.gather_radiance)) << scale;
+    EXPECT_TRUE(same(later.edited_indirect, fresh.edited_indirect)) << scale;
+    if (scale == 0.0f) {
+      EXPECT_GT(mean3(later.direct), 0.0);  // the emitter alone still lights the stairs
+    }
+    EXPECT_NE(mean3(later.direct), mean3(first.direct)) << scale;
+  }
+  p->frame->lights = base;
+  EXPECT_TRUE(same(kept.relight().direct, first.direct));
+}
+
+// The area-light samples of one call trace their shadow rays as packets; the estimate must be the one that tracing
+// each ray alone (SceneFrame::visible) and summing in sample order gives.
+TEST(DirectLighting, PacketedEmitterRaysEqualOneRayAtATime) {
+  auto p = build(scene_file("stairs"), 64, 24, 18, 16);
+  const SceneFrame& f = *p->frame;
+  DirectOptions o;
+  o.emitter_samples = 37;  // two full packets and a partial one
+  o.include_punctual = false;
+  std::size_t shadowed = 0, lit = 0;
+  for (std::size_t i = 0; i < p->views.samples.size(); ++i) {
+    ShadingPoint sp = make_shading_point(f, p->views.samples[i].surface, p->views.samples[i].wo);
+    Rng a(5, i), b(5, i);
+    glm::vec3 packeted = direct_lighting(f, sp, a, o);
+    glm::vec3 sum(0.0f);
+    for (int k = 0; k < o.emitter_samples; ++k) {
+      float u_pick = (float(k) + b.next_float()) / float(o.emitter_samples);
+      float u1 = b.next_float(), u2 = b.next_float();
+      EmitterSample s = sample_emitter(f, u_pick, u1, u2);
+      glm::vec3 d = s.position - sp.surface.position;
+      float r2 = glm::dot(d, d);
+      if (!(r2 > 0)) continue;
+      glm::vec3 wi = d / std::sqrt(r2);
+      float cos_e = -glm::dot(s.normal, wi);
+      if (glm::dot(sp.ng, wi) <= 0) continue;
+      if (cos_e <= 0 && !f.emitters[s.emitter].double_sided) continue;
+      if (!f.visible(sp.surface.position, sp.ng, s.position, s.normal)) {
+        ++shadowed;
+        continue;
+      }
+      ++lit;
+      glm::vec3 reflect = sp.bsdf.eval(sp.n, sp.wo, wi) * std::max(0.0f, glm::dot(sp.n, wi));
+      sum += reflect * s.radiance * (std::abs(cos_e) / (r2 * s.pdf_area));
+    }
+    glm::vec3 one_at_a_time = glm::vec3(0.0f) + sum / float(o.emitter_samples);
+    EXPECT_EQ(std::memcmp(&packeted, &one_at_a_time, sizeof(glm::vec3)), 0) << i;
+  }
+  EXPECT_GT(shadowed, 0u);  // both outcomes are exercised
+  EXPECT_GT(lit, 0u);
 }
 
 TEST(RelightTool, WritesThePreviewAndRefusesMismatchedInputs) {

@@ -84,27 +84,59 @@ double Relighter::coefficient_bytes() const {
 
 void Relighter::use_edit(std::shared_ptr<const PreparedEdit> edit) { edit_ = std::move(edit); }
 
+const Relighter::Direct& Relighter::emitter_direct(RelightTimings& timings) {
+  if (emitter_direct_) return *emitter_direct_;
+  Direct d;
+  auto start = Clock::now();
+  if (!frame_.emitters.empty() && options_.view_samples > 0) {
+    std::size_t n = views_.samples.size();
+    d.view.resize(n);
+    DirectOptions o;
+    o.emitter_samples = options_.view_samples;
+    o.include_punctual = false;
+    parallel_chunks(n, 256, [&](std::size_t i0, std::size_t i1) {
+      for (std::size_t i = i0; i < i1; ++i) {
+        // Keyed by pixel, so a view sample draws the same numbers whatever else the view set holds. The punctual
+        // lights draw none: these are the numbers the whole direct light draws too.
+        Rng rng(options_.seed ^ 0x76696577646972ull, views_.samples[i].pixel);
+        d.view[i] = direct_lighting(frame_, points_[i], rng, o);
+      }
+    });
+  }
+  auto gathered = Clock::now();
+  timings.direct += std::chrono::duration<double>(gathered - start).count();
+  if (!frame_.emitters.empty() && options_.gather_samples > 0)
+    d.gather = gather_direct_radiance(frame_, gather_, options_.gather_samples, options_.seed, false);
+  timings.gather += seconds_since(gathered);
+  emitter_direct_ = std::move(d);
+  return *emitter_direct_;
+}
+
 Relighter::Direct Relighter::direct_from(const std::vector<PunctualLight>& lights, bool emitters,
                                          RelightTimings& timings) {
+  const Direct* area = emitters ? &emitter_direct(timings) : nullptr;
   LightsSwap swap(frame_, lights);
   Direct d;
   auto start = Clock::now();
   std::size_t n = views_.samples.size();
   d.view.resize(n);
   DirectOptions o;
-  o.emitter_samples = options_.view_samples;
-  o.include_emitters = emitters;
+  o.include_emitters = false;
+  // The punctual part, then the area part added to it: the order direct_lighting sums them in, so the same bits.
+  bool area_view = area && !area->view.empty();
   parallel_chunks(n, 256, [&](std::size_t i0, std::size_t i1) {
     for (std::size_t i = i0; i < i1; ++i) {
-      // Keyed by pixel, so a view sample draws the same numbers whatever else the view set holds.
       Rng rng(options_.seed ^ 0x76696577646972ull, views_.samples[i].pixel);
       d.view[i] = direct_lighting(frame_, points_[i], rng, o);
+      if (area_view) d.view[i] += area->view[i];
     }
   });
   auto gathered = Clock::now();
   timings.direct += std::chrono::duration<double>(gathered - start).count();
   // With no area-light samples gather_direct_radiance sums the punctual lights alone.
-  d.gather = gather_direct_radiance(frame_, gather_, emitters ? options_.gather_samples : 0, options_.seed);
+  d.gather = gather_direct_radiance(frame_, gather_, 0, options_.seed);
+  if (area && !area->gather.empty())
+    for (std::size_t j = 0; j < d.gather.size(); ++j) d.gather[j] += area->gather[j];
   timings.gather += seconds_since(gathered);
   return d;
 }

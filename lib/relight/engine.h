@@ -75,7 +75,8 @@ class Relighter {
   Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& views, const TransportRows& rows,
             const EditData* edit, const RelightOptions& options, const PackedRows* packed = nullptr);
 
-  // Everything under the frame's current lights.
+  // Everything under the frame's current lights. The emissive surfaces' direct light is traced by the first call
+  // only (light overrides change punctual lights alone); later calls trace the punctual lights' shadow rays.
   RelightImage relight();
 
   // For sweeps: caches the direct light of every light but `light` (and of the emitters), so relight_swept()
@@ -105,9 +106,13 @@ class Relighter {
   struct Direct {
     std::vector<glm::vec3> view, gather;
   };
-  // Direct light from `lights` (and the emitters if `emitters`) at view and gather samples.
+  // Direct light from `lights` (and the emitters if `emitters`) at view and gather samples. The emitters' part is
+  // the same under any punctual lights, so it is traced once, on first use (emitter_direct), and added.
   Direct direct_from(const std::vector<PunctualLight>& lights, bool emitters, RelightTimings& timings);
   RelightImage shade(const Direct& direct, RelightTimings timings);
+  // The emissive surfaces' direct light at view and gather samples (empty vectors where they add none), traced on
+  // the first call (its time added to `timings`) and kept.
+  const Direct& emitter_direct(RelightTimings& timings);
 
   SceneFrame& frame_;
   const GatherSet& gather_;
@@ -122,6 +127,7 @@ class Relighter {
   std::optional<CompactRows> compact_t_;
   std::optional<std::size_t> swept_;
   Direct held_;
+  std::optional<Direct> emitter_direct_;
 };
 
 // Mean over view samples of each layer (RGB average), for summaries and tests.

@@ -369,7 +369,7 @@ GatherSet read_gather_set(const Container& f) {
 }
 
 std::vector<glm::vec3> gather_direct_radiance(const SceneFrame& frame, const GatherSet& s, int samples,
-                                              std::uint64_t seed) {
+                                              std::uint64_t seed, bool punctual) {
   std::vector<glm::vec3> b(s.size());
   parallel_chunks(s.size(), 1024, [&](std::size_t begin, std::size_t end) {
     for (std::size_t j = begin; j < end; ++j) {
@@ -378,6 +378,7 @@ std::vector<glm::vec3> gather_direct_radiance(const SceneFrame& frame, const Gat
       const AlbedoTable& table = s.reflectance[j];
       DirectOptions o;
       o.emitter_samples = samples;
+      o.include_punctual = punctual;
       b[j] = direct_lighting_with(frame, s.position[j], n, rng, o, [&](glm::vec3 wi) {
         float cos_i = std::max(0.0f, glm::dot(n, wi));
         return table.at(cos_i) * (cos_i / kPi);

@@ -93,8 +93,9 @@ GatherSet read_gather_set(const Container& file);
 // diffuse by energy (DESIGN §3): light arriving at cosθ_i leaves with radiance
 // a(cosθ_i)/π per unit irradiance, so B(g) carries all the energy the full BRDF
 // reflects, glossy part included, spread as a Lambertian lobe. `samples` shadow rays to
-// area lights per gather sample.
+// area lights per gather sample. `punctual` false leaves the punctual lights out (the area lights alone, with the
+// same random numbers: the punctual lights draw none), so the sum of the two parts is the whole, bit for bit.
 std::vector<glm::vec3> gather_direct_radiance(const SceneFrame& frame, const GatherSet& set, int samples,
-                                              std::uint64_t seed);
+                                              std::uint64_t seed, bool punctual = true);
 
 }  // namespace icheat
