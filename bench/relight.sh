@@ -16,7 +16,9 @@
 # apply-edit holds the raw edit in memory, ~11 GB at 320x240 for the room's fig. 1 edit). Inputs are cached in OUT_DIR
 # and reused. A scene without punctual lights (cornell) has no sweep: its frame rate is that of the per-lighting
 # products of one relight (the bounces, W(B) and T·W(B)), reported as product_fps. The sweep's CPU seconds per frame
-# and the load average stand beside its frame rate (the machine may be shared), and bench/product_bench times
+# and the load average stand beside its frame rate (the machine may be shared). The lighting pass reports the --serve
+# process's first frame (which traces the emitters' direct light, kept for the others) and its later frames' median,
+# against the frame-rate target of the resolution. bench/product_bench times
 # T·W(B) alone for every build of the packed product, in wall and CPU seconds, checked against the double product.
 set -euo pipefail
 build=$1
@@ -42,7 +44,7 @@ stream=$("$build/bench/stream_triad")
 echo "STREAM triad: $stream" >&2
 echo "$stream" > "$out/stream.json"
 echo "scene,resolution,gather,keep,format,bytes_per_coefficient_streamed,file_bytes,file_bytes_per_coefficient,read_seconds,relight_transport_load_seconds,load_seconds,load_over_read,product_fps,sweep_fps,sweep_cpu_ms_per_frame,load_average,bandwidth_gb_s,triad_fraction,indirect_mean_vs_float,row_error_mean,row_error_max,rows_by_rank" > "$out/representations.csv"
-echo "scene,resolution,gather,keep,format,view_samples,precompute_seconds,coefficients_per_row,relight_ms,sweep_fps,bandwidth_gb_s,stream_fraction,edit_rows,edit_coefficients_per_row,edit_update_seconds,edit_rows_per_second,edit_updates_per_second,edited_sweep_fps,edited_bandwidth_gb_s,sparse_update_seconds,dense_update_seconds,sparse_update_cpu_seconds,dense_update_cpu_seconds,update_distance,serve_seconds,one_shot_seconds,serve_frames" > "$csv"
+echo "scene,resolution,gather,keep,format,view_samples,precompute_seconds,coefficients_per_row,relight_ms,sweep_fps,bandwidth_gb_s,stream_fraction,edit_rows,edit_coefficients_per_row,edit_update_seconds,edit_rows_per_second,edit_updates_per_second,edited_sweep_fps,edited_bandwidth_gb_s,sparse_update_seconds,dense_update_seconds,sparse_update_cpu_seconds,dense_update_cpu_seconds,update_distance,serve_seconds,one_shot_seconds,serve_frames,serve_first_frame_seconds,serve_later_frame_seconds" > "$csv"
 serve_frames=${SERVE_FRAMES:-4}
 for config in $configs; do
 for keep in $keeps; do
@@ -156,7 +158,10 @@ PY
       -o "$frames_dir/s$f.exr"
   done
   t2=$(date +%s.%N)
-  serve="{\"serve_seconds\": $(python3 -c "print($t1 - $t0)"), \"one_shot_seconds\": $(python3 -c "print($t2 - $t1)"), \"frames\": $serve_frames}"
+  # Per frame in the --serve process, from its replies (relighting and writing the EXR): the first frame traces the
+  # emitters' direct light, which later frames reuse.
+  per_frame=$(python3 -c "import json,sys,statistics as st; s=[json.loads(l)['seconds'] for l in open(sys.argv[1]) if l.strip()]; print(json.dumps({'first': s[0] if s else float('nan'), 'later': st.median(s[1:]) if len(s) > 1 else float('nan')}))" "$frames_dir/replies.jsonl")
+  serve="{\"serve_seconds\": $(python3 -c "print($t1 - $t0)"), \"one_shot_seconds\": $(python3 -c "print($t2 - $t1)"), \"frames\": $serve_frames, \"per_frame\": $per_frame}"
   python3 - "$scene" "$res" "$m" "$keep" "$format" "$precompute_json" "$plain" "$edited" "$update" "$serve" "$out/stream.json" >> "$csv" <<'PY'
 import json, os, sys
 scene, res, m, keep, fmt, pre_path, plain, edited, update, serve, stream = sys.argv[1:12]
@@ -181,7 +186,8 @@ if "sparse_seconds" in u:
             f"{u['dense_cpu_seconds']:.4f}", f"{u['relative_l2_distance']:.3g}"]
 else:
     row += [""] * 5
-row += [f"{sv['serve_seconds']:.2f}", f"{sv['one_shot_seconds']:.2f}", sv["frames"]]
+row += [f"{sv['serve_seconds']:.2f}", f"{sv['one_shot_seconds']:.2f}", sv["frames"],
+        f"{sv['per_frame']['first']:.4f}", f"{sv['per_frame']['later']:.4f}"]
 print(",".join(str(x) for x in row))
 PY
 done
@@ -238,5 +244,11 @@ for r in rows:
     sv, one = float(r["serve_seconds"]), float(r["one_shot_seconds"])
     print(f"  lighting pass of {n} frames: one relight --serve {sv:.2f} s against {n} one-shot runs {one:.2f} s = "
           f"{one / sv:.2f}x ({sv / n:.2f} against {one / n:.2f} s per frame, loading included)")
+    later = float(r["serve_later_frame_seconds"])
+    if later == later:
+        t = target.get(r["resolution"])
+        verdict = "" if t is None else f" (target >= {t}: {'met' if 1 / later >= t else 'NOT met'})"
+        print(f"  --serve per frame, EXR written: first {r['serve_first_frame_seconds']} s, later frames (median) "
+              f"{later:.4f} s = {1 / later:.2f} frames/s{verdict}")
 PY
 cat "$out/summary.txt"

@@ -77,6 +77,7 @@ TEST(RelightServe, AnswersEveryLineAndMatchesOneShotRunsByteForByte) {
     EXPECT_EQ(replies[k]["id"], id);
     EXPECT_EQ(replies[k]["ok"], true) << lines[k];
     EXPECT_TRUE(replies[k]["seconds"].is_number()) << lines[k];
+    EXPECT_LE(replies[k]["relight_seconds"].get<double>(), replies[k]["seconds"].get<double>()) << lines[k];
   };
   auto expect_error = [&](std::size_t k, const nlohmann::json& id, int code, const std::string& fact) {
     EXPECT_EQ(replies[k]["id"], id) << lines[k];

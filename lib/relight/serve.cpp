@@ -148,6 +148,8 @@ nlohmann::json RelightServer::serve(const ServeRequest& request) {
   nlohmann::json reply = {{"id", request.id}, {"ok", true}, {"output", request.output}};
   if (!request.png.empty()) reply["png"] = request.png;
   if (update_seconds > 0) reply["matrix_update_seconds"] = update_seconds;
+  // The relighting alone (direct light, B(g), bounces, products), without loading an edit or writing the files.
+  reply["relight_seconds"] = image.timings.total();
   reply["seconds"] = seconds_since(start);
   return reply;
 }
