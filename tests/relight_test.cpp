@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <unistd.h>
 #include <set>
 #include <nlohmann/json.hpp>
 
@@ -696,6 +698,46 @@ TEST(Relight, KeptEmitterLightGivesAFreshRelightersBytesUnderNewLights) {
   }
   p->frame->lights = base;
   EXPECT_TRUE(same(kept.relight().direct, first.direct));
+}
+
+// F written by one run and read by the next gives the same frame, bit for bit; a file made for another key is not
+// used, and a damaged one is refused naming it.
+TEST(Relight, CachedGatherTransferGivesTheComputedFramesBytes) {
+  auto p = build(scene_file("cornell"), 256, 8, 6, 32);
+  fs::path dir = fs::temp_directory_path() / ("icheat_bounce_cache_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::string cache = (dir / "f.gtransfer").string();
+  RelightOptions o;
+  o.bounces = 3;
+  o.gather_samples = 2;
+  o.view_samples = 2;
+  RelightImage computed = Relighter(*p->frame, p->gather, p->views, p->rows, nullptr, o).relight();
+  o.bounce_cache = cache;
+  o.bounce_cache_key = {{"case", 1}};
+  Relighter writer(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+  ASSERT_TRUE(fs::exists(cache));
+  EXPECT_GT(writer.transfer_seconds(), 0.0);
+  Relighter reader(*p->frame, p->gather, p->views, p->rows, nullptr, o);
+  EXPECT_EQ(reader.transfer_seconds(), 0.0);  // read, not computed
+  RelightImage read = reader.relight();
+  ASSERT_EQ(read.edited_indirect.size(), computed.edited_indirect.size());
+  EXPECT_EQ(std::memcmp(read.edited_indirect.data(), computed.edited_indirect.data(),
+                        computed.edited_indirect.size() * sizeof(glm::vec3)), 0);
+  EXPECT_EQ(read.bounces, computed.bounces);
+  EXPECT_FALSE(read_gather_transfer_file(cache, {{"case", 2}}));
+  EXPECT_FALSE(read_gather_transfer_file((dir / "none").string(), {{"case", 1}}));
+  {
+    std::fstream f(cache, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(-8, std::ios::end);
+    f.put('\x5a');
+  }
+  try {
+    read_gather_transfer_file(cache, {{"case", 1}});
+    FAIL() << "a damaged file was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.describe().find("f.gtransfer"), std::string::npos) << e.describe();
+  }
+  fs::remove_all(dir);
 }
 
 // The area-light samples of one call trace their shadow rays as packets; the estimate must be the one that tracing

@@ -7,6 +7,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "edit/edit_file.h"
@@ -29,6 +30,10 @@ struct RelightOptions {
   int view_samples = 16;          // shadow rays to area lights per view sample for the direct layer
   std::size_t edit_keep = kEditKeepInputs;  // coefficients per E row (0 = every nonzero; default: T's + O's)
   std::size_t bounce_keep = 256;  // coefficients per F row (0 = every nonzero)
+  // F read from this file when it was made for bounce_cache_key, else computed and written there (empty: computed
+  // in memory every run); relight/gather_transfer.h's read_gather_transfer_file.
+  std::string bounce_cache;
+  nlohmann::json bounce_cache_key;
   bool compact = false;           // products over CompactRows (half the bytes; M ≤ 65536) instead of float rows
   std::uint64_t seed = 1;
 };

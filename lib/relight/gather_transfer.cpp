@@ -3,10 +3,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <span>
 
 #include "core/parallel.h"
 #include "core/progress.h"
+#include "core/error.h"
 #include "core/stopwatch.h"
+#include "io/container.h"
 #include "wavelet/haar.h"
 
 namespace icheat {
@@ -42,6 +46,49 @@ TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& 
   });
   progress.finish();
   return assemble_culled_rows(culled, m, haar_size(m));
+}
+
+void write_gather_transfer_file(const std::string& path, const TransportRows& f, const nlohmann::json& key) {
+  ContainerWriter w("gather_transfer", {{"key", key}, {"gather_count", f.gather_count}, {"haar_size", f.haar_size}});
+  w.add_borrowed("row_offset", std::span<const std::uint64_t>(f.row_offset));
+  w.add_borrowed("coef_index", std::span<const std::uint32_t>(f.index));
+  w.add_borrowed("coef_value", std::span<const float>(f.value), {f.index.size(), 3});
+  w.add("row_error", f.row_error, {f.rows(), 3});
+  w.add("row_energy", f.row_energy, {f.rows(), 3});
+  w.write(path);
+}
+
+std::optional<TransportRows> read_gather_transfer_file(const std::string& path, const nlohmann::json& key) {
+  if (!std::filesystem::exists(path)) return std::nullopt;
+  Container c = Container::open(path, "gather_transfer");
+  if (c.header_field("key") != key) return std::nullopt;
+  TransportRows f;
+  f.gather_count = c.header_field("gather_count").get<std::size_t>();
+  f.haar_size = c.header_field("haar_size").get<std::size_t>();
+  auto offset = c.view<std::uint64_t>("row_offset", 1);
+  auto index = c.view<std::uint32_t>("coef_index", 1);
+  auto value = c.view<float>("coef_value", 2);
+  auto err = c.view<float>("row_error", 2);
+  auto energy = c.view<float>("row_energy", 2);
+  std::size_t rows = f.gather_count;
+  if (f.haar_size != haar_size(f.gather_count) || offset.size() != rows + 1 || offset[0] != 0 ||
+      offset[rows] != index.size() || value.size() != 3 * index.size() || err.size() != 3 * rows ||
+      energy.size() != 3 * rows)
+    throw InputError(path, "its sections disagree with its header's gather_count " + std::to_string(rows));
+  for (std::size_t k = 0; k < rows; ++k)
+    if (offset[k + 1] < offset[k]) throw InputError(path, "row_offset is not monotonic at row " + std::to_string(k));
+  for (std::uint32_t i : index)
+    if (i >= f.haar_size) throw InputError(path, "a coefficient index is past the basis size " + std::to_string(f.haar_size));
+  f.row_offset.assign(offset.begin(), offset.end());
+  f.index.assign(index.begin(), index.end());
+  f.value.assign(value.begin(), value.end());
+  f.row_error.assign(err.begin(), err.end());
+  f.row_energy.assign(energy.begin(), energy.end());
+  return f;
+}
+
+GatherBounces::GatherBounces(TransportRows transfer, bool compact) : transfer_(std::move(transfer)) {
+  if (compact && transfer_.haar_size <= kCompactMaxHaarSize) compact_ = compact_rows(transfer_);
 }
 
 GatherBounces::GatherBounces(const SceneFrame& frame, const GatherSet& gather, std::size_t keep, bool compact) {

@@ -3,7 +3,9 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "relight/products.h"
@@ -20,6 +22,14 @@ namespace icheat {
 // Rows in the Haar basis, culled to `keep` (0 = every nonzero).
 TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& gather, std::size_t keep);
 
+// A file of F's rows, container kind "gather_transfer" (float rows, as a float transport stores them), made once and
+// read by every later run. `key` names what F was made from (relight records the scene's and gather set's content
+// hashes, the frame's time and the keep): read_gather_transfer_file returns the rows only when the file exists and
+// its header's key equals `key`, nothing when the file does not exist or was made for another key. A damaged file
+// or one of another kind is an InputError naming it.
+void write_gather_transfer_file(const std::string& path, const TransportRows& transfer, const nlohmann::json& key);
+std::optional<TransportRows> read_gather_transfer_file(const std::string& path, const nlohmann::json& key);
+
 // Gather-to-gather bounces B_{k+1} = B_d + F·B_k (HPB06's v = v_d + F·(I + M)·g_d, iterated), the one iteration
 // relight shades with and apply-edit derives lighting-dependent edits on, so both see the same B (DESIGN §4).
 // `bounces` < 0 (kConverged) iterates until a bounce changes B by under kBounceTolerance of it: the light of
@@ -32,6 +42,8 @@ class GatherBounces {
  public:
   // F computed once, culled to `keep`; held as compact rows (half values) when `compact` and M allows.
   GatherBounces(const SceneFrame& frame, const GatherSet& gather, std::size_t keep, bool compact);
+  // Over rows computed before (read_gather_transfer_file); seconds() is then 0.
+  GatherBounces(TransportRows transfer, bool compact);
 
   struct Result {
     std::vector<glm::vec3> b;

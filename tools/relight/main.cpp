@@ -94,6 +94,10 @@ int main(int argc, char** argv) {
   app.add_option("--bounce-keep", options.bounce_keep,
                  "wavelet coefficients kept per row of the gather-to-gather transfer (0 = every nonzero)")
       ->capture_default_str();
+  app.add_option("--bounce-cache", options.bounce_cache,
+                 "file of the gather-to-gather transfer F: read when it was made for this scene, gather set, frame "
+                 "and --bounce-keep, otherwise computed and written there for the next run")
+      ->type_name("FILE");
   app.add_option("--row-format", row_format,
                  "rows as the products stream them: packed (as a packed transport stores them, read from the file "
                  "without decoding: 2 + 2*rank bytes per coefficient), compact (half-float RGB and a 16-bit index, 8 "
@@ -155,6 +159,9 @@ int main(int argc, char** argv) {
            std::to_string(options.bounces) + " (re-run apply-edit with the same --bounces for the exact edit)");
     double load_seconds = seconds_since(start);
 
+    // F depends on the geometry at the frame's time, the gather set and the keep, not on the lights or the camera.
+    options.bounce_cache_key = {{"scene_hash", in.scene_hash}, {"gather_hash", in.gather_hash}, {"time", in.time},
+                                {"bounce_keep", options.bounce_keep}};
     const PackedRows* packed = want_packed && in.transport.packed ? &*in.transport.packed : nullptr;
     Relighter relighter(frame, in.gather, in.transport.views, in.transport.rows, in.edit ? &*in.edit : nullptr,
                         options, packed);
@@ -233,6 +240,7 @@ int main(int argc, char** argv) {
     if (const TransportRows* f = relighter.gather_transfer())
       summary["gather_transfer"] = {{"seconds", relighter.transfer_seconds()},
                                     {"keep", options.bounce_keep},
+                                    {"cache", options.bounce_cache},
                                     {"coefficients_per_row", double(f->index.size()) / double(std::max<std::size_t>(1, f->rows()))},
                                     {"mean_row_error", mean_error(f->row_error)}};
     if (!output.empty()) tool.info("wrote " + output + (png.empty() ? "" : " and " + png));
