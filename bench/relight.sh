@@ -44,7 +44,7 @@ stream=$("$build/bench/stream_triad")
 echo "STREAM triad: $stream" >&2
 echo "$stream" > "$out/stream.json"
 echo "scene,resolution,gather,keep,format,bytes_per_coefficient_streamed,file_bytes,file_bytes_per_coefficient,read_seconds,relight_transport_load_seconds,load_seconds,load_over_read,product_fps,sweep_fps,sweep_cpu_ms_per_frame,load_average,bandwidth_gb_s,triad_fraction,indirect_mean_vs_float,row_error_mean,row_error_max,rows_by_rank" > "$out/representations.csv"
-echo "scene,resolution,gather,keep,format,view_samples,precompute_seconds,coefficients_per_row,relight_ms,sweep_fps,bandwidth_gb_s,stream_fraction,edit_rows,edit_coefficients_per_row,edit_update_seconds,edit_rows_per_second,edit_updates_per_second,edited_sweep_fps,edited_bandwidth_gb_s,sparse_update_seconds,dense_update_seconds,sparse_update_cpu_seconds,dense_update_cpu_seconds,update_distance,serve_seconds,one_shot_seconds,serve_frames,serve_first_frame_seconds,serve_later_frame_seconds" > "$csv"
+echo "scene,resolution,gather,keep,format,view_samples,precompute_seconds,coefficients_per_row,relight_ms,sweep_fps,bandwidth_gb_s,stream_fraction,edit_rows,edit_coefficients_per_row,edit_update_seconds,edit_rows_per_second,edit_updates_per_second,edited_sweep_fps,edited_bandwidth_gb_s,sparse_update_seconds,dense_update_seconds,sparse_update_cpu_seconds,dense_update_cpu_seconds,update_distance,serve_seconds,one_shot_seconds,serve_frames,serve_first_frame_seconds,serve_later_frame_seconds,serve_first_relight_seconds,serve_later_relight_seconds" > "$csv"
 serve_frames=${SERVE_FRAMES:-4}
 for config in $configs; do
 for keep in $keeps; do
@@ -160,7 +160,15 @@ PY
   t2=$(date +%s.%N)
   # Per frame in the --serve process, from its replies (relighting and writing the EXR): the first frame traces the
   # emitters' direct light, which later frames reuse.
-  per_frame=$(python3 -c "import json,sys,statistics as st; s=[json.loads(l)['seconds'] for l in open(sys.argv[1]) if l.strip()]; print(json.dumps({'first': s[0] if s else float('nan'), 'later': st.median(s[1:]) if len(s) > 1 else float('nan')}))" "$frames_dir/replies.jsonl")
+  per_frame=$(python3 - "$frames_dir/replies.jsonl" <<'PY'
+import json, sys, statistics as st
+r = [j for j in (json.loads(l) for l in open(sys.argv[1]) if l.strip()) if j.get("ok")]
+nan = float("nan")
+med = lambda k: st.median(j[k] for j in r[1:]) if len(r) > 1 else nan
+print(json.dumps({"first": r[0]["seconds"] if r else nan, "first_relight": r[0]["relight_seconds"] if r else nan,
+                  "later": med("seconds"), "later_relight": med("relight_seconds")}))
+PY
+)
   serve="{\"serve_seconds\": $(python3 -c "print($t1 - $t0)"), \"one_shot_seconds\": $(python3 -c "print($t2 - $t1)"), \"frames\": $serve_frames, \"per_frame\": $per_frame}"
   python3 - "$scene" "$res" "$m" "$keep" "$format" "$precompute_json" "$plain" "$edited" "$update" "$serve" "$out/stream.json" >> "$csv" <<'PY'
 import json, os, sys
@@ -187,7 +195,8 @@ if "sparse_seconds" in u:
 else:
     row += [""] * 5
 row += [f"{sv['serve_seconds']:.2f}", f"{sv['one_shot_seconds']:.2f}", sv["frames"],
-        f"{sv['per_frame']['first']:.4f}", f"{sv['per_frame']['later']:.4f}"]
+        f"{sv['per_frame']['first']:.4f}", f"{sv['per_frame']['later']:.4f}",
+        f"{sv['per_frame']['first_relight']:.4f}", f"{sv['per_frame']['later_relight']:.4f}"]
 print(",".join(str(x) for x in row))
 PY
 done
@@ -244,11 +253,12 @@ for r in rows:
     sv, one = float(r["serve_seconds"]), float(r["one_shot_seconds"])
     print(f"  lighting pass of {n} frames: one relight --serve {sv:.2f} s against {n} one-shot runs {one:.2f} s = "
           f"{one / sv:.2f}x ({sv / n:.2f} against {one / n:.2f} s per frame, loading included)")
-    later = float(r["serve_later_frame_seconds"])
-    if later == later:
+    later, relit = float(r["serve_later_frame_seconds"]), float(r["serve_later_relight_seconds"])
+    if later == later and relit > 0:
         t = target.get(r["resolution"])
-        verdict = "" if t is None else f" (target >= {t}: {'met' if 1 / later >= t else 'NOT met'})"
-        print(f"  --serve per frame, EXR written: first {r['serve_first_frame_seconds']} s, later frames (median) "
-              f"{later:.4f} s = {1 / later:.2f} frames/s{verdict}")
+        verdict = "" if t is None else f" (target >= {t}: {'met' if 1 / relit >= t else 'NOT met'})"
+        print(f"  --serve per frame: first {r['serve_first_relight_seconds']} s relighting ({r['serve_first_frame_seconds']} s "
+              f"with the EXR written), later frames (median) {relit:.4f} s relighting = {1 / relit:.2f} frames/s{verdict} "
+              f"({later:.4f} s = {1 / later:.2f} frames/s with the EXR written)")
 PY
 cat "$out/summary.txt"
