@@ -34,9 +34,12 @@ if [ "${BIG:-0}" = 1 ]; then configs="$configs 640x480:65536"; fi
 first=1
 spec=${EDIT_SPEC:-$(ls scenes/"$scene"/edits/*.json 2>/dev/null | head -1 || true)}
 if [ "$spec" = none ]; then spec=""; fi
-# relight --bounces for every run (default: relight's own, which computes the gather-to-gather transfer F once per run).
+# relight --bounces for every run (default: relight's own, which needs the gather-to-gather transfer F). F is computed
+# by the first run of a configuration and read by the others (--bounce-cache, per scene and gather count in OUT_DIR):
+# at M = 65536 it takes minutes.
 bounce_args=()
 if [ -n "${BOUNCES:-}" ]; then bounce_args=(--bounces "$BOUNCES"); fi
+bounce_base=("${bounce_args[@]}")
 file=scenes/$scene/$scene.gltf
 csv="$out/relight.csv"
 # This machine's memory bandwidth, measured now: the product's GB/s is reported against it.
@@ -51,6 +54,7 @@ for keep in $keeps; do
   res=${config%:*}
   m=${config#*:}
   gather="$out/${scene}_${m}.gather"
+  bounce_args=("${bounce_base[@]}" --bounce-cache "$out/${scene}_${m}.gtransfer")
   transport="$out/${scene}_${res}_${m}_k${keep}.transport"
   if [ ! -f "$gather" ]; then
     "$build/precompute-transport" --make-gather "$file" --gather "$m" -o "$gather" --quiet
