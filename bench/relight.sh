@@ -16,7 +16,9 @@
 # apply-edit holds the raw edit in memory, ~11 GB at 320x240 for the room's fig. 1 edit). Inputs are cached in OUT_DIR
 # and reused. A scene without punctual lights (cornell) has no sweep: its frame rate is that of the per-lighting
 # products of one relight (the bounces, W(B) and T·W(B)), reported as product_fps. The sweep's CPU seconds per frame
-# and the load average stand beside its frame rate (the machine may be shared), and bench/product_bench times
+# and the load average stand beside its frame rate (the machine may be shared). The lighting pass reports the --serve
+# process's first frame (which traces the emitters' direct light, kept for the others) and its later frames' median,
+# against the frame-rate target of the resolution. bench/product_bench times
 # T·W(B) alone for every build of the packed product, in wall and CPU seconds, checked against the double product.
 set -euo pipefail
 build=$1
@@ -32,9 +34,12 @@ if [ "${BIG:-0}" = 1 ]; then configs="$configs 640x480:65536"; fi
 first=1
 spec=${EDIT_SPEC:-$(ls scenes/"$scene"/edits/*.json 2>/dev/null | head -1 || true)}
 if [ "$spec" = none ]; then spec=""; fi
-# relight --bounces for every run (default: relight's own, which computes the gather-to-gather transfer F once per run).
+# relight --bounces for every run (default: relight's own, which needs the gather-to-gather transfer F). F is computed
+# by the first run of a configuration and read by the others (--bounce-cache, per scene and gather count in OUT_DIR):
+# at M = 65536 it takes minutes.
 bounce_args=()
 if [ -n "${BOUNCES:-}" ]; then bounce_args=(--bounces "$BOUNCES"); fi
+bounce_base=("${bounce_args[@]}")
 file=scenes/$scene/$scene.gltf
 csv="$out/relight.csv"
 # This machine's memory bandwidth, measured now: the product's GB/s is reported against it.
@@ -42,13 +47,14 @@ stream=$("$build/bench/stream_triad")
 echo "STREAM triad: $stream" >&2
 echo "$stream" > "$out/stream.json"
 echo "scene,resolution,gather,keep,format,bytes_per_coefficient_streamed,file_bytes,file_bytes_per_coefficient,read_seconds,relight_transport_load_seconds,load_seconds,load_over_read,product_fps,sweep_fps,sweep_cpu_ms_per_frame,load_average,bandwidth_gb_s,triad_fraction,indirect_mean_vs_float,row_error_mean,row_error_max,rows_by_rank" > "$out/representations.csv"
-echo "scene,resolution,gather,keep,format,view_samples,precompute_seconds,coefficients_per_row,relight_ms,sweep_fps,bandwidth_gb_s,stream_fraction,edit_rows,edit_coefficients_per_row,edit_update_seconds,edit_rows_per_second,edit_updates_per_second,edited_sweep_fps,edited_bandwidth_gb_s,sparse_update_seconds,dense_update_seconds,sparse_update_cpu_seconds,dense_update_cpu_seconds,update_distance,serve_seconds,one_shot_seconds,serve_frames" > "$csv"
+echo "scene,resolution,gather,keep,format,view_samples,precompute_seconds,coefficients_per_row,relight_ms,sweep_fps,bandwidth_gb_s,stream_fraction,edit_rows,edit_coefficients_per_row,edit_update_seconds,edit_rows_per_second,edit_updates_per_second,edited_sweep_fps,edited_bandwidth_gb_s,sparse_update_seconds,dense_update_seconds,sparse_update_cpu_seconds,dense_update_cpu_seconds,update_distance,serve_seconds,one_shot_seconds,serve_frames,serve_first_frame_seconds,serve_later_frame_seconds,serve_first_relight_seconds,serve_later_relight_seconds" > "$csv"
 serve_frames=${SERVE_FRAMES:-4}
 for config in $configs; do
 for keep in $keeps; do
   res=${config%:*}
   m=${config#*:}
   gather="$out/${scene}_${m}.gather"
+  bounce_args=("${bounce_base[@]}" --bounce-cache "$out/${scene}_${m}.gtransfer")
   transport="$out/${scene}_${res}_${m}_k${keep}.transport"
   if [ ! -f "$gather" ]; then
     "$build/precompute-transport" --make-gather "$file" --gather "$m" -o "$gather" --quiet
@@ -156,7 +162,18 @@ PY
       -o "$frames_dir/s$f.exr"
   done
   t2=$(date +%s.%N)
-  serve="{\"serve_seconds\": $(python3 -c "print($t1 - $t0)"), \"one_shot_seconds\": $(python3 -c "print($t2 - $t1)"), \"frames\": $serve_frames}"
+  # Per frame in the --serve process, from its replies (relighting and writing the EXR): the first frame traces the
+  # emitters' direct light, which later frames reuse.
+  per_frame=$(python3 - "$frames_dir/replies.jsonl" <<'PY'
+import json, sys, statistics as st
+r = [j for j in (json.loads(l) for l in open(sys.argv[1]) if l.strip()) if j.get("ok")]
+nan = float("nan")
+med = lambda k: st.median(j[k] for j in r[1:]) if len(r) > 1 else nan
+print(json.dumps({"first": r[0]["seconds"] if r else nan, "first_relight": r[0]["relight_seconds"] if r else nan,
+                  "later": med("seconds"), "later_relight": med("relight_seconds")}))
+PY
+)
+  serve="{\"serve_seconds\": $(python3 -c "print($t1 - $t0)"), \"one_shot_seconds\": $(python3 -c "print($t2 - $t1)"), \"frames\": $serve_frames, \"per_frame\": $per_frame}"
   python3 - "$scene" "$res" "$m" "$keep" "$format" "$precompute_json" "$plain" "$edited" "$update" "$serve" "$out/stream.json" >> "$csv" <<'PY'
 import json, os, sys
 scene, res, m, keep, fmt, pre_path, plain, edited, update, serve, stream = sys.argv[1:12]
@@ -181,7 +198,9 @@ if "sparse_seconds" in u:
             f"{u['dense_cpu_seconds']:.4f}", f"{u['relative_l2_distance']:.3g}"]
 else:
     row += [""] * 5
-row += [f"{sv['serve_seconds']:.2f}", f"{sv['one_shot_seconds']:.2f}", sv["frames"]]
+row += [f"{sv['serve_seconds']:.2f}", f"{sv['one_shot_seconds']:.2f}", sv["frames"],
+        f"{sv['per_frame']['first']:.4f}", f"{sv['per_frame']['later']:.4f}",
+        f"{sv['per_frame']['first_relight']:.4f}", f"{sv['per_frame']['later_relight']:.4f}"]
 print(",".join(str(x) for x in row))
 PY
 done
@@ -238,5 +257,12 @@ for r in rows:
     sv, one = float(r["serve_seconds"]), float(r["one_shot_seconds"])
     print(f"  lighting pass of {n} frames: one relight --serve {sv:.2f} s against {n} one-shot runs {one:.2f} s = "
           f"{one / sv:.2f}x ({sv / n:.2f} against {one / n:.2f} s per frame, loading included)")
+    later, relit = float(r["serve_later_frame_seconds"]), float(r["serve_later_relight_seconds"])
+    if later == later and relit > 0:
+        t = target.get(r["resolution"])
+        verdict = "" if t is None else f" (target >= {t}: {'met' if 1 / relit >= t else 'NOT met'})"
+        print(f"  --serve per frame: first {r['serve_first_relight_seconds']} s relighting ({r['serve_first_frame_seconds']} s "
+              f"with the EXR written), later frames (median) {relit:.4f} s relighting = {1 / relit:.2f} frames/s{verdict} "
+              f"({later:.4f} s = {1 / later:.2f} frames/s with the EXR written)")
 PY
 cat "$out/summary.txt"
