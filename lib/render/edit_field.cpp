@@ -177,13 +177,18 @@ EditField::EditField(const SceneFrame& frame, const GatherSet& gather, const Edi
   offset_.assign(rows, glm::vec3(0.0f));
   mean_d_.assign(rows, glm::vec3(0.0f));
   for (std::size_t r = 0; r < rows; ++r) {
+    // Weighted by |D|: the scale where the row's edit is. A plain mean over all m columns is
+    // diluted by the columns the edit leaves alone, so a strong edit of a small gather selection
+    // (a falloff of one object's light) barely moved it while its effect changed severalfold.
     const Runs& runs = d_[r];
-    glm::dvec3 sum(0.0);
+    glm::dvec3 num(0.0), den(0.0);
     for (std::size_t k = 0; k < runs.start.size(); ++k) {
       std::uint32_t end = k + 1 < runs.start.size() ? runs.start[k + 1] : std::uint32_t(m);
-      sum += glm::dvec3(runs.value[k]) * double(end - runs.start[k]);
+      glm::dvec3 v(runs.value[k]);
+      num += v * glm::abs(v) * double(end - runs.start[k]);
+      den += glm::abs(v) * double(end - runs.start[k]);
     }
-    if (m) mean_d_[r] = glm::vec3(sum / double(m));
+    for (int c = 0; c < 3; ++c) mean_d_[r][c] = den[c] > 0 ? float(num[c] / den[c]) : 0.0f;
   }
 }
 

@@ -90,8 +90,10 @@ class EditField {
   glm::vec3 view_scale(const EditReceiver& r) const;
   glm::vec3 view_offset(const EditReceiver& r) const;
 
-  // 1 + Σ_k w_k · mean_j D(v_k, j): the receiver's scale averaged over the gather set, without
-  // the gather vectors (the same for every receiver). Final gathering's records compare it.
+  // 1 + Σ_k w_k · m_k, m_k = Σ_j D(v_k, j)·|D(v_k, j)| / Σ_j |D(v_k, j)|: the receiver's scale
+  // where its rows' edit is (weighted by |D|, so the gather samples an edit leaves alone do not
+  // dilute it), without the gather vectors (the same for every receiver). Final gathering's
+  // records compare it.
   glm::vec3 mean_scale(const EditReceiver& r) const;
 
   // Whether any O row is nonzero: then the offset term needs B(g_j) (set_gather_radiance).

@@ -92,6 +92,11 @@ const std::array<SpecularAlbedo, kRoughnessNodes>& specular_albedo() {
 struct GatherRay {
   glm::vec3 l{0.0f}, l_edit{0.0f};
   float distance = kInf;
+  // With an edit: y's gather column g(y) and what leaves y with the gather offset, l + o^g,
+  // which the receiver's S(v, g(y)) multiplies.
+  std::uint32_t column = 0;
+  glm::vec3 base{0.0f};
+  bool edited = false;
 };
 
 class FinalGatherer {
@@ -131,18 +136,22 @@ class FinalGatherer {
     if (o_.edit && o_.edit->transfers(receiver)) {
       // As the path tracer's second vertex: S(v, g(y)) ∘ s^g on what leaves y, plus o^g.
       std::uint32_t j = o_.edit->gather_column(y.surface.position, y.surface.shading_normal);
-      g.l_edit = o_.edit->transfer_scale(receiver, j) * (l + o_.edit->gather_offset(j));
+      g.column = j;
+      g.base = l + o_.edit->gather_offset(j);
+      g.edited = true;
+      g.l_edit = o_.edit->transfer_scale(receiver, j) * g.base;
     }
     return g;
   }
 
   // Irradiance at x about its shading normal from θ × φ cosine-stratified gather rays, with the
   // rotational and translational gradients of Ward and Heckbert and the harmonic mean distance.
-  IrradianceRecord gather(const ShadingPoint& x, const EditReceiver& receiver, Rng& rng, float& harmonic) const {
+  IrradianceRecord gather(const ShadingPoint& x, const EditReceiver& receiver, Rng& rng, float& harmonic,
+                          std::vector<GatherRay>& ray) const {
     const int M = theta_, N = phi_;
     glm::vec3 t, b;
     orthonormal_basis(x.n, t, b);
-    std::vector<GatherRay> ray(std::size_t(M * N));
+    ray.assign(std::size_t(M * N), GatherRay{});
     std::vector<float> tan_theta(std::size_t(M * N));
     double inverse_distance = 0;
     int hits = 0;
@@ -211,6 +220,30 @@ class FinalGatherer {
       }
     }
     return r;
+  }
+
+  // The edited irradiance also changes as x moves because the receiver's rows S(v(x), ·) do (a
+  // falloff or a directional edit varies with the receiver's position): a central difference of
+  // the receiver over half the record's radius along each tangent, applied to the same rays.
+  void receiver_gradient(const ShadingPoint& x, const std::vector<GatherRay>& rays, IrradianceRecord& r) const {
+    if (!o_.edit) return;
+    glm::vec3 t, b;
+    orthonormal_basis(x.n, t, b);
+    float h = 0.5f * r.radius;
+    if (!(h > 0.0f) || !std::isfinite(h)) return;
+    float cell = kPi / float(rays.size());
+    for (glm::vec3 dir : {t, b}) {
+      SurfacePoint plus = x.surface, minus = x.surface;
+      plus.position += dir * h;
+      minus.position -= dir * h;
+      EditReceiver rp = o_.edit->receiver(plus), rm = o_.edit->receiver(minus);
+      if (rp.count == 0 || rm.count == 0) continue;
+      glm::vec3 change(0.0f);
+      for (const GatherRay& g : rays)
+        if (g.edited) change += (o_.edit->transfer_scale(rp, g.column) - o_.edit->transfer_scale(rm, g.column)) * g.base;
+      change *= cell / (2.0f * h);
+      for (int c = 0; c < 3; ++c) r.grad_t_edit[std::size_t(c)] += dir * change[c];
+    }
   }
 
   // Gradient limiting: within its radius a record's extrapolation changes no channel by more
@@ -292,9 +325,11 @@ class FinalGatherer {
   IrradianceRecord record(const ShadingPoint& x, const EditReceiver& receiver, const EditSignature& sig,
                           float footprint, int px, int py, Rng& rng) const {
     float harmonic = 0;
-    IrradianceRecord r = gather(x, receiver, rng, harmonic);
+    std::vector<GatherRay> rays;
+    IrradianceRecord r = gather(x, receiver, rng, harmonic, rays);
     r.footprint = footprint;
     r.radius = record_radius(harmonic, footprint);
+    receiver_gradient(x, rays, r);
     limit_gradients(r);
     r.px = px;
     r.py = py;
