@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <fstream>
 
 #include "image/image_compare.h"
 #include "render/final_gather.h"
@@ -189,4 +190,54 @@ TEST(FinalGather, EditEffectMatchesThePathTracerOnFig2b) {
   }
   ImageError e = compare_images(fg, path, "edit effect");
   EXPECT_LE(e.relative_rmse, 0.25);
+}
+
+// The edit effect an irradiance record carries where the edit's scale varies with the receiver:
+// cornell fig2c's falloff of the sphere's light, on the box alone (diffuse, so its whole effect
+// comes from the cache). The falloff's S grows along the box's face towards the sphere's far
+// side, and the sphere is a small share of the gather set. A record that extrapolated its edited
+// irradiance with its own receiver's S, and a signature that averaged D over every gather sample,
+// took the box's effect 22-25% low here. Bound: per channel mean within 8% of mean |ΔL|, the
+// noise of both estimates (fg's records at 4096 rays, the path tracer at 2048 spp, each about
+// ±3-4% on the box), not the 3% of the whole image (README, "Final gathering").
+TEST(FinalGather, EditEffectOnTheBoxFollowsTheReceiversScale) {
+  test::TempDir dir;
+  std::string cornell = test::scene_file("cornell");
+  std::ofstream(dir / "box.json")
+      << R"({"version": 1, "edits": [{"name": "sphere light reaches further", "view": {"objects": ["box"]},)"
+         R"( "gather": {"objects": ["sphere"]}, "op": {"type": "falloff", "exponent": 0.5, "reference_distance": 0.3}}]})";
+  const std::string res = "64x48";
+  ASSERT_EQ(ok(run_tool("precompute-transport",
+                        {"--make-gather", cornell, "--gather", "2048", "-o", dir / "shot.gather", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("precompute-transport",
+                        {cornell, dir / "shot.gather", "--res", res, "--keep", "256", "-o", dir / "f.transport", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("apply-edit", {cornell, dir / "shot.gather", dir / "f.transport", dir / "box.json", "-o",
+                                       dir / "k.edit", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
+  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--spp", "2048", "--max-bounces", "1", "--gather",
+                                         dir / "shot.gather", "--edit", dir / "k.cedit", "-o", dir / "path.exr",
+                                         "--quiet"},
+                        std::chrono::seconds(300))),
+            "");
+  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--integrator", "fg", "--spp", "16", "--fg-rays",
+                                         "4096", "--max-bounces", "1", "--gather", dir / "shot.gather", "--edit",
+                                         dir / "k.cedit", "-o", dir / "fg.exr", "--quiet"},
+                        std::chrono::seconds(300))),
+            "");
+  RgbImage fg = read_exr_rgb(dir / "fg.exr", "edit_effect");
+  RgbImage path = read_exr_rgb(dir / "path.exr", "edit_effect");
+  ASSERT_EQ(fg.pixels.size(), path.pixels.size());
+  for (int c = 0; c < 3; ++c) {
+    double mean_fg = 0, mean_path = 0, mean_abs = 0;
+    for (std::size_t p = 0; p < path.pixels.size(); ++p) {
+      mean_fg += fg.pixels[p][c];
+      mean_path += path.pixels[p][c];
+      mean_abs += std::abs(path.pixels[p][c]);
+    }
+    ASSERT_GT(mean_abs, 0.0) << "channel " << c << ": the edit changes nothing";
+    EXPECT_LE(std::abs(mean_fg - mean_path), 0.08 * mean_abs) << "channel " << c;
+  }
 }
