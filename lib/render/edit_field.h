@@ -123,7 +123,7 @@ class EditField {
   std::unique_ptr<Trees> trees_;
   std::vector<std::int32_t> row_of_view_;  // edited row per view sample, −1 if unedited
   std::vector<Runs> d_;                    // per edited row
-  std::vector<glm::vec3> mean_d_;          // per edited row: mean_j D
+  std::vector<glm::vec3> mean_d_;          // per edited row: Σ_j D·|D| / Σ_j |D|
   std::vector<glm::vec3> offset_;          // per edited row: Σ_j O ∘ B'
   bool has_offset_rows_ = false;
 };
