@@ -9,7 +9,11 @@ namespace {
 
 // √(1 − cos 20°): a record's normal may be this far from the lookup's.
 constexpr float kNormalTolerance = 0.2456f;
+// How far two receivers' edited shares may differ, and their scales (relative to the scale above
+// 1). The scale is taken where the edit is (weighted by |D|), so a lighting-dependent edit's,
+// whose S follows each receiver's own light, varies between neighbours more than the share does.
 constexpr float kSignatureTolerance = 0.05f;
+constexpr float kScaleTolerance = 0.1f;
 
 }  // namespace
 
@@ -17,7 +21,7 @@ bool EditSignature::compatible(const EditSignature& o) const {
   if (std::abs(edited_weight - o.edited_weight) > kSignatureTolerance) return false;
   glm::vec3 d = glm::abs(mean_scale - o.mean_scale);
   float scale = std::max(1.0f, std::max({std::abs(mean_scale.x), std::abs(mean_scale.y), std::abs(mean_scale.z)}));
-  return std::max({d.x, d.y, d.z}) <= kSignatureTolerance * scale;
+  return std::max({d.x, d.y, d.z}) <= kScaleTolerance * scale;
 }
 
 IrradianceCache::IrradianceCache(int width, int height, float max_radius_px)
