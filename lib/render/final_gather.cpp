@@ -6,6 +6,7 @@
 #include <array>
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 
@@ -335,6 +336,53 @@ float pixel_footprint(const Camera& camera, int height, float t) {
   return t * 2.0f * std::tan(0.5f * camera.yfov) / float(height);
 }
 
+// The pixels a camera ray may see an emissive triangle through: each emissive triangle's
+// screen bounding box, a pixel wider on every side for rounding. Every pixel where a triangle
+// reaches behind the camera plane, or where the boxes together would cover more than the image
+// a few times over (then marking all is as cheap).
+std::vector<std::uint8_t> emitter_pixels(const SceneFrame& frame, const Camera& camera, int width, int height) {
+  std::size_t n = std::size_t(width) * std::size_t(height);
+  std::vector<std::uint8_t> mask(n, 0);
+  const SceneAsset& asset = frame.asset();
+  glm::mat4 to_camera = glm::inverse(camera.camera_to_world);
+  float tan_half = std::tan(0.5f * camera.yfov), aspect = float(width) / float(height);
+  std::vector<std::array<int, 4>> boxes;
+  double covered = 0;
+  for (std::size_t t = 0; t < frame.triangles.size(); ++t) {
+    if (!asset.material(asset.shapes[frame.triangle_shape[t]].material).emissive()) continue;
+    float x0 = kInf, y0 = kInf, x1 = -kInf, y1 = -kInf;
+    bool behind = false;
+    for (int v = 0; v < 3; ++v) {
+      glm::vec3 c = glm::vec3(to_camera * glm::vec4(frame.positions[frame.triangles[t][v]], 1.0f));
+      if (!(c.z < -1e-6f * frame.scene_scale)) {
+        behind = true;
+        break;
+      }
+      float x = (c.x / -c.z / (tan_half * aspect) + 1.0f) * 0.5f * float(width);
+      float y = (1.0f - c.y / -c.z / tan_half) * 0.5f * float(height);
+      x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    }
+    if (behind || !std::isfinite(x0 + x1 + y0 + y1)) {
+      std::fill(mask.begin(), mask.end(), std::uint8_t(1));
+      return mask;
+    }
+    int a0 = std::max(0, int(std::floor(x0)) - 1), a1 = std::min(width - 1, int(std::floor(x1)) + 1);
+    int b0 = std::max(0, int(std::floor(y0)) - 1), b1 = std::min(height - 1, int(std::floor(y1)) + 1);
+    if (a0 > a1 || b0 > b1) continue;  // off screen
+    boxes.push_back({a0, b0, a1, b1});
+    covered += double(a1 - a0 + 1) * double(b1 - b0 + 1);
+    if (covered > 4.0 * double(n)) {
+      std::fill(mask.begin(), mask.end(), std::uint8_t(1));
+      return mask;
+    }
+  }
+  for (const auto& b : boxes)
+    for (int y = b[1]; y <= b[3]; ++y)
+      std::fill(mask.begin() + std::ptrdiff_t(y) * width + b[0], mask.begin() + std::ptrdiff_t(y) * width + b[2] + 1,
+                std::uint8_t(1));
+  return mask;
+}
+
 }  // namespace
 
 PhotonMapOptions photon_map_options(const RenderOptions& o) {
@@ -411,6 +459,9 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
   int glossy_rays = std::max(1, (std::max(1, o.fg.glossy_rays) + spp - 1) / spp);
   int light_samples = std::max(1, o.fg.light_samples);
   int emission_samples = std::max(1, o.fg.emission_samples);
+  // The light seen directly has its own camera rays only where an emitter can be seen.
+  std::vector<std::uint8_t> sees_emitter;
+  if (emission_samples > 1) sees_emitter = emitter_pixels(frame, camera, width, height);
   std::atomic<std::uint64_t> nonfinite{0}, fallback{0};
   Progress progress("final gathering", std::uint64_t(height));
   parallel_chunks(n, std::size_t(width) * std::size_t(kTileRows), [&](std::size_t begin, std::size_t end) {
@@ -475,7 +526,7 @@ RenderResult render_final_gather(const SceneFrame& frame, const Camera& camera, 
         indirect += li;
         edited += le_edit;
       }
-      if (emission_samples > 1) {
+      if (emission_samples > 1 && sees_emitter[pix]) {
         // The light seen directly needs only the camera ray: its own, denser stratified set.
         int m = spp * emission_samples;
         for (int s = 0; s < m; ++s) {
