@@ -26,7 +26,7 @@ struct FinalGatherOptions {
   int rays = 256;              // gather rays per irradiance record (cosine-stratified, θ × φ = M × πM)
   int glossy_rays = 32;        // per pixel, BRDF-sampled, for the glossy lobe of glossy materials
   int light_samples = 4;       // area-light samples per camera sample, stratified over the pixel's spp × light_samples
-  int emission_samples = 4;    // camera rays per camera sample for the light seen directly (emission only; 1: the shaded samples')
+  int emission_samples = 16;   // camera rays per camera sample for the light seen directly (emission only, traced only where an emitter can be seen; 1: the shaded samples')
   std::size_t photons = 50000;  // emitted into the global photon map
   int photon_k = 64;           // photons per density estimate
   float accuracy = 0.3f;       // record radius = accuracy × harmonic mean distance of its gather rays
