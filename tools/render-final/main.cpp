@@ -7,6 +7,7 @@
 #include "core/cli.h"
 #include "core/error.h"
 #include "core/hash.h"
+#include "core/stopwatch.h"
 #include "edit/edit_file.h"
 #include "io/container.h"
 #include "render/edit_field.h"
@@ -73,7 +74,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1 << 12))
       ->capture_default_str();
   app.add_option("--fg-emission-samples", f.emission_samples,
-                 "fg: camera rays per camera sample for the light seen directly (emission only; 1 = the shaded samples')")
+                 "fg: camera rays per camera sample for the light seen directly (emission only, traced only in pixels an emitter's screen box reaches; 1 = the shaded samples')")
       ->check(CLI::Range(1, 1 << 12))
       ->capture_default_str();
   app.add_option("--fg-photons", f.photons, "fg: photons emitted into the global photon map")
@@ -106,6 +107,7 @@ int main(int argc, char** argv) {
       throw UsageError("--fg-min-spacing must not exceed --fg-max-spacing");
     options.seed = tool.seed();
     auto start = std::chrono::steady_clock::now();
+    double cpu_start = process_cpu_seconds();
     // Kinds and versions before the scene loads.
     std::optional<Container> gather_file, edit_file;
     if (!edit_path.empty()) {
@@ -155,6 +157,7 @@ int main(int argc, char** argv) {
     RenderResult result = render(frame, camera, shot.width(), shot.height(), options);
     result.fg.photon_seconds = photon_seconds;
     double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    double cpu_seconds = process_cpu_seconds() - cpu_start;
     if (result.nonfinite_samples)
       warn(std::to_string(result.nonfinite_samples) + " non-finite path samples were dropped (not written)");
     nlohmann::json metadata = {{"icheat:tool", tool.name()},
@@ -197,6 +200,7 @@ int main(int argc, char** argv) {
                     {"height", result.height},
                     {"spp", options.spp},
                     {"seconds", seconds},
+                    {"cpu_seconds", cpu_seconds},
                     {"nonfinite_samples", result.nonfinite_samples},
                     {"triangles", frame.triangles.size()}};
     if (options.integrator == Integrator::FinalGather) {
