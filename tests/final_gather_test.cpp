@@ -190,3 +190,30 @@ TEST(FinalGather, EditEffectMatchesThePathTracerOnFig2b) {
   ImageError e = compare_images(fg, path, "edit effect");
   EXPECT_LE(e.relative_rmse, 0.25);
 }
+
+// The light seen directly: traced by its own camera rays only in pixels an emissive triangle's
+// screen box reaches. Its image mean agrees with the shaded samples' own estimate
+// (--fg-emission-samples 1, every pixel, as many rays) within 1%, from the bundled camera and from one inside the box
+// whose wide view has the light reach behind the camera plane.
+TEST(FinalGather, EmittedLightFromItsOwnRaysMatchesTheShadedSamples) {
+  SceneAsset a = SceneAsset::load(test::scene_file("cornell"));
+  SceneFrame f(a, 0.0);
+  std::vector<Camera> cameras = {*a.camera("", 0.0), look_at_camera({0, 1.5f, 0.1f}, {0, 1.8f, -1}, {0, 1, 0}, 2.4f)};
+  for (const Camera& c : cameras) {
+    RenderOptions o = small_fg();
+    o.spp = 16;
+    o.max_bounces = 0;
+    auto emitted = [&](int samples) {
+      o.fg.emission_samples = samples;
+      RenderResult r = render(f, c, 48, 36, o);
+      std::vector<glm::vec3> e(r.beauty.size());
+      for (std::size_t i = 0; i < e.size(); ++i) e[i] = r.beauty[i] - r.direct[i] - r.indirect[i];
+      return channel_mean(e);
+    };
+    double own = emitted(16);
+    o.spp = 256;  // as many camera rays a pixel as 16 x 16
+    double shaded = emitted(1);
+    ASSERT_GT(shaded, 1e-3);
+    EXPECT_NEAR(own / shaded, 1.0, 0.01);
+  }
+}
