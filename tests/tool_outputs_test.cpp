@@ -3,7 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 
+#include "edit/edit_file.h"
+#include "io/container.h"
 #include "tool_runner.h"
 
 namespace fs = std::filesystem;
@@ -87,4 +91,40 @@ TEST(ToolOutputs, EditFilesAreTheSameBytesOnEveryRun) {
   r = run_tool("compress-edits", {out / "k.edit", "-o", out / "k.cedit", "--quiet", "--threads", "2"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(compressed, icheat::test::read_text(out / "k.cedit"));
+}
+
+// One F per frame (Makefile.shots' --bounce-cache): apply-edit deriving an hsv edit writes F's
+// file, relight reads it instead of computing F, and an edit derived on the cached F is the one
+// derived on a computed F, entry for entry (their headers differ only in the command line).
+TEST(ToolOutputs, ApplyEditAndRelightShareOneGatherTransfer) {
+  const TinyShot& shot = tiny_shot();
+  icheat::test::TempDir out;
+  std::ofstream(out / "hue.json") << R"({"version": 1, "edits": [{"name": "warmer", "view": "all", "gather": "all",)"
+                                     R"( "op": {"type": "hsv", "hue": 20, "saturation": 1.2}}]})";
+  auto apply = [&](const std::string& edit, std::vector<std::string> extra) {
+    auto args = shot.inputs;
+    args.insert(args.end(), {out / "hue.json", "-o", out / edit, "--quiet"});
+    args.insert(args.end(), extra.begin(), extra.end());
+    auto r = run_tool("apply-edit", args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return icheat::read_edit_file(icheat::Container::open(out / edit, "edit"));
+  };
+  icheat::EditData computed = apply("computed.edit", {});
+  ASSERT_FALSE(fs::exists(out / "f.bounce"));
+  icheat::EditData writer = apply("writer.edit", {"--bounce-cache", out / "f.bounce"});
+  ASSERT_TRUE(fs::exists(out / "f.bounce"));
+  auto r = run_tool("relight", shot.relight({"--bounce-cache", out / "f.bounce", "-o", out / "p.exr", "--json"}));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json summary = nlohmann::json::parse(r.out);
+  EXPECT_EQ(summary["gather_transfer"]["seconds"].get<double>(), 0.0) << "relight computed F instead of reading it";
+  icheat::EditData reader = apply("reader.edit", {"--bounce-cache", out / "f.bounce"});
+  ASSERT_GT(computed.header.value("bounces_run", 0), 1);
+  for (const icheat::EditData* e : {&writer, &reader}) {
+    EXPECT_EQ(e->header.value("bounces_run", 0), computed.header.value("bounces_run", 0));
+    EXPECT_EQ(e->rows, computed.rows);
+    EXPECT_EQ(e->d.offset, computed.d.offset);
+    EXPECT_EQ(e->d.index, computed.d.index);
+    EXPECT_EQ(e->d.value, computed.d.value);
+    EXPECT_EQ(e->o.value, computed.o.value);
+  }
 }

@@ -52,15 +52,8 @@ Relighter::Relighter(SceneFrame& frame, const GatherSet& gather, const ViewSet& 
     }
   });
   if (options.bounces != 0) {
-    std::optional<TransportRows> cached;
-    if (!options.bounce_cache.empty()) cached = read_gather_transfer_file(options.bounce_cache, options.bounce_cache_key);
-    if (cached) {
-      bounces_.emplace(std::move(*cached), options.compact);
-    } else {
-      bounces_.emplace(frame, gather, options.bounce_keep, options.compact);
-      if (!options.bounce_cache.empty())
-        write_gather_transfer_file(options.bounce_cache, bounces_->transfer(), options.bounce_cache_key);
-    }
+    bounces_.emplace(GatherBounces::cached(frame, gather, options.bounce_keep, options.compact, options.bounce_cache,
+                                           options.bounce_cache_key));
   }
   // Compact rows are made from the exact ones (the matrix update reads float T), once.
   if (!packed && options.compact && rows.haar_size <= kCompactMaxHaarSize) compact_t_ = compact_rows(rows);

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <span>
 
+#include "core/cli.h"
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/error.h"
@@ -87,6 +88,12 @@ std::optional<TransportRows> read_gather_transfer_file(const std::string& path, 
   return f;
 }
 
+nlohmann::json gather_transfer_key(const std::string& scene_hash, const std::string& gather_hash, double time,
+                                   std::size_t keep) {
+  return {{"scene_hash", scene_hash}, {"gather_hash", gather_hash}, {"time", time}, {"bounce_keep", keep},
+          {"version", toolchain_version()}};
+}
+
 GatherBounces::GatherBounces(TransportRows transfer, bool compact) : transfer_(std::move(transfer)) {
   if (compact && transfer_.haar_size <= kCompactMaxHaarSize) compact_ = compact_rows(transfer_);
 }
@@ -96,6 +103,16 @@ GatherBounces::GatherBounces(const SceneFrame& frame, const GatherSet& gather, s
   transfer_ = compute_gather_transfer(frame, gather, keep);
   if (compact && transfer_.haar_size <= kCompactMaxHaarSize) compact_ = compact_rows(transfer_);
   seconds_ = seconds_since(start);
+}
+
+GatherBounces GatherBounces::cached(const SceneFrame& frame, const GatherSet& gather, std::size_t keep, bool compact,
+                                    const std::string& cache, const nlohmann::json& key) {
+  if (!cache.empty())
+    if (std::optional<TransportRows> rows = read_gather_transfer_file(cache, key))
+      return GatherBounces(std::move(*rows), compact);
+  GatherBounces computed(frame, gather, keep, compact);
+  if (!cache.empty()) write_gather_transfer_file(cache, computed.transfer(), key);
+  return computed;
 }
 
 GatherBounces::Result GatherBounces::iterate(const std::vector<glm::vec3>& direct, int bounces) const {

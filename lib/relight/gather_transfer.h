@@ -30,6 +30,11 @@ TransportRows compute_gather_transfer(const SceneFrame& frame, const GatherSet& 
 void write_gather_transfer_file(const std::string& path, const TransportRows& transfer, const nlohmann::json& key);
 std::optional<TransportRows> read_gather_transfer_file(const std::string& path, const nlohmann::json& key);
 
+// The key relight and apply-edit make and read F's file under: F depends on the geometry at the frame's time, the
+// gather set, the keep and the toolchain that computed it, not on the lights or the camera.
+nlohmann::json gather_transfer_key(const std::string& scene_hash, const std::string& gather_hash, double time,
+                                   std::size_t keep);
+
 // Gather-to-gather bounces B_{k+1} = B_d + F·B_k (HPB06's v = v_d + F·(I + M)·g_d, iterated), the one iteration
 // relight shades with and apply-edit derives lighting-dependent edits on, so both see the same B (DESIGN §4).
 // `bounces` < 0 (kConverged) iterates until a bounce changes B by under kBounceTolerance of it: the light of
@@ -44,6 +49,10 @@ class GatherBounces {
   GatherBounces(const SceneFrame& frame, const GatherSet& gather, std::size_t keep, bool compact);
   // Over rows computed before (read_gather_transfer_file); seconds() is then 0.
   GatherBounces(TransportRows transfer, bool compact);
+  // F read from `cache` when it was made for `key`, otherwise computed and, with a cache path, written there for the
+  // next run (an empty path: computed every time).
+  static GatherBounces cached(const SceneFrame& frame, const GatherSet& gather, std::size_t keep, bool compact,
+                              const std::string& cache, const nlohmann::json& key);
 
   struct Result {
     std::vector<glm::vec3> b;

@@ -33,6 +33,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--bounce-keep", bounce_keep, "coefficients per row of the gather-to-gather transfer, as relight's")
       ->capture_default_str();
+  std::string bounce_cache;
+  app.add_option("--bounce-cache", bounce_cache,
+                 "file of the gather-to-gather transfer F, as relight's: read when it was made for this scene, gather "
+                 "set, frame and --bounce-keep, otherwise computed and written there for the next run")
+      ->type_name("FILE");
   add_light_units_option(app, light_units);
   int frame = kTransportFrame;
   add_transport_frame_option(app, frame);
@@ -45,7 +50,10 @@ int main(int argc, char** argv) {
     std::vector<glm::vec3> b = gather_direct_radiance(*shot.frame, shot.gather, light_samples, tool.seed());
     int bounces_run = 0;
     if (bounces != 0 && spec.lighting_dependent()) {
-      GatherBounces::Result r = GatherBounces(*shot.frame, shot.gather, bounce_keep, true).iterate(b, bounces);
+      GatherBounces::Result r =
+          GatherBounces::cached(*shot.frame, shot.gather, bounce_keep, true, bounce_cache,
+                                gather_transfer_key(shot.scene_hash, shot.gather_hash, shot.time, bounce_keep))
+              .iterate(b, bounces);
       b = std::move(r.b);
       bounces_run = r.bounces;
     }

@@ -160,8 +160,7 @@ int main(int argc, char** argv) {
     double load_seconds = seconds_since(start);
 
     // F depends on the geometry at the frame's time, the gather set and the keep, not on the lights or the camera.
-    options.bounce_cache_key = {{"scene_hash", in.scene_hash}, {"gather_hash", in.gather_hash}, {"time", in.time},
-                                {"bounce_keep", options.bounce_keep}};
+    options.bounce_cache_key = gather_transfer_key(in.scene_hash, in.gather_hash, in.time, options.bounce_keep);
     const PackedRows* packed = want_packed && in.transport.packed ? &*in.transport.packed : nullptr;
     Relighter relighter(frame, in.gather, in.transport.views, in.transport.rows, in.edit ? &*in.edit : nullptr,
                         options, packed);
