@@ -41,7 +41,7 @@ check "interp-keys .*f0047.transport .*--frame" 4
 for f in 48 49 50 51; do check "interp-keys .*f0047.transport .*--frame $f " 1; done
 check "relight .*f0047.transport --frame" 10
 check "relight .*f0047.transport --frame 52 .*f0052_unedited.exr" 1
-check "relight .*f0047.transport  *-o .*f0047_unedited.exr" 1
+check "relight .*f0047.transport  *--bounce-cache [^ ]*f0047.bounce -o .*f0047_unedited.exr" 1
 plan=$(make "${args[@]}" OUT="$out/dry0" REUSE=0 -n shot)
 check 'precompute-transport .*--frame' 9
 check '--frame [0-9]' 0
