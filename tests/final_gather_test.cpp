@@ -48,6 +48,55 @@ RgbImage image(const RenderResult& r, const std::vector<glm::vec3>& layer) { ret
 
 std::string ok(const test::RunResult& r) { return r.exit_code == 0 ? std::string() : r.err + r.out; }
 
+// The edit effect (edit_effect layers) of one spec on cornell at 64x48 and --max-bounces 1, from the path tracer
+// (`path_spp`) and from fg (16 spp, `fg_rays` rays a record): one gather set of 2048, a K = 256 transport, the edit
+// and its cedit, made in `dir`.
+struct EditEffects {
+  RgbImage fg, path;
+};
+void cornell_edit_effects(const test::TempDir& dir, const std::string& spec, const std::string& path_spp,
+                          const std::string& fg_rays, EditEffects& out) {
+  std::string cornell = test::scene_file("cornell");
+  const std::string res = "64x48";
+  ASSERT_EQ(ok(run_tool("precompute-transport",
+                        {"--make-gather", cornell, "--gather", "2048", "-o", dir / "shot.gather", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("precompute-transport",
+                        {cornell, dir / "shot.gather", "--res", res, "--keep", "256", "-o", dir / "f.transport", "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("apply-edit", {cornell, dir / "shot.gather", dir / "f.transport", spec, "-o", dir / "k.edit",
+                                       "--quiet"})),
+            "");
+  ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
+  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--spp", path_spp, "--max-bounces", "1", "--gather",
+                                         dir / "shot.gather", "--edit", dir / "k.cedit", "-o", dir / "path.exr",
+                                         "--quiet"},
+                        std::chrono::seconds(300))),
+            "");
+  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--integrator", "fg", "--spp", "16", "--fg-rays",
+                                         fg_rays, "--max-bounces", "1", "--gather", dir / "shot.gather", "--edit",
+                                         dir / "k.cedit", "-o", dir / "fg.exr", "--quiet"},
+                        std::chrono::seconds(300))),
+            "");
+  out.fg = read_exr_rgb(dir / "fg.exr", "edit_effect");
+  out.path = read_exr_rgb(dir / "path.exr", "edit_effect");
+  ASSERT_EQ(out.fg.pixels.size(), out.path.pixels.size());
+}
+
+// Per channel, fg's image mean of the effect within `bound` of the path tracer's mean |ΔL|.
+void expect_effect_means_agree(const EditEffects& e, double bound) {
+  for (int c = 0; c < 3; ++c) {
+    double mean_fg = 0, mean_path = 0, mean_abs = 0;
+    for (std::size_t p = 0; p < e.path.pixels.size(); ++p) {
+      mean_fg += e.fg.pixels[p][c];
+      mean_path += e.path.pixels[p][c];
+      mean_abs += std::abs(e.path.pixels[p][c]);
+    }
+    ASSERT_GT(mean_abs, 0.0) << "channel " << c << ": the edit changes nothing";
+    EXPECT_LE(std::abs(mean_fg - mean_path), bound * mean_abs) << "channel " << c;
+  }
+}
+
 }  // namespace
 
 // The classic two-pass estimate is consistent, not unbiased: the image mean of the reflected
@@ -152,44 +201,12 @@ TEST(FinalGather, ZeroBouncesIsDirectLightOnly) {
 // samples that the reference's own noise is ±1% (README, "Final gathering").
 TEST(FinalGather, EditEffectMatchesThePathTracerOnFig2b) {
   test::TempDir dir;
-  std::string cornell = test::scene_file("cornell");
-  std::string spec = std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json";
-  const std::string res = "64x48";
-  ASSERT_EQ(ok(run_tool("precompute-transport",
-                        {"--make-gather", cornell, "--gather", "2048", "-o", dir / "shot.gather", "--quiet"})),
-            "");
-  ASSERT_EQ(ok(run_tool("precompute-transport",
-                        {cornell, dir / "shot.gather", "--res", res, "--keep", "256", "-o", dir / "f.transport", "--quiet"})),
-            "");
-  ASSERT_EQ(ok(run_tool("apply-edit", {cornell, dir / "shot.gather", dir / "f.transport", spec, "-o", dir / "k.edit",
-                                       "--quiet"})),
-            "");
-  ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
-  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--spp", "1024", "--max-bounces", "1", "--gather",
-                                         dir / "shot.gather", "--edit", dir / "k.cedit", "-o", dir / "path.exr",
-                                         "--quiet"},
-                        std::chrono::seconds(300))),
-            "");
-  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--integrator", "fg", "--spp", "16", "--fg-rays",
-                                         "1024", "--max-bounces", "1", "--gather", dir / "shot.gather", "--edit", dir / "k.cedit", "-o",
-                                         dir / "fg.exr", "--quiet"},
-                        std::chrono::seconds(300))),
-            "");
-  RgbImage fg = read_exr_rgb(dir / "fg.exr", "edit_effect");
-  RgbImage path = read_exr_rgb(dir / "path.exr", "edit_effect");
-  ASSERT_EQ(fg.pixels.size(), path.pixels.size());
-  for (int c = 0; c < 3; ++c) {
-    double mean_fg = 0, mean_path = 0, mean_abs = 0;
-    for (std::size_t p = 0; p < path.pixels.size(); ++p) {
-      mean_fg += fg.pixels[p][c];
-      mean_path += path.pixels[p][c];
-      mean_abs += std::abs(path.pixels[p][c]);
-    }
-    ASSERT_GT(mean_abs, 0.0) << "channel " << c << ": the edit changes nothing";
-    EXPECT_LE(std::abs(mean_fg - mean_path), 0.03 * mean_abs) << "channel " << c;
-  }
-  ImageError e = compare_images(fg, path, "edit effect");
-  EXPECT_LE(e.relative_rmse, 0.25);
+  EditEffects e;
+  ASSERT_NO_FATAL_FAILURE(
+      cornell_edit_effects(dir, std::string(ICHEAT_SOURCE_DIR) + "/scenes/cornell/edits/fig2b_hue.json", "1024", "1024", e));
+  ASSERT_NO_FATAL_FAILURE(expect_effect_means_agree(e, 0.03));
+  ImageError err = compare_images(e.fg, e.path, "edit effect");
+  EXPECT_LE(err.relative_rmse, 0.25);
 }
 
 // The edit effect an irradiance record carries where the edit's scale varies with the receiver:
@@ -202,44 +219,12 @@ TEST(FinalGather, EditEffectMatchesThePathTracerOnFig2b) {
 // ±3-4% on the box), not the 3% of the whole image (README, "Final gathering").
 TEST(FinalGather, EditEffectOnTheBoxFollowsTheReceiversScale) {
   test::TempDir dir;
-  std::string cornell = test::scene_file("cornell");
   std::ofstream(dir / "box.json")
       << R"({"version": 1, "edits": [{"name": "sphere light reaches further", "view": {"objects": ["box"]},)"
          R"( "gather": {"objects": ["sphere"]}, "op": {"type": "falloff", "exponent": 0.5, "reference_distance": 0.3}}]})";
-  const std::string res = "64x48";
-  ASSERT_EQ(ok(run_tool("precompute-transport",
-                        {"--make-gather", cornell, "--gather", "2048", "-o", dir / "shot.gather", "--quiet"})),
-            "");
-  ASSERT_EQ(ok(run_tool("precompute-transport",
-                        {cornell, dir / "shot.gather", "--res", res, "--keep", "256", "-o", dir / "f.transport", "--quiet"})),
-            "");
-  ASSERT_EQ(ok(run_tool("apply-edit", {cornell, dir / "shot.gather", dir / "f.transport", dir / "box.json", "-o",
-                                       dir / "k.edit", "--quiet"})),
-            "");
-  ASSERT_EQ(ok(run_tool("compress-edits", {dir / "k.edit", "--keep", "100", "-o", dir / "k.cedit", "--quiet"})), "");
-  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--spp", "2048", "--max-bounces", "1", "--gather",
-                                         dir / "shot.gather", "--edit", dir / "k.cedit", "-o", dir / "path.exr",
-                                         "--quiet"},
-                        std::chrono::seconds(300))),
-            "");
-  ASSERT_EQ(ok(run_tool("render-final", {cornell, "--res", res, "--integrator", "fg", "--spp", "16", "--fg-rays",
-                                         "4096", "--max-bounces", "1", "--gather", dir / "shot.gather", "--edit",
-                                         dir / "k.cedit", "-o", dir / "fg.exr", "--quiet"},
-                        std::chrono::seconds(300))),
-            "");
-  RgbImage fg = read_exr_rgb(dir / "fg.exr", "edit_effect");
-  RgbImage path = read_exr_rgb(dir / "path.exr", "edit_effect");
-  ASSERT_EQ(fg.pixels.size(), path.pixels.size());
-  for (int c = 0; c < 3; ++c) {
-    double mean_fg = 0, mean_path = 0, mean_abs = 0;
-    for (std::size_t p = 0; p < path.pixels.size(); ++p) {
-      mean_fg += fg.pixels[p][c];
-      mean_path += path.pixels[p][c];
-      mean_abs += std::abs(path.pixels[p][c]);
-    }
-    ASSERT_GT(mean_abs, 0.0) << "channel " << c << ": the edit changes nothing";
-    EXPECT_LE(std::abs(mean_fg - mean_path), 0.08 * mean_abs) << "channel " << c;
-  }
+  EditEffects e;
+  ASSERT_NO_FATAL_FAILURE(cornell_edit_effects(dir, dir / "box.json", "2048", "4096", e));
+  ASSERT_NO_FATAL_FAILURE(expect_effect_means_agree(e, 0.08));
 }
 
 // The light seen directly: traced by its own camera rays only in pixels an emissive triangle's
