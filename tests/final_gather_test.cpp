@@ -73,6 +73,11 @@ TEST(FinalGather, ImageMeanMatchesThePathTracer) {
     // At 48x36 the default 24-pixel record radius spans stairs' steps in one record: its
     // bound here keeps the cache's share of the bias out of the photon map's check.
     if (std::strcmp(name, "stairs") == 0) o.fg.max_spacing = 8.0f;
+    // On the room at 48x36 a record's radius is at least 1.5 pixels, 0.1-0.2 m, and records
+    // beside the chair's and the walls' contacts interpolate over them light the contacts lack
+    // (+1% of the image); records of a smaller share of their rays' harmonic mean distance keep
+    // that share of the bias out of the photon map's check too.
+    if (std::strcmp(name, "room") == 0) o.fg.accuracy = 0.15f;
     RenderResult fg = render_file(test::scene_file(name), 48, 36, o);
     ImageError e = compare_images(reflected(fg), reflected(path), name);
     EXPECT_LE(std::abs(e.relative_mean_difference), 0.01) << name;

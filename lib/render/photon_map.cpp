@@ -48,7 +48,12 @@ glm::vec3 cosine_around(glm::vec3 n, float u1, float u2) {
 
 struct Stored {
   glm::vec3 position, power, normal;
+  bool site;  // an estimate site, not a photon of the density estimate
 };
+// Every fourth emitted photon's hits are estimate sites, the others' the density estimate's
+// photons. Kept apart, an estimate does not depend on where the sites lie: were the sites among
+// the photons, the site nearest a lookup would more often be one with few photons around it (a
+// larger Voronoi cell), and the lookups would favour low estimates.
 constexpr std::size_t kEstimateEvery = 4;
 constexpr std::size_t kEstimateCandidates = 8;
 
@@ -115,13 +120,17 @@ PhotonMap::PhotonMap(const SceneFrame& frame, const PhotonMapOptions& o) : k_(st
   // stored at its h-th surface reflects there for the (h + 1)-th time counting the camera's x.
   int max_hits = o.max_bounces < 0 ? std::numeric_limits<int>::max() : o.max_bounces;
   std::size_t n = sources.empty() || max_hits < 2 ? 0 : o.photons;
-  float inv_n = n ? 1.0f / float(n) : 0.0f;
+  // The sites' photons carry no power: the density photons are the other emitted photons, a
+  // fixed share of them, so each stands for 1/(their count) of the emitted power.
+  std::size_t density_photons = n - (n + kEstimateEvery - 1) / kEstimateEvery;
+  float inv_n = density_photons ? 1.0f / float(density_photons) : 0.0f;
   constexpr std::size_t kChunk = 1024;
   std::vector<std::vector<Stored>> chunks((n + kChunk - 1) / kChunk);
   parallel_chunks(n, kChunk, [&](std::size_t i0, std::size_t i1) {
     std::vector<Stored>& out = chunks[i0 / kChunk];
     for (std::size_t i = i0; i < i1; ++i) {
       Rng rng(o.seed, kPhotonStream + i);
+      bool site = i % kEstimateEvery == 0;
       float u = rng.next_float();
       std::size_t si = std::size_t(std::lower_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
       si = std::min(si, sources.size() - 1);
@@ -175,7 +184,7 @@ PhotonMap::PhotonMap(const SceneFrame& frame, const PhotonMapOptions& o) : k_(st
         }
         bool diffuse = luminance(p.bsdf.diffuse_color) > 0.0f || !p.bsdf.glossy();
         if (hit_count >= 2 && diffuse)
-          out.push_back({p.surface.position, power * throughput * inv_n, p.ng});
+          out.push_back({p.surface.position, power * throughput * inv_n, p.ng, site});
         if (hit_count >= max_hits) break;
         BsdfSample bs = sample_bsdf(p.bsdf, p.n, p.wo, rng.next_float(), rng.next_float(), rng.next_float());
         if (bs.pdf <= 0.0f || glm::dot(bs.wi, p.ng) <= 0.0f) break;
@@ -194,26 +203,27 @@ PhotonMap::PhotonMap(const SceneFrame& frame, const PhotonMapOptions& o) : k_(st
   });
   for (auto& c : chunks)
     for (auto& s : c) {
+      if (s.site) {
+        estimate_position_.push_back(s.position);
+        estimate_normal_.push_back(s.normal);
+        continue;
+      }
       position_.push_back(s.position);
       power_.push_back(s.power);
       normal_.push_back(s.normal);
     }
+  if (position_.empty()) estimate_position_.clear(), estimate_normal_.clear();
   tree_ = std::make_unique<Tree>(position_);
-  std::size_t e = (position_.size() + kEstimateEvery - 1) / kEstimateEvery;
-  estimate_position_.resize(e);
-  estimate_normal_.resize(e);
+  std::size_t e = estimate_position_.size();
   estimate_e_.resize(e);
   parallel_chunks(e, 256, [&](std::size_t i0, std::size_t i1) {
     for (std::size_t i = i0; i < i1; ++i) {
-      std::size_t j = i * kEstimateEvery;
-      estimate_position_[i] = position_[j];
-      estimate_normal_[i] = normal_[j];
       float r = 0.0f;
       bool cut = false;
-      glm::vec3 e = estimate(position_[j], normal_[j], std::uint32_t(j), r, cut);
+      glm::vec3 e = estimate(estimate_position_[i], estimate_normal_[i], r, cut);
       if (cut && r > 0.0f && e != glm::vec3(0.0f)) {
         Rng turn(o.seed, kCoverageStream + i);
-        float cov = disc_coverage(frame, position_[j], normal_[j], r, turn.next_float());
+        float cov = disc_coverage(frame, estimate_position_[i], estimate_normal_[i], r, turn.next_float());
         e /= std::max(kMinCoverage, cov);
       }
       estimate_e_[i] = e;
@@ -234,32 +244,27 @@ std::size_t PhotonMap::bytes() const {
 glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng) const {
   float r = 0.0f;
   bool cut = false;
-  return estimate(x, ng, kNoPhoton, r, cut);
+  return estimate(x, ng, r, cut);
 }
 
-glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, float& r, bool& maybe_cut) const {
+glm::vec3 PhotonMap::estimate(glm::vec3 x, glm::vec3 ng, float& r, bool& maybe_cut) const {
   r = 0.0f;
   maybe_cut = false;
   if (position_.empty()) return glm::vec3(0.0f);
   constexpr int kMaxK = 513;
   std::uint32_t index[kMaxK];
   float dist2[kMaxK];
-  // At a photon's own position that photon is not a sample of the density around it: it would
-  // add its full weight to every estimate made there (a bias of about +3/(k − 2)).
-  std::size_t want = std::size_t(k_) + (exclude != kNoPhoton ? 1 : 0);
-  std::size_t k = std::min<std::size_t>({want, std::size_t(kMaxK), position_.size()});
+  std::size_t k = std::min<std::size_t>({std::size_t(k_), std::size_t(kMaxK), position_.size()});
   float q[3] = {x.x, x.y, x.z};
   std::size_t found = tree_->tree.knnSearch(q, k, index, dist2);
   float r2 = 0.0f;
-  for (std::size_t i = 0; i < found; ++i)
-    if (index[i] != exclude) r2 = std::max(r2, dist2[i]);
+  for (std::size_t i = 0; i < found; ++i) r2 = std::max(r2, dist2[i]);
   if (!(r2 > 0.0f)) return glm::vec3(0.0f);
   r = std::sqrt(r2);
   glm::vec3 sum(0.0f), centroid(0.0f);
   std::size_t kept = 0;
   for (std::size_t i = 0; i < found; ++i) {
     std::uint32_t j = index[i];
-    if (j == exclude) continue;
     // A disc, not a ball: photons off x's tangent plane lie on another surface (the next step).
     glm::vec3 d = position_[j] - x;
     float h = glm::dot(d, ng);

@@ -3,7 +3,8 @@
 // at least one reflection, so a density estimate at a gather hit y gives the light leaving y
 // that has reflected before reaching it. Direct light at y is not in the map: the gather
 // integrator adds it by next-event estimation (classic two-pass). Irradiance is estimated once
-// at every fourth photon (Christensen 1999), so a gather ray's lookup is a nearest-neighbour search.
+// at the hits of every fourth emitted photon (Christensen 1999) from the other photons' hits, so a
+// gather ray's lookup is a nearest-neighbour search.
 #pragma once
 
 #include <cstddef>
@@ -41,17 +42,16 @@ class PhotonMap {
   // compatible surface, w_p = 1 − d_p/r the cone filter (Jensen), r the distance to the k-th.
   glm::vec3 estimate(glm::vec3 x, glm::vec3 ng) const;
 
-  std::size_t size() const { return position_.size(); }
+  std::size_t size() const { return position_.size() + estimate_position_.size(); }  // photons stored
   std::size_t bytes() const;  // photons and k-d tree
 
  private:
-  static constexpr std::uint32_t kNoPhoton = 0xffffffffu;
-  // The estimate leaving photon `exclude` out (kNoPhoton: none); r: the disc's radius;
-  // maybe_cut: whether the disc may reach past x's surface (then worth probing).
-  glm::vec3 estimate(glm::vec3 x, glm::vec3 ng, std::uint32_t exclude, float& r, bool& maybe_cut) const;
+  // The estimate with r, the disc's radius, and maybe_cut: whether the disc may reach past x's
+  // surface (then worth probing).
+  glm::vec3 estimate(glm::vec3 x, glm::vec3 ng, float& r, bool& maybe_cut) const;
   struct Tree;
   std::vector<glm::vec3> position_, power_, normal_;
-  std::vector<glm::vec3> estimate_position_, estimate_normal_, estimate_e_;  // every fourth photon
+  std::vector<glm::vec3> estimate_position_, estimate_normal_, estimate_e_;  // at the sites
   std::unique_ptr<Tree> tree_, estimate_tree_;
   int k_;
 };
