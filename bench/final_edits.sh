@@ -9,7 +9,7 @@
 # RELIGHT_EDIT_KEEP (relight --edit-keep, coefficients per edit row E = D∘T + O, default inputs: as many as the row's T and O hold; 0 keeps every one), SPP,
 # BOUNCES (relight's; default 0, i.e. one indirect bounce), PIXEL_SAMPLING (default centre; box compares the
 # box-filtered frame), RUNS (overhead repetitions, default 3; 0 skips it) and
-# SCENES (default "cornell room stairs") override.
+# SCENES (default "cornell room stairs") and TRANSPORT_ARGS (precompute-transport's, e.g. "--near-field 2") override.
 # Writes OUT_DIR/final_edits.csv and OUT_DIR/overhead.csv.
 set -euo pipefail
 . "$(dirname "$0")/shot_inputs.sh"
@@ -30,7 +30,7 @@ csv="$out/final_edits.csv"
 echo "scene,spec,res,gather,spp,relight_bounces,mean_diff_r,mean_diff_g,mean_diff_b,relative_rmse,mean_abs_r,mean_abs_g,mean_abs_b,final_seconds" > "$csv"
 for scene in ${SCENES:-cornell room stairs}; do
   file=scenes/$scene/$scene.gltf
-  tag="${scene}_${res}_${gather}"
+  tag="${scene}_${res}_${gather}${TRANSPORT_ARGS:+_$(echo "$TRANSPORT_ARGS" | tr -c 'a-zA-Z0-9.\n' '_')}"
   shot_inputs "$build" "$file" "$gather" "$res" "$keep" "$out/$tag"
   for spec in scenes/$scene/edits/*.json; do
     name=$(basename "$spec" .json)
