@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Culling bias: the default transport (precompute-transport's default skipping and packed rows, --keep K)
 # against the same transport keeping every nonzero coefficient (--keep 0), relit with one indirect bounce
-# (relight --bounces 0) and with relight's default bounces. Per scene and bounce setting: the relative
+# (relight --bounces 0) and with relight's default bounces; and, as "default+F", the default transport at the default
+# bounces against keeping every coefficient of both the transport and the gather-to-gather transfer F (relight
+# --bounce-keep 0), so F's own culling (--bounce-keep, default 256) is counted too. Per scene and bounce setting: the relative
 # difference of the image mean (indirect layer and the whole beauty image) and the relative RMSE of the
 # indirect layer, with the two files' sizes. The keep-all transport is the same run's baseline.
 # Usage: bench/culling_bias.sh BUILD_DIR OUT_DIR (from the repository root).
@@ -28,16 +30,23 @@ for scene in $scenes; do
     echo "culling bias: $scene $res m=$gather, transport --keep $k" >&2
     reuse "$dir/k$k.transport" ||
       "$build/precompute-transport" "$file" "$dir/shot.gather" --res "$res" --keep "$k" -o "$dir/k$k.transport" --quiet
-    for b in 0 default; do
+    cases="0 default"
+    [ "$k" = 0 ] && cases="$cases default+F"
+    for b in $cases; do
       bounce_args=()
-      [ "$b" = default ] || bounce_args=(--bounces "$b")
+      case $b in
+        default) ;;
+        default+F) bounce_args=(--bounce-keep 0) ;;
+        *) bounce_args=(--bounces "$b") ;;
+      esac
       reuse "$dir/k${k}_b$b.exr" ||
         "$build/relight" "$file" "$dir/shot.gather" "$dir/k$k.transport" "${bounce_args[@]}" -o "$dir/k${k}_b$b.exr" --quiet
     done
   done
-  for b in 0 default; do
-    indirect=$("$build/image-error" "$dir/k${keep}_b$b.exr" "$dir/k0_b$b.exr" --layer indirect --json)
-    beauty=$("$build/image-error" "$dir/k${keep}_b$b.exr" "$dir/k0_b$b.exr" --json)
+  for b in 0 default default+F; do
+    mine=$dir/k${keep}_b${b%+F}.exr  # the default transport's image; default+F compares it with keep-all F too
+    indirect=$("$build/image-error" "$mine" "$dir/k0_b$b.exr" --layer indirect --json)
+    beauty=$("$build/image-error" "$mine" "$dir/k0_b$b.exr" --json)
     python3 - "$scene" "$res" "$gather" "$keep" "$b" "$("$build/inspect" "$dir/k$keep.transport" --json)" \
       "$("$build/inspect" "$dir/k0.transport" --json)" "$indirect" "$beauty" >> "$csv" <<'PY'
 import json, sys
