@@ -87,24 +87,27 @@ double Relighter::coefficient_bytes() const {
 
 void Relighter::use_edit(std::shared_ptr<const PreparedEdit> edit) { edit_ = std::move(edit); }
 
+std::vector<glm::vec3> Relighter::view_direct(const DirectOptions& options) const {
+  std::vector<glm::vec3> out(views_.samples.size());
+  parallel_chunks(out.size(), 256, [&](std::size_t i0, std::size_t i1) {
+    for (std::size_t i = i0; i < i1; ++i) {
+      // Keyed by pixel, so a view sample draws the same numbers whatever else the view set holds.
+      Rng rng(options_.seed ^ 0x76696577646972ull, views_.samples[i].pixel);
+      out[i] = direct_lighting(frame_, points_[i], rng, options);
+    }
+  });
+  return out;
+}
+
 const Relighter::Direct& Relighter::emitter_direct(RelightTimings& timings) {
   if (emitter_direct_) return *emitter_direct_;
   Direct d;
   auto start = Clock::now();
   if (!frame_.emitters.empty() && options_.view_samples > 0) {
-    std::size_t n = views_.samples.size();
-    d.view.resize(n);
     DirectOptions o;
     o.emitter_samples = options_.view_samples;
-    o.include_punctual = false;
-    parallel_chunks(n, 256, [&](std::size_t i0, std::size_t i1) {
-      for (std::size_t i = i0; i < i1; ++i) {
-        // Keyed by pixel, so a view sample draws the same numbers whatever else the view set holds. The punctual
-        // lights draw none: these are the numbers the whole direct light draws too.
-        Rng rng(options_.seed ^ 0x76696577646972ull, views_.samples[i].pixel);
-        d.view[i] = direct_lighting(frame_, points_[i], rng, o);
-      }
-    });
+    o.include_punctual = false;  // the punctual lights draw no numbers: these are the ones the whole estimate draws
+    d.view = view_direct(o);
   }
   auto gathered = Clock::now();
   timings.direct += std::chrono::duration<double>(gathered - start).count();
@@ -121,19 +124,12 @@ Relighter::Direct Relighter::direct_from(const std::vector<PunctualLight>& light
   LightsSwap swap(frame_, lights);
   Direct d;
   auto start = Clock::now();
-  std::size_t n = views_.samples.size();
-  d.view.resize(n);
   DirectOptions o;
   o.include_emitters = false;
   // The punctual part, then the area part added to it: the order direct_lighting sums them in, so the same bits.
-  bool area_view = area && !area->view.empty();
-  parallel_chunks(n, 256, [&](std::size_t i0, std::size_t i1) {
-    for (std::size_t i = i0; i < i1; ++i) {
-      Rng rng(options_.seed ^ 0x76696577646972ull, views_.samples[i].pixel);
-      d.view[i] = direct_lighting(frame_, points_[i], rng, o);
-      if (area_view) d.view[i] += area->view[i];
-    }
-  });
+  d.view = view_direct(o);
+  if (area && !area->view.empty())
+    for (std::size_t i = 0; i < d.view.size(); ++i) d.view[i] += area->view[i];
   auto gathered = Clock::now();
   timings.direct += std::chrono::duration<double>(gathered - start).count();
   // With no area-light samples gather_direct_radiance sums the punctual lights alone.

@@ -118,6 +118,8 @@ class Relighter {
   // The emissive surfaces' direct light at view and gather samples (empty vectors where they add none), traced on
   // the first call (its time added to `timings`) and kept.
   const Direct& emitter_direct(RelightTimings& timings);
+  // The direct light `options` asks for at every view sample.
+  std::vector<glm::vec3> view_direct(const DirectOptions& options) const;
 
   SceneFrame& frame_;
   const GatherSet& gather_;

@@ -66,25 +66,9 @@ std::optional<TransportRows> read_gather_transfer_file(const std::string& path, 
   TransportRows f;
   f.gather_count = c.header_field("gather_count").get<std::size_t>();
   f.haar_size = c.header_field("haar_size").get<std::size_t>();
-  auto offset = c.view<std::uint64_t>("row_offset", 1);
-  auto index = c.view<std::uint32_t>("coef_index", 1);
-  auto value = c.view<float>("coef_value", 2);
-  auto err = c.view<float>("row_error", 2);
-  auto energy = c.view<float>("row_energy", 2);
-  std::size_t rows = f.gather_count;
-  if (f.haar_size != haar_size(f.gather_count) || offset.size() != rows + 1 || offset[0] != 0 ||
-      offset[rows] != index.size() || value.size() != 3 * index.size() || err.size() != 3 * rows ||
-      energy.size() != 3 * rows)
-    throw InputError(path, "its sections disagree with its header's gather_count " + std::to_string(rows));
-  for (std::size_t k = 0; k < rows; ++k)
-    if (offset[k + 1] < offset[k]) throw InputError(path, "row_offset is not monotonic at row " + std::to_string(k));
-  for (std::uint32_t i : index)
-    if (i >= f.haar_size) throw InputError(path, "a coefficient index is past the basis size " + std::to_string(f.haar_size));
-  f.row_offset.assign(offset.begin(), offset.end());
-  f.index.assign(index.begin(), index.end());
-  f.value.assign(value.begin(), value.end());
-  f.row_error.assign(err.begin(), err.end());
-  f.row_energy.assign(energy.begin(), energy.end());
+  if (f.haar_size != haar_size(f.gather_count))
+    throw InputError(path, "its header's haar_size is not the basis of its gather_count " + std::to_string(f.gather_count));
+  read_float_rows(c, read_row_sections(c, f.gather_count), f);
   return f;
 }
 

@@ -846,6 +846,32 @@ void write_transport_file(const std::string& path, const ViewSet& views, const P
   w.write(path);
 }
 
+RowSections read_row_sections(const Container& f, std::size_t rows) {
+  RowSections s{f.view<std::uint64_t>("row_offset", 1), f.view<float>("row_error", 2), f.view<float>("row_energy", 2)};
+  if (s.offset.size() != rows + 1 || s.offset[0] != 0 || s.error.size() != 3 * rows || s.energy.size() != 3 * rows)
+    throw InputError(f.path(), "row sections disagree with the header's " + std::to_string(rows) + " rows");
+  for (std::size_t k = 0; k < rows; ++k)
+    if (s.offset[k + 1] < s.offset[k])
+      throw InputError(f.path(), "row_offset is not monotonic at row " + std::to_string(k));
+  return s;
+}
+
+void read_float_rows(const Container& f, const RowSections& sections, TransportRows& out) {
+  auto index = f.view<std::uint32_t>("coef_index", 1);
+  auto value = f.view<float>("coef_value", 2);
+  if (sections.offset.back() != index.size() || value.size() != 3 * index.size())
+    throw InputError(f.path(), "coef_index and coef_value disagree with row_offset");
+  for (auto ix : index)
+    if (ix >= out.haar_size)
+      throw InputError(f.path(), "coefficient index " + std::to_string(ix) + " exceeds the basis size " +
+                                     std::to_string(out.haar_size));
+  out.row_offset.assign(sections.offset.begin(), sections.offset.end());
+  out.index.assign(index.begin(), index.end());
+  out.value.assign(value.begin(), value.end());
+  out.row_error.assign(sections.error.begin(), sections.error.end());
+  out.row_energy.assign(sections.energy.begin(), sections.energy.end());
+}
+
 TransportFile read_transport_file(const Container& f, TransportRead read) {
   TransportFile t;
   t.header = f.header();
@@ -878,18 +904,14 @@ TransportFile read_transport_file(const Container& f, TransportRead read) {
   std::size_t rows = range[0] <= range[1] ? range[1] - range[0] : 0;
   auto gather_count = f.header_field("gather_count").get<std::size_t>();
   auto haar_size = f.header_field("haar_size").get<std::size_t>();
-  auto offset = f.view<std::uint64_t>("row_offset", 1);
-  auto err = f.view<float>("row_error", 2);
-  auto energy = f.view<float>("row_energy", 2);
+  RowSections sections = read_row_sections(f, rows);
+  std::span<const std::uint64_t> offset = sections.offset;
+  std::span<const float> err = sections.error, energy = sections.energy;
   std::span<const std::uint8_t> source;
   if (f.find("row_source")) {
     source = f.view<std::uint8_t>("row_source", 1);
     if (source.size() != rows) throw InputError(f.path(), "row_source disagrees with the header's row range");
   }
-  if (offset.size() != rows + 1 || offset[0] != 0 || err.size() != 3 * rows || energy.size() != 3 * rows)
-    throw InputError(f.path(), "row sections disagree with the header's row range");
-  for (std::size_t k = 0; k < rows; ++k)
-    if (offset[k + 1] < offset[k]) throw InputError(f.path(), "row_offset is not monotonic at row " + std::to_string(k));
 
   if (f.find("coef_words")) {
     // The packed encoding: borrowed from the mapping, checked, and decoded to float rows only when asked to.
@@ -940,21 +962,11 @@ TransportFile read_transport_file(const Container& f, TransportRead read) {
     return t;
   }
 
-  auto index = f.view<std::uint32_t>("coef_index", 1);
-  auto value = f.view<float>("coef_value", 2);
   TransportRows& r = t.rows;
   r.gather_count = gather_count;
   r.haar_size = haar_size;
   r.row_begin = range[0];
-  if (offset[rows] != index.size() || value.size() != 3 * index.size())
-    throw InputError(f.path(), "row sections disagree with the header's row range");
-  for (auto ix : index)
-    if (ix >= r.haar_size) throw InputError(f.path(), "coefficient index " + std::to_string(ix) + " exceeds the basis size");
-  r.row_offset.assign(offset.begin(), offset.end());
-  r.index.assign(index.begin(), index.end());
-  r.value.assign(value.begin(), value.end());
-  r.row_error.assign(err.begin(), err.end());
-  r.row_energy.assign(energy.begin(), energy.end());
+  read_float_rows(f, sections, r);
   r.row_source.assign(source.begin(), source.end());
   return t;
 }

@@ -144,6 +144,16 @@ struct TransportFile {
 // Everything also decodes packed rows into `rows`. The file is verified whole either way.
 enum class TransportRead { Everything, ViewsOnly, Packed };
 TransportFile read_transport_file(const Container& file, TransportRead read = TransportRead::Everything);
+// The row sections of a container of `rows` rows (row_offset, row_error, row_energy), checked against the count and
+// for ascending offsets (InputError naming the file); views into the file.
+struct RowSections {
+  std::span<const std::uint64_t> offset;
+  std::span<const float> error, energy;
+};
+RowSections read_row_sections(const Container& file, std::size_t rows);
+// Float rows (coef_index, coef_value) over `sections`, checked against them and out.haar_size, copied into out with
+// the sections (gather_count, haar_size and row_begin are the caller's).
+void read_float_rows(const Container& file, const RowSections& sections, TransportRows& out);
 // Concatenates shards (in row order) into the rows of a full run; InputError on gaps,
 // overlaps or shards from different runs.
 TransportFile merge_transport_shards(const std::vector<Container>& shards);
